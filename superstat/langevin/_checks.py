@@ -1,0 +1,38 @@
+"""Validation shared by the Langevin sources (concrete values only)."""
+
+from __future__ import annotations
+
+from superstat._validation import check_positive, check_range
+from superstat.langevin._pytree import is_number
+
+__all__ = ["positive_if_number", "range_if_number", "check_gamma_matches"]
+
+
+def positive_if_number(name, value):
+    if is_number(value):
+        check_positive(name, value)
+
+
+def range_if_number(name, value, lo=None, hi=None, **kw):
+    if is_number(value):
+        check_range(name, value, lo, hi, **kw)
+
+
+def check_gamma_matches(source, gamma):
+    """A source that names its own gamma must agree with the simulation's."""
+    g = getattr(source, "gamma", None)
+    if g is not None and is_number(g) and is_number(gamma) and float(g) != float(gamma):
+        raise ValueError(
+            f"{type(source).__name__}.gamma = {float(g)!r} differs from the simulation's "
+            f"gamma = {float(gamma)!r}; give gamma once (the source's may be left as None)"
+        )
+
+
+def derived_temperature(v_rel, *, f_ab, gamma, scale):
+    """T = 1/beta from a relative velocity, Eq. (8): T = f_ab^2 v_rel^2 / gamma.
+
+    With ``scale`` given, T = scale * v_rel^2: the limit gamma -> 0 at fixed
+    ratio (8), where the scale of beta is a free constant.
+    """
+    c = (f_ab * f_ab) / gamma if scale is None else scale
+    return c * v_rel * v_rel
