@@ -1,0 +1,1 @@
+"""Peer implementations of the inelastic Maxwell Monte Carlo, for benchmarks only."""

@@ -1,0 +1,138 @@
+"""State of one ensemble member, its initialisation and its renormalisation.
+
+Velocities are stored scaled, ``c = v / v0(t)``, with ``log v0`` kept apart,
+so nothing underflows however long the run or however inelastic the
+collisions. ``v0(t)^2 = T(t) / T(0)`` where ``T = (1/N) sum_i m_i v_i^2`` is
+the temperature of the fluid (for a mixture: of both species together; the
+impurities of an :class:`~superstat.scenes.Impurity` scene are not counted).
+After each renormalisation the fluid has zero total momentum and
+``(1/N) sum_i m_i c_i^2 = 1``. The conditional variances ``S`` are stored in
+the same units as ``c^2``.
+
+S is the mean-field (N -> infinity) conditional variance: its sum decays at the
+rate ``(1 - r^2)/2`` of the infinite system while a sample of N particles cools
+at ``(1 - r^2)/2 * N/(N-1)``, so in units of the sample temperature S drifts
+like ``exp(t / (2 (N - 1)))`` (pure gas, r = 0): negligible for N >= 10^3 and
+t <= 10^3, but use N >= 512 for 10^4 collisions per particle in float32.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from superstat.collisions.kernels import masses
+
+__all__ = ["State", "Info", "init", "renormalise"]
+
+
+class State(NamedTuple):
+    """One member's state.
+
+    x: (N + n_imp, n_cols) rows ``[c, S]`` (fluid first, then impurities).
+    log_v0: scalar, ``log v0(t)`` (``v0(0) = 1``).
+    block, within: int32 counters; units done = ``block * B + within`` with
+        ``B = cfg.units_per_block`` (units: batch steps or exact events).
+    n_steps: int32, steps taken (the per-step key is ``fold_in(key, n_steps)``).
+    counts: (N + n_imp,) int32 collisions per particle, or shape (0,).
+    pending: (2,) int32, the deferred event of the exact scheme.
+    table: (N + n_imp,) int32 conflict table of the exact scheme, or shape (0,).
+    """
+
+    x: jax.Array
+    log_v0: jax.Array
+    block: jax.Array
+    within: jax.Array
+    n_steps: jax.Array
+    counts: jax.Array
+    pending: jax.Array
+    table: jax.Array
+
+
+class Info(NamedTuple):
+    """Per-step diagnostics: number of collisions applied and the events offered.
+
+    ``events`` is (n, 2) int32 rows ``(a, b)``; in the exact scheme the first
+    ``n_applied`` of them were applied, in this order.
+    """
+
+    n_applied: jax.Array
+    events: jax.Array
+
+
+SENTINEL = 2**31 - 1
+
+
+def random_pair(key, cfg):
+    """One event of the exact stream (see :mod:`superstat.collisions.exact`)."""
+    from superstat.collisions.exact import draw_events
+
+    return draw_events(key, cfg, 1)[0]
+
+
+def init(key, scene, cfg) -> State:
+    """Gaussian initial state: ``v_i ~ N(0, T0 / m_i)``, ``S_i = T0 / m_i``.
+
+    The state is then renormalised (zero fluid momentum, unit temperature) and
+    ``log_v0`` set to 0, so temperatures are in units of this sample's initial
+    temperature ``T0``. ``S`` is the exact conditional variance only for
+    Gaussian initial data.
+    """
+    dtype = jnp.dtype(cfg.dtype)
+    kv, kp = jax.random.split(key)
+    m = masses(scene, cfg, dtype)
+    var = jnp.broadcast_to(1.0 / m, (cfg.n_rows,)).astype(dtype)
+    c = jax.random.normal(kv, (cfg.n_rows,), dtype) * jnp.sqrt(var)
+    cols = [c, var] if cfg.track_S else [c]
+    x = jnp.stack(cols, axis=1)
+    exact = cfg.method == "exact"
+    state = State(
+        x=x,
+        log_v0=jnp.zeros((), dtype),
+        block=jnp.zeros((), jnp.int32),
+        within=jnp.zeros((), jnp.int32),
+        n_steps=jnp.zeros((), jnp.int32),
+        counts=jnp.zeros((cfg.n_rows if cfg.track_counts else 0,), jnp.int32),
+        pending=random_pair(kp, cfg) if exact else jnp.zeros((2,), jnp.int32),
+        table=jnp.full((cfg.n_rows if exact else 0,), SENTINEL, jnp.int32),
+    )
+    state = renormalise(state, scene, cfg)
+    return state._replace(log_v0=jnp.zeros((), dtype))
+
+
+def fluid_moments(state, scene, cfg):
+    """``(u, T)``: mass-weighted mean velocity and ``(1/N) sum m c^2`` of the fluid."""
+    dtype = state.x.dtype
+    n = cfg.n_particles
+    c = state.x[:n, 0]
+    m = masses(scene, cfg, dtype)
+    m = m[:n] if m.ndim else m
+    mc = m * c
+    if cfg.kind == "mixture":
+        u = jnp.sum(mc) / jnp.sum(m)
+    else:
+        u = jnp.mean(c)
+    cc = c - u
+    t = jnp.sum(m * cc * cc) / n
+    return u, t
+
+
+def renormalise(state, scene, cfg) -> State:
+    """Subtract the fluid's centre-of-mass velocity and rescale to unit temperature.
+
+    The centre-of-mass velocity is an unstable mode under rescaling, so it is
+    projected out: after this call the fluid's total momentum is zero (to
+    round-off). ``c -> (c - u) / sqrt(T)``, ``S -> S / T``,
+    ``log_v0 -> log_v0 + log(T) / 2``. Impurities are shifted and rescaled with
+    the fluid (same frame, same units).
+    """
+    u, t = fluid_moments(state, scene, cfg)
+    s = jax.lax.rsqrt(t)
+    c = (state.x[:, 0] - u) * s
+    if cfg.track_S:
+        x = jnp.stack([c, state.x[:, 1] * (s * s)], axis=1)
+    else:
+        x = c[:, None]
+    return state._replace(x=x, log_v0=state.log_v0 + 0.5 * jnp.log(t))

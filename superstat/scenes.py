@@ -1,0 +1,140 @@
+"""Scenes: the physical set-up of a one-dimensional inelastic Maxwell gas.
+
+A scene says *what* is simulated; :func:`superstat.collisions.simulate` builds
+only the kernel that scene needs. Every particle collides at Poisson rate 1, so
+the time ``t`` counts collisions per particle; temperatures are in units of the
+initial temperature ``T0`` and masses in units of the fluid (or an arbitrary)
+mass.
+
+Three scenes, all frozen dataclasses registered as pytrees whose fields are
+physical quantities (traced, so that a sweep can ``jax.vmap`` over them):
+
+* :class:`PureGas` -- one species, restitution ``r`` (seed Eq. (1) with equal
+  masses; scaling state Eq. (2)).
+* :class:`Mixture` -- two species, masses ``m1, m2``, number fraction ``p`` of
+  species 1, restitutions ``r11, r22, r12``; partners are chosen regardless of
+  species (seed Eq. (1); REFERENCES.md section 2).
+* :class:`Impurity` -- the limit ``p -> 0``: a pure fluid (restitution ``r``)
+  plus test particles of mass ``M = mass_ratio * m`` that collide only with the
+  fluid (restitution ``r0``) and do not act back on it (Ben-Naim & Krapivsky,
+  REFERENCES.md section 3). The number of impurities is chosen at simulate time.
+
+Concrete values are validated on construction (a ``ValueError`` naming the
+parameter and its allowed range); traced values are passed through.
+
+Example::
+
+    >>> from superstat.scenes import PureGas, Mixture
+    >>> PureGas(r=0.5).r
+    0.5
+    >>> Mixture(m1=2.0, m2=1.0, p=0.5, r11=0.9, r22=0.9, r12=0.9).p
+    0.5
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+
+from superstat._validation import check_positive, check_range, is_concrete
+
+__all__ = ["PureGas", "Mixture", "Impurity", "Scene"]
+
+
+def _inspectable(value) -> bool:
+    """True for a concrete number or array (not a tracer, None or a placeholder)."""
+    if not is_concrete(value):
+        return False
+    if isinstance(value, (bool, int, float, np.number, np.ndarray, jax.Array)):
+        return True
+    return False
+
+
+def _values(value):
+    """The scalars of a concrete field (a sweep may hold a 1-D array)."""
+    return np.ravel(np.asarray(value)).tolist() if np.ndim(value) else [value]
+
+
+def _unit(name, value):
+    if _inspectable(value):
+        for v in _values(value):
+            check_range(name, v, 0.0, 1.0)
+
+
+def _pos(name, value):
+    if _inspectable(value):
+        for v in _values(value):
+            check_positive(name, v)
+
+
+def _register(cls):
+    fields = [f.name for f in dataclasses.fields(cls)]
+    return jax.tree_util.register_dataclass(cls, data_fields=fields, meta_fields=[])
+
+
+@_register
+@dataclasses.dataclass(frozen=True)
+class PureGas:
+    """One species of unit mass with restitution ``r`` in [0, 1].
+
+    Collision of i and j: ``v_i' = v_i - eps (v_i - v_j)``,
+    ``v_j' = v_j + eps (v_i - v_j)``, ``eps = (1 + r)/2`` (seed Eq. (1)).
+    ``T = <v^2>`` cools as ``exp(-(1 - r^2) t / 2)``.
+    """
+
+    r: float
+
+    def __post_init__(self):
+        _unit("r", self.r)
+
+
+@_register
+@dataclasses.dataclass(frozen=True)
+class Mixture:
+    """Binary mixture, seed Eq. (1): masses ``m1, m2 > 0``, fraction ``p`` in [0, 1].
+
+    Particles ``0 .. round(p N) - 1`` are species 1, the rest species 2;
+    partners are chosen uniformly regardless of species. Species temperatures
+    are ``T_a = m_a <v_a^2>`` (REFERENCES.md section 2).
+    """
+
+    m1: float
+    m2: float
+    p: float
+    r11: float
+    r22: float
+    r12: float
+
+    def __post_init__(self):
+        _pos("m1", self.m1)
+        _pos("m2", self.m2)
+        _unit("p", self.p)
+        _unit("r11", self.r11)
+        _unit("r22", self.r22)
+        _unit("r12", self.r12)
+
+
+@_register
+@dataclasses.dataclass(frozen=True)
+class Impurity:
+    """A fluid (unit mass, restitution ``r``) with test-particle impurities.
+
+    Each impurity (mass ``M = mass_ratio``) collides at rate 1 with a random
+    fluid particle: ``w' = Q w + (1 - Q) v``, ``Q = 1 - (1 + r0) m / (m + M)``;
+    the fluid is unaffected (REFERENCES.md section 3). The impurity temperature
+    is ``T_imp = M <w^2>``.
+    """
+
+    r: float
+    r0: float
+    mass_ratio: float
+
+    def __post_init__(self):
+        _unit("r", self.r)
+        _unit("r0", self.r0)
+        _pos("mass_ratio", self.mass_ratio)
+
+
+Scene = PureGas | Mixture | Impurity

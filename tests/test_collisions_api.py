@@ -1,0 +1,223 @@
+"""simulate(): input validation, shapes, reproducibility, checkpoints, sharding."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import numpy as np
+import pytest
+
+from superstat.collisions import simulate
+from superstat.collisions.driver import advance
+from superstat.scenes import Impurity, Mixture, PureGas
+
+KEY = jax.random.key(0)
+GAS = PureGas(r=0.5)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(n_particles=1), "n_particles"),
+        (dict(fraction=0.0), "fraction"),
+        (dict(fraction=1.5), "fraction"),
+        (dict(fraction=float("nan")), "fraction"),
+        (dict(n_particles=100, fraction=0.01), "fraction"),
+        (dict(times=[1.0, 0.5]), "times"),
+        (dict(times=[-1.0, 0.5]), "times"),
+        (dict(times=[0.0, float("inf")]), "times"),
+        (dict(method="euler"), "method"),
+        (dict(dtype="int32"), "dtype"),
+        (dict(observe=("entropy",)), "observe"),
+        (dict(n_ensembles=0), "n_ensembles"),
+        (dict(n_impurities=3), "n_impurities"),
+    ],
+)
+def test_bad_input_raises_before_compilation(kwargs, name):
+    args = dict(n_particles=64, times=[0.0, 1.0])
+    args.update(kwargs)
+    before = advance._cache_size()
+    with pytest.raises(ValueError, match=name):
+        simulate(KEY, GAS, **args)
+    assert advance._cache_size() == before
+
+
+def test_impurity_scene_needs_impurities():
+    with pytest.raises(ValueError, match="n_impurities"):
+        simulate(KEY, Impurity(r=0.5, r0=0.5, mass_ratio=2.0), n_particles=64, times=[1.0])
+
+
+@pytest.mark.parametrize("method", ["batch", pytest.param("exact", marks=pytest.mark.slow)])
+def test_shapes_and_observables(method):
+    k = np.array([0.5, 1.0, 2.0])
+    edges = np.linspace(-3, 3, 13)
+    run = simulate(
+        KEY,
+        GAS,
+        n_particles=128,
+        times=[0.0, 1.0, 3.0],
+        n_ensembles=3,
+        method=method,
+        observe=("velocities", "S", "temperature", "counts", "ecf", "histogram"),
+        ecf_k=k,
+        hist_edges=edges,
+    )
+    assert run.velocities.shape == run.S.shape == (3, 3, 128)
+    assert run.log_v0.shape == run.log_temperature.shape == (3, 3)
+    assert run.collision_counts.shape == (3, 3, 128)
+    assert run.ecf.shape == (3, 3, 3) and run.histogram.shape == (3, 3, 12)
+    np.testing.assert_allclose(run.beta, 1 / run.S)
+    # on-the-fly observables equal those computed from the snapshots
+    c = run.velocities
+    np.testing.assert_allclose(run.ecf, np.cos(k[:, None] * c[..., None, :]).mean(-1), rtol=1e-12)
+    hist = np.stack([[np.histogram(c[e, t], edges)[0] for t in range(3)] for e in range(3)])
+    np.testing.assert_array_equal(run.histogram, hist)
+    # counts: every collision adds one to each of two particles; t counts collisions per particle
+    np.testing.assert_allclose(
+        run.collision_counts.sum(-1) / 128, np.broadcast_to(run.times, (3, 3)), rtol=1e-12
+    )
+    # renormalised: zero momentum, unit temperature
+    np.testing.assert_allclose(c.mean(-1), 0, atol=1e-13)
+    np.testing.assert_allclose((c**2).mean(-1), 1, rtol=1e-12)
+
+
+@pytest.mark.slow
+def test_mixture_and_impurity_outputs():
+    mix = Mixture(m1=4.0, m2=1.0, p=0.25, r11=0.9, r22=0.9, r12=0.9)
+    run = simulate(KEY, mix, n_particles=100, times=[0.0, 2.0], n_ensembles=2)
+    assert run.species.tolist() == [1] * 25 + [2] * 75
+    assert run.log_temperature.shape == (2, 2, 2)
+    imp = Impurity(r=0.5, r0=0.9, mass_ratio=3.0)
+    run = simulate(KEY, imp, n_particles=100, n_impurities=5, times=[0.0, 2.0], method="exact")
+    assert run.impurity_velocities.shape == run.impurity_S.shape == (1, 2, 5)
+    assert run.velocities.shape == (1, 2, 100)
+
+
+@pytest.mark.parametrize("method", ["batch", pytest.param("exact", marks=pytest.mark.slow)])
+def test_member_result_does_not_depend_on_the_others(method):
+    """Member e gives the same result alone or among others.
+
+    Same pairs, same collisions: equal to round-off (rtol 1e-13). Not always
+    to the last bit, because XLA may contract multiply-adds differently for a
+    different batch shape.
+    """
+    keys = jax.random.split(jax.random.key(5), 6)
+    kw = dict(n_particles=200, times=[0.5, 4.0], method=method)
+    many = simulate(keys, GAS, n_ensembles=6, **kw)
+    alone = simulate(keys[4:5], GAS, n_ensembles=1, **kw)
+    np.testing.assert_allclose(many.velocities[4], alone.velocities[0], rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(many.S[4], alone.S[0], rtol=1e-13)
+    np.testing.assert_allclose(many.log_v0[4], alone.log_v0[0], rtol=1e-13, atol=1e-13)
+    again = simulate(jax.random.key(5), GAS, n_ensembles=6, **kw)
+    np.testing.assert_array_equal(many.velocities, again.velocities)
+
+
+@pytest.mark.parametrize("method", ["batch", pytest.param("exact", marks=pytest.mark.slow)])
+def test_resumed_run_is_bit_identical(tmp_path, method):
+    path = os.fspath(tmp_path / "run.npz")
+    kw = dict(
+        n_particles=256, times=[1.0, 5.0, 9.0], n_ensembles=2, method=method, checkpoint_every=2.0
+    )
+    full = simulate(KEY, GAS, **kw)
+    # an interrupted run: stop after t = 5 (its checkpoint holds t = 4 and the t = 1 snapshot)
+    simulate(KEY, GAS, **{**kw, "times": [1.0, 5.0]}, checkpoint=path)
+    with pytest.raises(ValueError, match="different run"):
+        simulate(KEY, GAS, **kw, checkpoint=path, resume=True)
+    # the same settings, interrupted at its second checkpoint, then resumed
+    part = simulate(KEY, GAS, **kw, checkpoint=path)
+    np.testing.assert_array_equal(part.velocities, full.velocities)
+    resumed = simulate(KEY, GAS, **kw, checkpoint=path, resume=True)
+    np.testing.assert_array_equal(resumed.velocities, full.velocities)
+    np.testing.assert_array_equal(resumed.log_v0, full.log_v0)
+
+
+def test_resume_from_a_middle_checkpoint(tmp_path, monkeypatch):
+    """Kill a run after its first checkpoint; resuming gives the same result."""
+    import superstat.collisions.simulation as sim
+
+    path = os.fspath(tmp_path / "mid.npz")
+    kw = dict(n_particles=256, times=[1.0, 5.0, 9.0], n_ensembles=2, checkpoint_every=2.0)
+    full = simulate(KEY, GAS, **kw)
+    calls = {"n": 0}
+    real_save = sim._save
+
+    def save_then_die(*a, **k):
+        real_save(*a, **k)
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(sim, "_save", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(KEY, GAS, **kw, checkpoint=path)
+    monkeypatch.setattr(sim, "_save", real_save)
+    resumed = simulate(KEY, GAS, **kw, checkpoint=path, resume=True)
+    np.testing.assert_array_equal(resumed.velocities, full.velocities)
+    np.testing.assert_array_equal(resumed.S, full.S)
+
+
+def test_one_compilation_for_many_stops():
+    before = advance._cache_size()
+    simulate(jax.random.key(9), PureGas(r=0.25), n_particles=96, times=np.linspace(0, 5, 11))
+    simulate(jax.random.key(8), PureGas(r=0.75), n_particles=96, times=np.linspace(0, 7, 4))
+    assert advance._cache_size() == before + 1
+
+
+@pytest.mark.slow
+def test_sweep_over_restitution():
+    rs = np.array([0.0, 0.5, 1.0])
+    run = simulate(KEY, PureGas(r=rs), n_particles=512, times=[0.0, 2.0], n_ensembles=3)
+    assert run.log_temperature[2, 1] == pytest.approx(0.0, abs=1e-10)  # elastic
+    assert run.log_temperature[0, 1] < run.log_temperature[1, 1] < 0
+
+
+@pytest.mark.parametrize("methods", ["batch", pytest.param("batch exact", marks=pytest.mark.slow)])
+def test_sharded_run_equals_unsharded(methods):
+    """Four host devices: the ensemble axis is sharded and results are unchanged."""
+    code = textwrap.dedent(
+        """
+        import jax, numpy as np
+        jax.config.update("jax_enable_x64", True)
+        assert len(jax.devices()) == 4
+        from superstat.collisions import simulate
+        from superstat.scenes import PureGas
+        for method in METHODS.split():
+            kw = dict(n_particles=128, times=[1.0, 3.0], n_ensembles=4, method=method)
+            a = simulate(jax.random.key(1), PureGas(r=0.5), sharding="auto", **kw)
+            b = simulate(jax.random.key(1), PureGas(r=0.5), sharding=None, **kw)
+            np.testing.assert_allclose(a.velocities, b.velocities, rtol=1e-13, atol=1e-13)
+            np.testing.assert_allclose(a.S, b.S, rtol=1e-13)
+        print("OK")
+        """
+    )
+    code = code.replace("METHODS", repr(methods))
+    env = dict(
+        os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu"
+    )
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "OK" in out.stdout
+
+
+def test_example_script_runs(tmp_path):
+    """examples/simulate_gas.py with tiny arguments writes its JSON and PDF."""
+    import importlib.util
+    import json
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    spec = importlib.util.spec_from_file_location(
+        "simulate_gas", os.path.join(root, "examples", "simulate_gas.py")
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out, pdf = tmp_path / "s.json", tmp_path / "s.pdf"
+    mod.main(["--quick", "--method", "batch", "--json", str(out), "--plot", str(pdf)])
+    summary = json.loads(out.read_text())
+    assert pdf.stat().st_size > 1000
+    assert np.isfinite(summary["beta_mean"]) and summary["t"] == pytest.approx(5.0)
