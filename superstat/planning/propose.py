@@ -1,0 +1,136 @@
+r"""Cheapest settings that meet an accuracy target, and the proof that they do.
+
+Given a pure-gas scene and a target --- the median-scaled cf distance from
+Eq. (2) (:mod:`superstat.planning.measures`) and/or the bias of the tail
+exponent sigma --- :func:`propose_settings` searches a grid of schemes
+(batch at several ``f``, exact), particle numbers ``N``, ensembles ``E`` and
+final times ``t``, keeps the settings whose *expected* accuracy
+(:func:`superstat.planning.predict.expected_accuracy`: the exact mean-field
+bias at that time and step, plus twice the standard error of ``N E``
+particles) meets the target, and returns the one with the smallest *measured*
+cost (:mod:`superstat.planning.cost`).
+
+Accuracy model, stated: ``max_k (|bias_k| + 2 se_k) <= target`` (so the
+measured distance is below the target with probability about 95% per k),
+where bias is the N = infinity law at time t and se the sampling error; the
+O(1/N) finite-N bias is not in the model (it is measured in the tests to be
+below the noise for N >= 2^10).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import NamedTuple
+
+import numpy as np
+
+from superstat._validation import check_positive, check_range
+from superstat.planning.cost import measure_throughput, predicted_seconds
+from superstat.planning.predict import ExpectedAccuracy, expected_accuracy
+
+__all__ = ["Settings", "Proposal", "propose_settings", "DEFAULT_GRID"]
+
+
+class Settings(NamedTuple):
+    """Settings of a pure-gas run (pass to :func:`superstat.collisions.simulate`)."""
+
+    method: str
+    fraction: float
+    n_particles: int
+    n_ensembles: int
+    t: float
+
+    def simulate_kwargs(self) -> dict:
+        kw = dict(method=self.method, n_particles=self.n_particles, n_ensembles=self.n_ensembles, times=[self.t])
+        if self.method == "batch":
+            kw["fraction"] = self.fraction
+        return kw
+
+
+class Proposal(NamedTuple):
+    """A proposed setting, its expected accuracy and expected wall time (seconds)."""
+
+    settings: Settings
+    expected: ExpectedAccuracy
+    seconds: float
+
+
+DEFAULT_GRID = dict(
+    schemes=(("batch", 0.5), ("batch", 0.2), ("batch", 0.1), ("batch", 0.05), ("batch", 0.02), ("exact", 0.0)),
+    n_particles=(2**10, 2**12, 2**14, 2**16),
+    n_ensembles=(1, 2, 4, 8, 16, 32),
+    t=(10.0, 20.0, 40.0, 80.0, 160.0),
+)
+
+
+def propose_settings(
+    r,
+    *,
+    cf_target=None,
+    sigma_bias_target=None,
+    grid=None,
+    dtype="float64",
+    z=2.0,
+    throughput=None,
+) -> Proposal:
+    """The cheapest grid setting whose expected accuracy meets the target(s).
+
+    Args:
+      r: restitution of the pure gas, ``0 <= r < 1``.
+      cf_target: bound on the median-scaled cf distance from Eq. (2).
+      sigma_bias_target: bound on ``|sigma_scheme - 2|``, the scheme's tail bias.
+      grid: dict with keys ``schemes`` ((method, fraction) pairs), ``n_particles``,
+        ``n_ensembles``, ``t``; default :data:`DEFAULT_GRID`.
+      throughput: optional callable ``(method, fraction, n_particles) -> Throughput``
+        (default: :func:`superstat.planning.cost.measure_throughput`, which runs
+        short probes on this machine).
+
+    Raises ``ValueError`` if no setting on the grid meets the targets.
+
+    Example::
+
+        >>> p = propose_settings(0.5, cf_target=5e-3)       # doctest: +SKIP
+        >>> run = simulate(key, PureGas(0.5), **p.settings.simulate_kwargs())  # doctest: +SKIP
+    """
+    r = check_range("r", r, 0.0, 1.0, hi_open=True)
+    if cf_target is None and sigma_bias_target is None:
+        raise ValueError("give cf_target and/or sigma_bias_target")
+    if cf_target is not None:
+        check_positive("cf_target", cf_target)
+    if sigma_bias_target is not None:
+        check_positive("sigma_bias_target", sigma_bias_target)
+    g = dict(DEFAULT_GRID, **(grid or {}))
+    if throughput is None:
+
+        def throughput(method, fraction, n):
+            return measure_throughput(r, n_particles=n, method=method, fraction=fraction, dtype=dtype)
+
+    feasible = []
+    for (method, f), t in itertools.product(g["schemes"], g["t"]):
+        # the bias does not depend on N, E: screen the scheme and time first
+        acc_inf = expected_accuracy(r, n_particles=2**62, n_ensembles=1, t=t, method=method, fraction=f, z=z)
+        if sigma_bias_target is not None and abs(acc_inf.sigma_bias) > sigma_bias_target:
+            continue
+        if cf_target is not None and np.max(np.abs(acc_inf.bias)) > cf_target:
+            continue
+        for n, e in itertools.product(g["n_particles"], g["n_ensembles"]):
+            acc = expected_accuracy(r, n_particles=n, n_ensembles=e, t=t, method=method, fraction=f, z=z)
+            if cf_target is not None and acc.cf_distance > cf_target:
+                continue
+            feasible.append((Settings(method, float(f), int(n), int(e), float(t)), acc))
+    if not feasible:
+        raise ValueError("no setting on the grid meets the target; relax it or widen the grid")
+    # rank by a collision count first, then measure the few cheapest candidates
+    feasible.sort(key=lambda sa: sa[0].n_particles * sa[0].n_ensembles * sa[0].t)
+    best = None
+    seen = set()
+    for s, acc in feasible:
+        sig = (s.method, s.fraction, s.n_particles)
+        if len(seen) >= 8 and sig not in seen:
+            continue
+        seen.add(sig)
+        thr = throughput(s.method, s.fraction, s.n_particles)
+        sec = predicted_seconds(thr, n_particles=s.n_particles, n_ensembles=s.n_ensembles, t=s.t)
+        if best is None or sec < best.seconds:
+            best = Proposal(s, acc, sec)
+    return best
