@@ -1,0 +1,84 @@
+"""Beck's Langevin equation with chi-square beta: recover n from the time series.
+
+Eq. (7) of the seed with a fluctuating inverse temperature beta, redrawn from
+the chi-square law Eq. (10) (n degrees of freedom, mean beta0) on a time scale
+tau much longer than the relaxation time 1/gamma (``superstat.langevin``).
+The superstatistical analysis of one tagged particle's velocity series
+(``superstat.inference.superstat_analysis``: local-kurtosis time scale T,
+beta per window, Bayesian fits of chi-square / inverse-chi-square / log-normal
+and their LOO comparison) should prefer the chi-square class; the n it
+returns is biased low when T is much shorter than tau (benchmarks/inference.md).
+Note the window estimate of beta = 1/var averages over the within-window
+Ornstein-Uhlenbeck correlations, adding noise of relative variance about
+2/(gamma T dt) to beta; with gamma tau >> 1 it is small against 2/n.
+
+Run: ``python examples/langevin_superstat.py [--json out.json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--n", type=float, default=3.0)
+    p.add_argument("--beta0", type=float, default=1.0)
+    p.add_argument("--gamma-tau", type=float, default=200.0, help="tau in units of 1/gamma")
+    p.add_argument("--dt", type=float, default=0.1, help="time step, units of 1/gamma")
+    p.add_argument("--steps", type=int, default=400_000)
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--warmup", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", default=None)
+    args = p.parse_args(argv)
+
+    import jax
+
+    import superstat
+    from superstat.inference import superstat_analysis
+    from superstat.langevin import BeckChiSquare, simulate_langevin
+
+    superstat.enable_x64()
+    t0 = time.perf_counter()
+    run = simulate_langevin(
+        jax.random.PRNGKey(args.seed),
+        BeckChiSquare(n=args.n, beta0=args.beta0, tau=args.gamma_tau),
+        gamma=1.0,
+        dt=args.dt,
+        n_steps=args.steps,
+        n_paths=1,
+    )
+    u = np.asarray(run.v)[0]
+    res = superstat_analysis(u, seed=args.seed, num_samples=args.samples, num_warmup=args.warmup)
+    out = {
+        "n_chi2": res.n,
+        "T_samples": res.T,
+        "n_windows": int(res.betas.size),
+        "best_class": res.best,
+        "elpd": {k: float(v) for k, v in res.comparison.iloc[:, 1].items()},
+        "runtime_s": time.perf_counter() - t0,
+        "scene": {"n": args.n, "beta0": args.beta0, "gamma_tau": args.gamma_tau, "dt": args.dt},
+        "settings": {"steps": args.steps, "samples": args.samples},
+    }
+    print(f"T = {res.T:.1f} samples ({res.T * args.dt:.1f}/gamma), {res.betas.size} windows")
+    print(res.comparison)
+    n = res.n
+    print(
+        f"n (chi-square): {n['mean']:.3f} [{n['hdi95'][0]:.3f}, {n['hdi95'][1]:.3f}] "
+        f"r_hat {n['r_hat']:.3f} ess {n['ess']:.0f}; true n = {args.n}; best class: {res.best}"
+    )
+    print(f"runtime {out['runtime_s']:.1f} s")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+    return out
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -1,0 +1,38 @@
+"""numpyro model functions for the superstatistics of granular gases.
+
+One family per module; every model takes its observed data as the first
+argument (a plain array, or the binned / subsampled forms of :mod:`models._obs`)
+and keyword-only options, and carries two attributes used by
+:func:`superstat.inference.fit`: ``support`` (``"real"``, ``"positive"`` or
+``"tail"``) and ``headline`` (the sites whose diagnostics are checked).
+"""
+
+from models._obs import Binned, Subsample, Weighted, make_binned, observe
+from models.beck import beck_marginal, gaussian
+from models.beta import chi2_beta, inv_chi2_beta, lognormal_beta, small_beta_power_law
+from models.lorentzian_sum import lorentzian_norm, lorentzian_sum
+from models.priors import PRIORS, PCStudentTDof, n_prior, pc_distance
+from models.tail import ParetoTail, generalised_lorentzian, power_law_tail
+
+__all__ = [
+    "Binned",
+    "Subsample",
+    "Weighted",
+    "make_binned",
+    "observe",
+    "beck_marginal",
+    "gaussian",
+    "chi2_beta",
+    "inv_chi2_beta",
+    "lognormal_beta",
+    "small_beta_power_law",
+    "lorentzian_sum",
+    "lorentzian_norm",
+    "PRIORS",
+    "PCStudentTDof",
+    "n_prior",
+    "pc_distance",
+    "ParetoTail",
+    "power_law_tail",
+    "generalised_lorentzian",
+]

@@ -1,0 +1,63 @@
+"""Inference layer: numpyro runs, diagnostics, the Beck test, time-series superstatistics."""
+
+from superstat.inference.beck_test import BeckTest, beck_test, savage_dickey
+from superstat.inference.compare import compare_models, prior_sensitivity
+from superstat.inference.diagnostics import (
+    ESS_MIN,
+    RHAT_MAX,
+    DiagnosticsError,
+    DiagnosticsWarning,
+    ParamSummary,
+    check_diagnostics,
+    summarize,
+)
+from superstat.inference.ensembles import (
+    ensemble_ess_factor,
+    independent_snapshots,
+    quick_n_chi2,
+    quick_n_student_t,
+)
+from superstat.inference.fit import FLOAT32_MAX_N, METHODS, Fit, PrecisionWarning, fit
+from superstat.inference.tail import TailData, pareto_conjugate, tail_data, threshold_scan
+from superstat.inference.timeseries import (
+    SuperstatAnalysis,
+    beta_per_window,
+    chi2_beta_series,
+    local_kurtosis,
+    long_time_scale,
+    superstat_analysis,
+)
+
+__all__ = [
+    "ESS_MIN",
+    "RHAT_MAX",
+    "DiagnosticsError",
+    "DiagnosticsWarning",
+    "ParamSummary",
+    "check_diagnostics",
+    "summarize",
+    "FLOAT32_MAX_N",
+    "METHODS",
+    "Fit",
+    "PrecisionWarning",
+    "fit",
+    "BeckTest",
+    "beck_test",
+    "savage_dickey",
+    "compare_models",
+    "prior_sensitivity",
+    "independent_snapshots",
+    "ensemble_ess_factor",
+    "quick_n_chi2",
+    "quick_n_student_t",
+    "TailData",
+    "pareto_conjugate",
+    "tail_data",
+    "threshold_scan",
+    "SuperstatAnalysis",
+    "beta_per_window",
+    "chi2_beta_series",
+    "local_kurtosis",
+    "long_time_scale",
+    "superstat_analysis",
+]

@@ -1,0 +1,92 @@
+"""The Beck test: does n = 3 hold?
+
+From the posterior of n (Beck marginal, Eq. (12), or the chi-square fit to
+beta, Eq. (10)) and, optionally, of the tail exponent sigma (so that the fixed
+point of Eq. (13)-(18), n = 2 sigma - 1, can be checked):
+
+- posterior summaries of n, of 2 sigma - 1 and of their difference (draws of
+  the two posteriors paired at random: they come from separate fits, so the
+  difference treats them as independent);
+- whether 3 lies in the 95% HDI of n;
+- a Savage-Dickey Bayes factor for the nested hypothesis n = 3 against the
+  free-n model: ``BF_01 = p(n = 3 | data) / p(n = 3)`` (Dickey 1971; Wagenmakers
+  et al., Cogn. Psychol. 60, 158 (2010)). The posterior density at 3 is a
+  Gaussian kernel density estimate of log n (Scott's bandwidth), transformed
+  back (divide by 3); when 3 lies outside the range of the draws the KDE is
+  not trusted and a normal fit to log n is used instead (``bf_method`` says
+  which). The prior density at 3 is the prior's own.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from superstat.inference._arviz import hdi
+
+__all__ = ["BeckTest", "beck_test", "savage_dickey"]
+
+
+class BeckTest(NamedTuple):
+    n: dict
+    two_sigma_minus_1: dict | None
+    difference: dict | None
+    three_in_hdi95: bool
+    log10_bf_n3: float  # log10 BF_01 (> 0 favours n = 3)
+    bf_method: str
+    verdict: str
+
+    def as_dict(self) -> dict:
+        return self._asdict()
+
+
+def _summ(d) -> dict:
+    d = np.ravel(d)
+    lo, hi = hdi(d, 0.95)
+    return {"mean": float(np.mean(d)), "sd": float(np.std(d)), "hdi95": [lo, hi]}
+
+
+def savage_dickey(n_draws, prior_logpdf_at_3: float, value: float = 3.0) -> tuple[float, str]:
+    """log10 of p(n = value | data) / p(n = value), and the density method used."""
+    from scipy import stats
+
+    y = np.log(np.ravel(n_draws))
+    ly = np.log(value)
+    if y.min() < ly < y.max():
+        kde = stats.gaussian_kde(y)
+        dens = float(kde(ly)[0]) / value
+        method = "kde(log n)"
+        if dens > 0:
+            return (np.log(dens) - prior_logpdf_at_3) / np.log(10.0), method
+    mu, sd = float(np.mean(y)), float(np.std(y))
+    logdens = stats.norm.logpdf(ly, mu, sd) - np.log(value)
+    return (logdens - prior_logpdf_at_3) / np.log(10.0), "normal fit to log n (3 outside draws)"
+
+
+def beck_test(n_draws, sigma_draws=None, *, prior=None, seed: int = 0) -> BeckTest:
+    """Run the Beck test on posterior draws of n (and optionally sigma).
+
+    ``prior``: the numpyro prior of n used in the fit (default Gamma(2, 0.1)).
+    """
+    import numpyro.distributions as dist
+
+    n = np.ravel(np.asarray(n_draws, dtype=np.float64))
+    prior = prior if prior is not None else dist.Gamma(2.0, 0.1)
+    lp3 = float(prior.log_prob(3.0))
+    lbf, method = savage_dickey(n, lp3)
+    lo, hi = hdi(n, 0.95)
+    inside = bool(lo <= 3.0 <= hi)
+    ts = diff = None
+    if sigma_draws is not None:
+        s = np.ravel(np.asarray(sigma_draws, dtype=np.float64))
+        m = 2.0 * s - 1.0
+        rng = np.random.default_rng(seed)
+        k = min(n.size, m.size)
+        diff_d = rng.permutation(n)[:k] - rng.permutation(m)[:k]
+        ts, diff = _summ(m), _summ(diff_d)
+    verdict = (
+        f"n = 3 is {'inside' if inside else 'OUTSIDE'} the 95% HDI of n "
+        f"[{lo:.3g}, {hi:.3g}]; Savage-Dickey log10 BF(n=3 : free n) = {lbf:.2f}"
+    )
+    return BeckTest(_summ(n), ts, diff, inside, float(lbf), method, verdict)

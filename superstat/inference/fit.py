@@ -1,0 +1,327 @@
+"""Run a numpyro model on data and return arviz InferenceData with diagnostics.
+
+One entry point, :func:`fit`, with four speed-accuracy settings (their measured
+cost and bias are in ``benchmarks/inference.md``):
+
+- ``"nuts"``: NUTS on the full data (exact likelihood), cost O(N) per gradient;
+- ``"binned"``: NUTS on a histogram likelihood (:class:`models.Binned`), cost
+  O(n_bins) per gradient after one O(N) binning pass;
+- ``"svi"``: variational inference with a multivariate-normal guide in the
+  unconstrained space; cheap, approximate (no r_hat: the draws are iid from
+  the guide);
+- ``"subsample"``: energy-conserving subsampling HMC (HMCECS, Dang et al.
+  2019) with a Taylor-expansion control variate around the MAP, each step
+  touching ``subsample_size`` points.
+
+Precision. With float32, the potential energy of 10^5..10^6 points is a sum
+whose rounding error (~1e-7 relative, times a potential of order N) exceeds the
+energy differences NUTS needs, and the step size collapses (on this project's
+machine: no 400 iterations in 400 s at N = 10^6, against about 20 s in
+float64). ``dtype=None`` therefore means float64 whenever JAX's 64-bit mode is
+on (call :func:`superstat.enable_x64` first), and a :class:`PrecisionWarning`
+is emitted when float32 is used with more than ``FLOAT32_MAX_N`` points.
+
+At least two chains are always run, so r_hat is defined.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+import warnings
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpyro
+from numpyro import handlers
+from numpyro.infer import HMCECS, MCMC, NUTS, SVI, Predictive, Trace_ELBO
+from numpyro.infer import log_likelihood as _log_likelihood
+from numpyro.infer.autoguide import AutoDelta, AutoMultivariateNormal
+
+from models._obs import Binned, Subsample, Weighted, make_binned
+from superstat._precision import resolve_dtype
+from superstat._validation import check_choice, check_int, check_range
+from superstat.inference._arviz import to_idata
+from superstat.inference._data import check_sample
+from superstat.inference.diagnostics import check_diagnostics, summarize
+
+__all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N"]
+
+METHODS = ("nuts", "binned", "svi", "subsample")
+FLOAT32_MAX_N = 100_000
+
+
+class PrecisionWarning(UserWarning):
+    """float32 used where the likelihood sum is too large for it."""
+
+
+class Fit(NamedTuple):
+    """Result of :func:`fit`.
+
+    ``idata``: arviz InferenceData (posterior group, chains x draws; a
+    log_likelihood group when asked for). ``summary``: name -> ParamSummary
+    (mean, sd, hdi95, r_hat, ess) for every scalar site. ``ok``: False if a
+    headline diagnostic failed; ``problems`` says which. ``info``: method,
+    dtype, runtime_s, n_data, step size, divergences, settings.
+    """
+
+    idata: object
+    summary: dict
+    ok: bool
+    problems: list
+    info: dict
+
+    def draws(self, name: str) -> np.ndarray:
+        return np.asarray(self.idata.posterior[name].values)
+
+    def table(self, names=None) -> str:
+        names = names or list(self.summary)
+        rows = [
+            f"{'param':>10} {'mean':>10} {'hdi95_lo':>10} {'hdi95_hi':>10} {'r_hat':>7} {'ess':>7}"
+        ]
+        for k in names:
+            s = self.summary[k]
+            rows.append(
+                f"{k:>10} {s.mean:10.4g} {s.hdi95[0]:10.4g} {s.hdi95[1]:10.4g} {s.r_hat:7.3f} {s.ess:7.0f}"
+            )
+        return "\n".join(rows)
+
+
+_MCMC_CACHE: dict = {}
+_CACHE_MAX = 16
+
+
+def _split_kwargs(kw: dict):
+    """Model options that fix code paths (str, int, bool, dict, None) vs traced numbers."""
+    static, dynamic = {}, {}
+    for k, v in kw.items():
+        if isinstance(v, (str, bool, int, dict, tuple, type(None))) and not isinstance(v, float):
+            static[k] = v
+        else:
+            dynamic[k] = jnp.asarray(v)
+    return static, dynamic
+
+
+def _shape_key(obs):
+    if isinstance(obs, Weighted):
+        return ("weighted",) + _shape_key(obs.data)
+    if isinstance(obs, Binned):
+        return ("binned", obs.counts.shape)
+    return ("full", obs.shape)
+
+
+def _cached_mcmc(
+    model, static, target_accept, num_warmup, num_samples, num_chains, chain_method, dt, obs
+):
+    """One compiled sampler per (model, options, data shape): a rerun on new data of
+    the same shape does not recompile (numpyro's ``jit_model_args``)."""
+    key = (
+        model,
+        repr(sorted(static.items())),
+        target_accept,
+        num_warmup,
+        num_samples,
+        num_chains,
+        chain_method,
+        dt,
+        _shape_key(obs),
+    )
+    if key not in _MCMC_CACHE:
+        if len(_MCMC_CACHE) >= _CACHE_MAX:
+            _MCMC_CACHE.pop(next(iter(_MCMC_CACHE)))
+        bound = functools.partial(model, **static) if static else model
+        _MCMC_CACHE[key] = MCMC(
+            NUTS(bound, target_accept_prob=target_accept),
+            num_warmup=num_warmup,
+            num_samples=num_samples,
+            num_chains=num_chains,
+            chain_method=chain_method,
+            progress_bar=False,
+            jit_model_args=True,
+        )
+    return _MCMC_CACHE[key]
+
+
+def _scalar_sites(samples: dict) -> dict:
+    return {k: v for k, v in samples.items() if np.ndim(v) == 2}
+
+
+def fit(
+    model,
+    data,
+    *,
+    method: str = "nuts",
+    num_chains: int = 2,
+    num_warmup: int = 500,
+    num_samples: int = 1000,
+    seed: int = 0,
+    dtype=None,
+    chain_method: str = "vectorized",
+    model_kwargs: dict | None = None,
+    log_likelihood: bool = False,
+    n_bins: int = 200,
+    subsample_size: int = 1000,
+    svi_steps: int = 3000,
+    svi_lr: float = 0.01,
+    target_accept: float = 0.8,
+    headline=None,
+    on_fail: str = "warn",
+    min_size: int = 10,
+    ess_factor: float = 1.0,
+) -> Fit:
+    """Posterior of ``model`` given ``data`` (a 1-D array of observations).
+
+    Args:
+        model: a function from :mod:`models` (first argument the data).
+        data: the observations, validated here (NaN, inf, empty, constant and
+            too-small samples raise ValueError before anything is compiled).
+        method: ``"nuts"``, ``"binned"``, ``"svi"`` or ``"subsample"``.
+        num_chains: >= 2, so r_hat is defined.
+        dtype: ``"float32"``/``"float64"``; None: float64 if x64 is on.
+        chain_method: numpyro's ``"vectorized"`` (default: one process, both
+            chains in lock-step; fastest measured on 2 cores, see
+            benchmarks/inference.md), ``"sequential"`` or ``"parallel"``.
+        log_likelihood: store pointwise log-likelihoods (for LOO/WAIC;
+            ``"nuts"`` only; memory chains x draws x N).
+        headline: sites whose diagnostics decide ``ok`` (default
+            ``model.headline``).
+        on_fail: ``"warn"`` (DiagnosticsWarning), ``"raise"`` or ``"ignore"``.
+        ess_factor: N_eff / N in (0, 1]; the log-likelihood is multiplied by it,
+            so correlated data (e.g. particles of one finite ensemble sharing its
+            fluctuations; :func:`superstat.inference.ensemble_ess_factor`) do not
+            make the posterior over-confident. ``"nuts"``/``"binned"`` only.
+
+    Example:
+        >>> import numpy as np, superstat
+        >>> from models import beck_marginal
+        >>> superstat.enable_x64()
+        >>> v = np.random.default_rng(0).standard_t(3, 5000) / np.sqrt(3)
+        >>> res = fit(beck_marginal, v, seed=1)   # doctest: +SKIP
+        >>> res.summary["n"].hdi95                # doctest: +SKIP
+    """
+    check_choice("method", method, METHODS)
+    check_int("num_chains", num_chains, 2, None)
+    check_int("num_warmup", num_warmup, 1, None)
+    check_int("num_samples", num_samples, 1, None)
+    check_int("n_bins", n_bins, 2, None)
+    check_int("subsample_size", subsample_size, 1, None)
+    check_int("svi_steps", svi_steps, 1, None)
+    check_range("target_accept", target_accept, 0.0, 1.0, lo_open=True, hi_open=True)
+    check_choice("chain_method", chain_method, ("vectorized", "sequential", "parallel"))
+    check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
+    support = getattr(model, "support", "real")
+    x = check_sample("data", data, min_size=min_size, support=support)
+    if dtype is None:
+        dtype = "float64" if jax.config.read("jax_enable_x64") else "float32"
+    dt = resolve_dtype(dtype)
+    if dt == jnp.float32 and x.size > FLOAT32_MAX_N and method in ("nuts", "subsample"):
+        warnings.warn(
+            f"float32 NUTS on {x.size} points: the summed log-likelihood loses the "
+            "precision NUTS needs and the step size collapses; call "
+            "superstat.enable_x64() and use dtype='float64'",
+            PrecisionWarning,
+            stacklevel=2,
+        )
+    if method == "binned" and support == "tail":
+        raise ValueError("method='binned' needs a model over the whole range, not a tail model")
+    if method == "subsample" and subsample_size >= x.size:
+        raise ValueError(f"subsample_size={subsample_size} must be < the data size {x.size}")
+    check_range("ess_factor", ess_factor, 0.0, 1.0, lo_open=True)
+    if ess_factor != 1.0 and method not in ("nuts", "binned"):
+        raise ValueError("ess_factor needs method='nuts' or 'binned'")
+    kw = dict(model_kwargs or {})
+    headline = tuple(headline or getattr(model, "headline", ()))
+    key = jax.random.PRNGKey(seed)
+    k_run, k_post = jax.random.split(key)
+    xj = jnp.asarray(x, dtype=dt)
+
+    t0 = time.perf_counter()
+    info = {
+        "method": method,
+        "dtype": str(dt),
+        "n_data": int(x.size),
+        "num_chains": num_chains,
+        "ess_factor": float(ess_factor),
+    }
+    if method in ("nuts", "binned"):
+        obs = make_binned(x, n_bins=n_bins, support=support, dtype=dt) if method == "binned" else xj
+        if ess_factor != 1.0:
+            obs = Weighted(obs, jnp.asarray(ess_factor, dt))
+        static, dynamic = _split_kwargs(kw)
+        mcmc = _cached_mcmc(
+            model,
+            static,
+            target_accept,
+            num_warmup,
+            num_samples,
+            num_chains,
+            chain_method,
+            str(dt),
+            obs,
+        )
+        mcmc.run(k_run, obs, extra_fields=("diverging",), **dynamic)
+        samples = mcmc.get_samples(group_by_chain=True)
+        n_div = int(np.sum(np.asarray(mcmc.get_extra_fields()["diverging"])))
+        info["step_size"] = float(np.mean(np.asarray(mcmc.last_state.adapt_state.step_size)))
+        is_mcmc = True
+    elif method == "subsample":
+        k_map, k_run = jax.random.split(k_run)
+        guide = AutoDelta(model)
+        svi = SVI(model, guide, numpyro.optim.Adam(svi_lr), Trace_ELBO())
+        sub = Subsample(xj, int(subsample_size))
+        res = svi.run(k_map, svi_steps, sub, progress_bar=False, **kw)
+        ref = guide.median(res.params)
+        kernel = HMCECS(
+            NUTS(model, target_accept_prob=target_accept),
+            num_blocks=max(1, min(100, subsample_size // 10)),
+            proxy=HMCECS.taylor_proxy(ref),
+        )
+        mcmc = MCMC(
+            kernel,
+            num_warmup=num_warmup,
+            num_samples=num_samples,
+            num_chains=num_chains,
+            chain_method="sequential" if chain_method == "vectorized" else chain_method,
+            progress_bar=False,
+        )
+        mcmc.run(k_run, sub, **kw)
+        samples = mcmc.get_samples(group_by_chain=True)
+        n_div = 0
+        is_mcmc = True
+    else:  # svi
+        guide = AutoMultivariateNormal(model)
+        svi = SVI(model, guide, numpyro.optim.Adam(svi_lr), Trace_ELBO())
+        res = svi.run(k_run, svi_steps, xj, progress_bar=False, **kw)
+        latent = guide.sample_posterior(
+            k_post, res.params, sample_shape=(num_chains * num_samples,)
+        )
+        tr = handlers.trace(handlers.seed(model, 0)).get_trace(xj, **kw)
+        dets = [k for k, s in tr.items() if s["type"] == "deterministic"]
+        extra = Predictive(model, posterior_samples=latent, return_sites=dets)(k_post, xj, **kw)
+        flat = {**latent, **extra}
+        samples = {
+            k: np.asarray(v).reshape((num_chains, num_samples) + np.shape(v)[1:])
+            for k, v in flat.items()
+        }
+        info["final_loss"] = float(res.losses[-1])
+        n_div = 0
+        is_mcmc = False
+    samples = {k: np.asarray(v) for k, v in samples.items()}
+    info["runtime_s"] = time.perf_counter() - t0
+    info["n_divergent"] = n_div
+
+    ll = None
+    if log_likelihood:
+        if method != "nuts":
+            raise ValueError("log_likelihood=True needs method='nuts' (pointwise terms)")
+        flat = {k: v.reshape((-1,) + v.shape[2:]) for k, v in samples.items()}
+        lld = _log_likelihood(model, flat, xj, **kw)  # unweighted pointwise terms
+        ll = {k: np.asarray(v).reshape((num_chains, num_samples, -1)) for k, v in lld.items()}
+    idata = to_idata(samples, log_likelihood=ll, attrs={"method": method, "dtype": str(dt)})
+    summary = summarize(_scalar_sites(samples))
+    problems = check_diagnostics(
+        summary, headline, n_divergent=n_div, mcmc=is_mcmc, on_fail=on_fail
+    )
+    return Fit(idata, summary, not problems, problems, info)

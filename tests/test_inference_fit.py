@@ -1,0 +1,73 @@
+"""fit(): the Beck test on Gaussian data, light calibration, precision, diagnostics."""
+
+import numpy as np
+import pytest
+
+from models import beck_marginal
+from superstat.inference import DiagnosticsWarning, PrecisionWarning, beck_test, fit
+
+
+def test_gaussian_data_excludes_n3():
+    """On 5000 Gaussian points the posterior of n is large (its 95% HDI lies above
+    20) and the Beck test excludes n = 3 with a decisive Bayes factor."""
+    v = np.random.default_rng(0).standard_normal(5000)
+    r = fit(beck_marginal, v, seed=1)
+    assert r.ok, r.problems
+    assert r.summary["n"].hdi95[0] > 20
+    bt = beck_test(r.draws("n"))
+    assert not bt.three_in_hdi95
+    assert bt.log10_bf_n3 < -5
+
+
+@pytest.mark.parametrize("n_true", [1.5, pytest.param(30.0, marks=pytest.mark.slow)])
+def test_light_calibration(n_true):
+    """One synthetic Student-t set per n: the truth lies within 4.4 posterior sd of
+    the posterior mean (two-sided false-alarm 1e-5 if the posterior is close to
+    normal). The coverage test over many seeds is test_calibration (slow)."""
+    rng = np.random.default_rng(int(n_true * 10))
+    v = 2.0 * rng.standard_t(n_true, 20_000)
+    r = fit(beck_marginal, v, seed=2, model_kwargs={"scale_guess": 2.0})
+    assert r.ok, r.problems
+    s = r.summary["n"]
+    assert abs(s.mean - n_true) < 4.4 * s.sd
+
+
+def test_float32_sum_is_too_coarse_for_large_n():
+    """Why large data need float64: the float32 log-likelihood of 10^6 points
+    (about -1.8e6 nat) is resolved only to its float32 spacing, 0.125 nat, and is
+    off by a few tenths of a nat (measured 0.34), the size of the energy errors
+    NUTS accepts or rejects on; the float64 one is exact to < 1e-6 nat
+    (reference: math.fsum)."""
+    import math
+
+    import jax.numpy as jnp
+    import numpyro.distributions as dist
+
+    v = np.random.default_rng(0).standard_t(3, 1_000_000)
+    exact = math.fsum(np.asarray(dist.StudentT(3.0).log_prob(jnp.asarray(v, jnp.float64))))
+    lp32 = float(jnp.sum(dist.StudentT(jnp.float32(3.0)).log_prob(jnp.asarray(v, jnp.float32))))
+    lp64 = float(jnp.sum(dist.StudentT(3.0).log_prob(jnp.asarray(v, jnp.float64))))
+    assert abs(np.spacing(np.float32(lp32))) >= 0.1
+    assert abs(lp32 - exact) > 0.05
+    assert abs(lp64 - exact) < 1e-6
+
+
+@pytest.mark.slow
+def test_float32_large_data_warns(monkeypatch):
+    import sys
+
+    fit_mod = sys.modules["superstat.inference.fit"]
+    monkeypatch.setattr(fit_mod, "FLOAT32_MAX_N", 100)
+    v = np.random.default_rng(0).standard_t(3, 200).astype(np.float32)
+    with pytest.warns(PrecisionWarning, match="float64"):
+        r = fit(beck_marginal, v, dtype="float32", num_warmup=50, num_samples=50, on_fail="ignore")
+    assert r.info["dtype"] == "float32"
+
+
+def test_failed_diagnostics_are_loud():
+    """Too few draws: ESS < 400, a DiagnosticsWarning, ok False."""
+    v = np.random.default_rng(0).standard_t(3, 200)
+    with pytest.warns(DiagnosticsWarning, match="DIAGNOSTICS FAILED"):
+        r = fit(beck_marginal, v, num_warmup=50, num_samples=50)
+    assert not r.ok
+    assert any("ESS(n)" in p for p in r.problems)
