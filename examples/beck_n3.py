@@ -14,20 +14,25 @@ The main job of the project. It
 2. infers Beck's n from the scaled velocities c = v/v0(t) with the Student-t
    marginal, Eq. (12) (``models.beck_marginal``);
 3. infers the tail exponent sigma from the speeds above a threshold
-   (``models.power_law_tail``, fraction rule q = 0.05; the threshold's
+   (``models.power_law_tail``, fraction rule q = 0.01; the threshold's
    influence is printed), P(c) ~ c^(-2 sigma), Eq. (4), (14);
 4. infers n from beta = 1/S, the per-particle inverse conditional variance
    (chi-square, Eq. (10), ``models.chi2_beta``);
 5. runs the Beck test (n, 2 sigma - 1 from Eq. (18), their difference, 95% HDI,
    Savage-Dickey Bayes factor for n = 3), prints a table and saves figures.
 
-The default scene (r = 0.5, 8 ensembles of 10^4 particles, t = 40; see
-benchmarks/inference.md for the measurements): from t ~ 40 the collision
-engine's velocity law and beta moments are within Monte Carlo error of
-Eq. (2) and chi-square(3) at the 10^4-10^5-point level, and the run fits in
-the 3-minute budget on 2 cores. With 8 x 10^4 points the posteriors resolve
-n to ~1.5%, and at that resolution the measured posteriors sit within a few
-per cent of 3, sometimes just outside the 95% HDI.
+The default scene: r = 0.5, 16 independent ensembles of 5000 particles,
+exact continuous-time scheme, one snapshot at t = 80, each ensemble rescaled
+by its own median before pooling. Why these (measured, see
+benchmarks/inference.md): the batch scheme at f = 0.02 has its own stationary
+law, whose tail gives n = 2 sigma - 1 = 3.024 (theory,
+``superstat.theory.batch_velocity_tail_exponent``), and the pooled fits
+showed n from beta = 1/S at 3.04-3.10 with it; at t = 40 the shape is not yet
+converged at the 1% level these 8 x 10^4 points resolve (n from beta 3.06-3.10);
+and the sample temperature of a finite ensemble fluctuates by ~N^(-1/3), so raw
+pooling mixes scales and biases n low (2.54-2.91 at N = 2500). With the
+exact scheme at t = 80 and median rescaling the quick estimates were
+n = 2.99-3.02 (velocities) and 2.98-3.03 (beta) over four runs.
 
 Run: ``python examples/beck_n3.py [--json out.json] [--outdir DIR]``.
 """
@@ -46,13 +51,18 @@ import numpy as np
 def _parse(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--r", type=float, default=0.5, help="restitution coefficient")
-    p.add_argument("--particles", type=int, default=10000, help="particles per ensemble")
-    p.add_argument("--ensembles", type=int, default=8, help="independent ensembles")
-    p.add_argument("--t", type=float, default=40.0, help="time (collisions per particle)")
+    p.add_argument("--particles", type=int, default=5000, help="particles per ensemble")
+    p.add_argument("--ensembles", type=int, default=16, help="independent ensembles")
+    p.add_argument("--t", type=float, default=80.0, help="time (collisions per particle)")
+    p.add_argument("--method", default="exact", choices=["exact", "batch"],
+                   help="collision scheme (exact continuous time, or the batch scheme)")
+    p.add_argument("--fraction", type=float, default=None, help="batch scheme: fraction per step")
+    p.add_argument("--rescale", default="median", choices=["median", "none"],
+                   help="per-ensemble scale before pooling (see superstat.inference.independent_snapshots)")
     p.add_argument("--samples", type=int, default=1000, help="posterior draws per chain")
     p.add_argument("--warmup", type=int, default=500, help="warm-up iterations per chain")
     p.add_argument("--chains", type=int, default=2)
-    p.add_argument("--tail-q", type=float, default=0.05, help="tail fraction for sigma")
+    p.add_argument("--tail-q", type=float, default=0.01, help="tail fraction for sigma (the threshold scan shows sigma reaching its plateau by q <= 0.01)")
     p.add_argument("--prior", default="gamma", choices=["gamma", "pc"], help="prior for n")
     p.add_argument(
         "--ess",
@@ -99,10 +109,13 @@ def main(argv=None) -> dict:
         n_particles=args.particles,
         times=[args.t],
         n_ensembles=args.ensembles,
+        method=args.method,
+        fraction=args.fraction,
         observe=("velocities", "S"),
     )
-    c = independent_snapshots(np.asarray(run.velocities))
-    beta = independent_snapshots(1.0 / np.asarray(run.S))
+    rescale = None if args.rescale == "none" else args.rescale
+    c = independent_snapshots(np.asarray(run.velocities), rescale=rescale)
+    beta = independent_snapshots(1.0 / np.asarray(run.S), rescale=rescale)
     t_sim = time.perf_counter() - t0
     k_v = k_b = 1.0
     if args.ess == "auto" and args.ensembles >= 3:
@@ -188,6 +201,9 @@ def main(argv=None) -> dict:
         "settings": {
             "n_particles": args.particles,
             "n_ensembles": args.ensembles,
+            "method": run.method,
+            "fraction": run.fraction if run.method == "batch" else None,
+            "rescale": args.rescale,
             "snapshots": "one per ensemble (last time)",
             "n_velocities": int(c.size),
             "num_samples": args.samples,

@@ -35,6 +35,8 @@ def test_beck_n3_tiny(tmp_path):
             "200",
             "--warmup",
             "200",
+            "--tail-q",
+            "0.05",
             "--outdir",
             str(tmp_path / "figs"),
         ],

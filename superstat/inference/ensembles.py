@@ -33,12 +33,32 @@ import numpy as np
 __all__ = ["independent_snapshots", "ensemble_ess_factor", "quick_n_student_t", "quick_n_chi2"]
 
 
-def independent_snapshots(values, *, time_index: int = -1) -> np.ndarray:
-    """Pool ``values[e, time_index, :]`` over ensembles e (shape (E, n_times, N))."""
+def independent_snapshots(values, *, time_index: int = -1, rescale: str | None = None) -> np.ndarray:
+    """Pool ``values[e, time_index, :]`` over ensembles e (shape (E, n_times, N)).
+
+    ``rescale="median"`` divides each ensemble by its own median of ``|x|``
+    (then multiplies all by the pooled median, keeping the units) before
+    pooling. Use it for scale-family models (Student-t with a free scale,
+    chi-square with a free mean): a finite gas with a ``c^-4`` tail has a
+    sample temperature that fluctuates from ensemble to ensemble by about
+    ``N^(-1/3)`` (the sum of ``c^2`` is in the domain of a stable law of index
+    3/2), so pooling raw scaled values mixes several scales, which fattens the
+    pooled tail and biases n low (measured: n from beta = 1/S at N = 2500,
+    32 ensembles, t = 40 gave 2.54-2.91 pooled raw, see benchmarks/inference.md).
+    The median is insensitive to the tail particles that make T fluctuate.
+    """
     a = np.asarray(values)
     if a.ndim != 3:
         raise ValueError(f"values must have shape (ensembles, times, particles), got {a.shape}")
-    return a[:, time_index, :].ravel()
+    if rescale not in (None, "median"):
+        raise ValueError(f"rescale must be None or 'median', got {rescale!r}")
+    x = a[:, time_index, :]
+    if rescale == "median":
+        med = np.median(np.abs(x), axis=1, keepdims=True)
+        if not np.all(med > 0):
+            raise ValueError("an ensemble has median |x| = 0: cannot rescale it")
+        x = x / med * np.median(np.abs(x))
+    return x.ravel()
 
 
 @functools.lru_cache(maxsize=1)
