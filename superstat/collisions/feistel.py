@@ -13,6 +13,13 @@ needed; otherwise each walk is needed with probability ``< 1/2``.
 Eight rounds: with four, the pairs formed by neighbouring positions are
 measurably non-uniform for small ``N`` (chi-square p ~ 1e-47 at N = 12 over
 6000 keys); with eight no bias was detected (tests/test_collisions_feistel.py).
+The round function has two 32-bit multiplies and returns the high bits of the
+second product; it replaced a three-multiply murmur3 finaliser (a third less
+time for the network; both pass pair chi-square tests at N = 12 over three
+seeds and at N = 40). A one-multiply round
+failed the N = 12 pair test (p ~ 1e-15). Known limit: for N = 6 (a 3-bit
+domain with a 1-bit half) the pairs are measurably non-uniform (p ~ 1e-12 over
+6000 keys) with either round function.
 
 The network splits ``x`` into a high part (``b - b//2`` bits) and a low part
 (``b//2`` bits) and alternates ``hi ^= F(lo)`` and ``lo ^= F(hi)``; each round
@@ -43,14 +50,12 @@ def n_bits(n: int) -> int:
 
 
 def _round_fn(x, k):
-    # murmur3-style finaliser of (x + key); uint32 arithmetic wraps.
-    h = x * jnp.uint32(0x9E3779B1) + k
-    h = h ^ (h >> 16)
-    h = h * jnp.uint32(0x85EBCA6B)
-    h = h ^ (h >> 13)
-    h = h * jnp.uint32(0xC2B2AE35)
-    h = h ^ (h >> 16)
-    return h
+    # Two multiplies: h = (x + k) C1, h ^= h >> 15, h *= C2; the high 15 bits
+    # (the best-mixed ones of a product) are returned (half-widths are <= 15
+    # bits since N <= 2^30). uint32 arithmetic wraps.
+    h = (x + k) * jnp.uint32(0x9E3779B1)
+    h = h ^ (h >> 15)
+    return (h * jnp.uint32(0x85EBCA6B)) >> 17
 
 
 def _permute(x, keys, bits):
@@ -77,14 +82,17 @@ def feistel_indices(key, n: int, size: int):
     bits = n_bits(n)
     keys = jax.random.bits(key, (N_ROUNDS,), jnp.uint32)
     x = _permute(jnp.arange(size, dtype=jnp.uint32), keys, bits)
-    if n != (1 << bits):
-        nn = jnp.uint32(n)
+    nn = jnp.uint32(n)
 
-        def cond(y):
-            return jnp.any(y >= nn)
+    def cond(y):
+        return jnp.any(y >= nn)
 
-        def body(y):
-            return jnp.where(y >= nn, _permute(y, keys, bits), y)
+    def body(y):
+        return jnp.where(y >= nn, _permute(y, keys, bits), y)
 
-        x = lax.while_loop(cond, body, x)
-    return x.astype(jnp.int32)
+    # The loop also runs (for zero iterations) when n is a power of two: its
+    # result is a materialised array, which XLA cannot fuse into the gathers
+    # that consume it. Without it XLA-CPU recomputed the whole network inside
+    # every consumer (once per gathered element and per use), which made the
+    # batch step about 4x slower (benchmarks/collisions.md).
+    return lax.while_loop(cond, body, x).astype(jnp.int32)

@@ -103,19 +103,27 @@ def init(key, scene, cfg) -> State:
 
 
 def fluid_moments(state, scene, cfg):
-    """``(u, T)``: mass-weighted mean velocity and ``(1/N) sum m c^2`` of the fluid."""
+    """``(u, T)``: mass-weighted mean velocity and ``(1/N) sum m (c - u)^2`` of the fluid.
+
+    One pass over the particles (sums of ``m``, ``m c``, ``m c^2``) with
+    ``T = (sum m c^2 - u sum m c) / N``; the subtraction loses nothing that
+    matters because ``u`` is zero to round-off after every renormalisation
+    (collisions conserve the fluid's momentum) and ``|u| << sqrt(T)`` at
+    initialisation.
+    """
     dtype = state.x.dtype
     n = cfg.n_particles
     c = state.x[:n, 0]
-    m = masses(scene, cfg, dtype)
-    m = m[:n] if m.ndim else m
-    mc = m * c
     if cfg.kind == "mixture":
-        u = jnp.sum(mc) / jnp.sum(m)
-    else:
-        u = jnp.mean(c)
-    cc = c - u
-    t = jnp.sum(m * cc * cc) / n
+        m = masses(scene, cfg, dtype)
+        mc = m * c
+        s1 = jnp.sum(mc)
+        u = s1 / jnp.sum(m)
+        t = (jnp.sum(mc * c) - u * s1) / n
+    else:  # unit fluid masses (pure gas, fluid of the impurity scene)
+        s1 = jnp.sum(c)
+        u = s1 / n
+        t = (jnp.sum(c * c) - u * s1) / n
     return u, t
 
 
@@ -126,13 +134,19 @@ def renormalise(state, scene, cfg) -> State:
     projected out: after this call the fluid's total momentum is zero (to
     round-off). ``c -> (c - u) / sqrt(T)``, ``S -> S / T``,
     ``log_v0 -> log_v0 + log(T) / 2``. Impurities are shifted and rescaled with
-    the fluid (same frame, same units).
+    the fluid (same frame, same units). The table is rewritten in one
+    contiguous pass, ``x * [s, s^2] - [u s, 0]`` per row (a strided rebuild
+    of the columns cost 2.5x more at N = 2^20).
     """
     u, t = fluid_moments(state, scene, cfg)
     s = jax.lax.rsqrt(t)
-    c = (state.x[:, 0] - u) * s
+    dtype = state.x.dtype
+    zero = jnp.zeros((), dtype)
     if cfg.track_S:
-        x = jnp.stack([c, state.x[:, 1] * (s * s)], axis=1)
+        scale = jnp.stack([s, s * s]).astype(dtype)
+        shift = jnp.stack([u * s, zero]).astype(dtype)
     else:
-        x = c[:, None]
+        scale = jnp.reshape(s, (1,)).astype(dtype)
+        shift = jnp.reshape(u * s, (1,)).astype(dtype)
+    x = state.x * scale - shift
     return state._replace(x=x, log_v0=state.log_v0 + 0.5 * jnp.log(t))
