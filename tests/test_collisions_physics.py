@@ -113,10 +113,14 @@ def test_pure_gas_cooling_rate(method):
             expected = (1 - cfg.n_pairs * (1 - r * r) / (n - 1)) ** events
         z = _z(np.exp(run.log_temperature[:, it]), expected)
         assert abs(z) < _bound(m), (t, z)
-    # and the rate (1 - r^2)/2 itself, from the exact scheme's mean:
+    # and the rate (1 - r^2)/2 itself, from the exact scheme's mean, in units of
+    # its standard error (delta method: se(lam) = se(mean T) / (mean T t))
     if method == "exact":
-        lam = -np.log(np.exp(run.log_temperature[:, -1]).mean()) / run.times[-1]
-        assert lam == pytest.approx((1 - r * r) / 2 * n / (n - 1), rel=0.02)
+        temp = np.exp(run.log_temperature[:, -1])
+        lam = -np.log(temp.mean()) / run.times[-1]
+        se = temp.std(ddof=1) / np.sqrt(m) / (temp.mean() * run.times[-1])
+        rate = (1 - r * r) / 2 * n / (n - 1)
+        assert abs(lam - rate) < _bound(m) * se, (lam, rate, se)
 
 
 def _mixture_matrix(m1, m2, p, r11, r22, r12):
