@@ -109,7 +109,7 @@ def main(argv=None):
         try:
             import powerlaw
 
-            if N <= 100_000:
+            if N <= 10_000:  # its xmin search over every distinct value: 27 s at 10^4, superlinear
                 t0 = time.perf_counter()
                 f = powerlaw.Fit(np.abs(v), verbose=False)
                 peers.append(

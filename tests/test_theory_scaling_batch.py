@@ -106,3 +106,21 @@ def test_batch_stationary_cf_small_f_close_to_eq2():
     d1 = float(batch_stationary_cf(0.0, 0.2, 0.5, steps=1500)[1]["sup_dist_scaling"])
     d2 = float(batch_stationary_cf(0.0, 0.1, 0.5, steps=3000)[1]["sup_dist_scaling"])
     assert 1.6 < d1 / d2 < 2.4
+
+
+def test_batch_cf_small_f_is_stable():
+    """f -> 0 (f = 0.002, 10^4 steps): the iteration stays finite and bounded.
+
+    Before the grid-end guard in batch_cf_step the excess overflowed at the
+    last grid points for f <= 0.005 with 2001 points. The result must also be
+    continuous in f: at equal t the cf differs from f = 0.004 by O(f).
+    """
+    import numpy as np
+
+    from superstat.theory import batch_stationary_cf
+
+    k = np.array([0.5, 1.0, 2.0])
+    g1, i1 = batch_stationary_cf(k, 0.002, 0.5, steps=10_000, init="gaussian")
+    g2, _ = batch_stationary_cf(k, 0.004, 0.5, steps=5_000, init="gaussian")
+    assert np.all(np.isfinite(np.asarray(g1))) and float(i1["sup_change"]) < 1e-3
+    assert np.max(np.abs(np.asarray(g1) - np.asarray(g2))) < 5e-3

@@ -197,7 +197,13 @@ def batch_cf_step(E, k_max, f, r):
         E, h, p * k / lam
     ) * _from_excess(E, h, q * k / lam)
     ks = jnp.where(k > 0, k, 1.0)
-    return jnp.where(k > 0, (Gn - jnp.exp(-0.5 * k * k)) / (ks * ks), 0.0)
+    # Points whose pre-image k/lambda falls within two cells of the grid end are
+    # set to 0: there the cubic stencil runs off the grid, and for small f
+    # (shift k_max (1/lambda - 1) > h) the clipped stencil amplified E at the
+    # last points until it overflowed (measured: f = 0.005, 2001 points, 1e70
+    # after 400 steps). G is below 1e-15 there for k_max = 40, so nothing is lost.
+    inside = (k > 0) & (k / lam < k_max - 2.0 * h)
+    return jnp.where(inside, (Gn - jnp.exp(-0.5 * k * k)) / (ks * ks), 0.0)
 
 
 def batch_stationary_cf(k, f, r, *, steps=None, k_max=40.0, num=2001, init="scaling"):
