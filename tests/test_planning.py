@@ -109,7 +109,7 @@ def test_prediction_matches_simulation_batch_scheme():
     assert np.all(np.abs(d - pred) < Z * se), (d, pred, se)
 
 
-def _fake_throughput(method, fraction, n):
+def _fake_throughput(method, fraction, n, e):
     # a deterministic cost model: batch cheaper per collision at large f
     per = 1e-7 if method == "exact" else 2e-8 / min(1.0, 10 * fraction) ** 0.5
     return Throughput(per, 0.5)
@@ -125,10 +125,11 @@ def test_propose_cheapest_meets_target():
         for t in grid["t"]:
             for n in grid["n_particles"]:
                 for e in grid["n_ensembles"]:
-                    acc = expected_accuracy(0.5, n_particles=n, n_ensembles=e, t=t, method=method, fraction=f)
+                    acc = expected_accuracy(0.5, n_particles=n, n_ensembles=e, t=t, method=method, fraction=f,
+                                            z=3.0)
                     if acc.cf_distance <= 5e-3:
-                        thr = _fake_throughput(method, f, n)
-                        best = min(best, thr.seconds_per_collision * n * e * t / 2 + thr.compile_seconds)
+                        thr = _fake_throughput(method, f, n, e)
+                        best = min(best, thr.seconds_per_collision * n * e * t / 2 + thr.fixed_seconds)
     assert p.seconds == pytest.approx(best)
 
 

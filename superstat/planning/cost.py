@@ -1,11 +1,11 @@
 """What a setting costs: wall time of the collision Monte Carlo, measured here.
 
 The throughput of :func:`superstat.collisions.simulate` depends on the
-machine, the scheme, ``N`` and ``f`` (per-step overhead matters at small
-``f N``), so it is measured, not assumed: :func:`measure_throughput` times a
-short run after compilation and returns seconds per pair collision; a run of
-``E`` ensembles of ``N`` particles to time ``t`` costs about
-``E N t / 2`` pair collisions plus one compilation.
+machine, the scheme, ``N``, ``E`` and ``f`` (per-step overhead matters at
+small ``f N``), so it is measured, not assumed: :func:`measure_throughput`
+compiles the setting once, then times two runs of different length and fits
+``wall = fixed + per_collision * collisions``; a run of ``E`` ensembles of
+``N`` particles to time ``t`` has ``E N t / 2`` pair collisions.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ import time
 from typing import NamedTuple
 
 import jax
-import numpy as np
 
 from superstat._validation import check_choice, check_int, check_positive
 
@@ -23,50 +22,66 @@ __all__ = ["Throughput", "measure_throughput", "predicted_seconds"]
 
 
 class Throughput(NamedTuple):
-    """Measured cost of one setting.
+    """Measured cost of one setting (wall seconds).
 
-    seconds_per_collision: wall seconds per pair collision, after compilation.
-    compile_seconds: time of the first (compiling) call minus a run's time.
+    seconds_per_collision: marginal cost of one pair collision.
+    fixed_seconds: cost of a run that does no collisions (initial draw,
+        observation, transfer), after compilation.
+    compile_seconds: the first call's extra time.
     """
 
     seconds_per_collision: float
-    compile_seconds: float
+    fixed_seconds: float = 0.0
+    compile_seconds: float = 0.0
 
 
 @functools.lru_cache(maxsize=128)
-def _measure(r, n_particles, method, fraction, dtype, t_probe):
+def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe):
     from superstat.collisions import simulate
     from superstat.scenes import PureGas
 
     scene = PureGas(r=r)
-    kw = dict(n_particles=n_particles, times=[t_probe], method=method, dtype=dtype, observe=("velocities",))
+    kw = dict(n_particles=n_particles, n_ensembles=n_ensembles, method=method, dtype=dtype,
+              observe=("velocities",))
     if method == "batch":
         kw["fraction"] = fraction
-    key = jax.random.key(0)
-    t0 = time.perf_counter()
-    simulate(key, scene, **kw)
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    simulate(jax.random.key(1), scene, **kw)
-    run = time.perf_counter() - t0
-    collisions = n_particles * t_probe / 2.0
-    return Throughput(run / collisions, max(first - run, 0.0))
+
+    def wall(t, seed):
+        t0 = time.perf_counter()
+        simulate(jax.random.key(seed), scene, times=[t], **kw)
+        return time.perf_counter() - t0
+
+    first = wall(t_probe, 0)
+    short, long_ = t_probe / 4.0, t_probe
+    w_short = min(wall(short, 1), wall(short, 2))
+    w_long = min(wall(long_, 3), wall(long_, 4))
+    coll = lambda t: n_ensembles * n_particles * t / 2.0  # noqa: E731
+    per = max((w_long - w_short) / (coll(long_) - coll(short)), 0.0)
+    fixed = max(w_short - per * coll(short), 0.0)
+    return Throughput(per, fixed, max(first - w_long, 0.0))
 
 
-def measure_throughput(r, *, n_particles, method="batch", fraction=0.02, dtype="float64", t_probe=None):
-    """Seconds per pair collision of a pure-gas run with these settings, measured now.
+def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fraction=0.02, dtype="float64",
+                       t_probe=None) -> Throughput:
+    """Cost of a pure-gas run with these settings, measured now (cached per setting).
 
-    ``t_probe`` (time of the probe run, collisions per particle) defaults to a
-    value giving about 2e6 collisions. Results are cached per setting.
+    ``t_probe`` (the longer probe's time, collisions per particle) defaults
+    to a value giving about 4e6 collisions (between t = 2 and t = 200).
     """
     check_int("n_particles", n_particles, 2)
+    check_int("n_ensembles", n_ensembles, 1)
     check_choice("method", method, ("batch", "exact"))
     if t_probe is None:
-        t_probe = float(np.clip(4e6 / n_particles, 2.0, 200.0))
+        t_probe = min(200.0, max(2.0, 8e6 / (n_particles * n_ensembles)))
     check_positive("t_probe", t_probe)
-    return _measure(float(r), int(n_particles), method, float(fraction), str(dtype), float(t_probe))
+    return _measure(float(r), int(n_particles), int(n_ensembles), method, float(fraction), str(dtype),
+                    float(t_probe))
 
 
-def predicted_seconds(throughput: Throughput, *, n_particles, n_ensembles, t) -> float:
-    """Expected wall time of a run: ``E N t / 2`` collisions at the measured rate, plus compilation."""
-    return throughput.seconds_per_collision * n_ensembles * n_particles * t / 2.0 + throughput.compile_seconds
+def predicted_seconds(throughput: Throughput, *, n_particles, n_ensembles, t, include_compile=False) -> float:
+    """Expected wall time of a run: fixed cost plus ``E N t / 2`` collisions at the measured rate.
+
+    Compilation (once per setting and process) is added only if ``include_compile``.
+    """
+    sec = throughput.fixed_seconds + throughput.seconds_per_collision * n_ensembles * n_particles * t / 2.0
+    return sec + (throughput.compile_seconds if include_compile else 0.0)

@@ -58,8 +58,8 @@ class ExpectedAccuracy(NamedTuple):
     bias: (n_k,) mean-field deviation ``d_k`` of the median-scaled ecf from
         Eq. (2) at the run's final time (finite time and time step).
     noise: (n_k,) standard error of the measured ``d_k`` from ``N E`` particles.
-    cf_distance: ``max_k (|bias_k| + z noise_k)``, the bound met with about 95%
-        probability for ``z = 2`` (one-sided per k).
+    cf_distance: ``max_k (|bias_k| + z noise_k)``; with the default ``z = 3``
+        each measured ``|d_k|`` stays below it with probability above 99.8%.
     sigma_bias: bias of the stationary tail exponent ``sigma`` of the scheme
         (0 for the exact scheme).
     ks: the ``k`` (in units of the median |c|) the deviations refer to.
@@ -210,7 +210,7 @@ def sigma_bias(r, *, method="batch", fraction=0.02) -> float:
 
 
 def expected_accuracy(
-    r, *, n_particles, n_ensembles=1, t, method="batch", fraction=0.02, ks=DEFAULT_KS, z=2.0
+    r, *, n_particles, n_ensembles=1, t, method="batch", fraction=0.02, ks=DEFAULT_KS, z=3.0
 ) -> ExpectedAccuracy:
     """Expected accuracy of a pure-gas run with these settings (one snapshot at ``t``).
 
@@ -233,7 +233,7 @@ def expected_accuracy(
     )
 
 
-def run_expected_accuracy(run, *, ks=DEFAULT_KS, z=2.0) -> ExpectedAccuracy:
+def run_expected_accuracy(run, *, ks=DEFAULT_KS, z=3.0) -> ExpectedAccuracy:
     """The accuracy a finished pure-gas :class:`~superstat.collisions.GasRun` should have.
 
     Reads the run's own settings (scheme, fraction, N, ensembles, final time)

@@ -10,8 +10,9 @@ bias at that time and step, plus twice the standard error of ``N E``
 particles) meets the target, and returns the one with the smallest *measured*
 cost (:mod:`superstat.planning.cost`).
 
-Accuracy model, stated: ``max_k (|bias_k| + 2 se_k) <= target`` (so the
-measured distance is below the target with probability about 95% per k),
+Accuracy model, stated: ``max_k (|bias_k| + z se_k) <= target`` with
+``z = 3`` by default (so each measured ``|d_k|`` exceeds the target with
+probability below 0.14%, and the maximum over the three k below 0.4%),
 where bias is the N = infinity law at time t and se the sampling error; the
 O(1/N) finite-N bias is not in the model (it is measured in the tests to be
 below the noise for N >= 2^10).
@@ -48,7 +49,7 @@ class Settings(NamedTuple):
 
 
 class Proposal(NamedTuple):
-    """A proposed setting, its expected accuracy and expected wall time (seconds)."""
+    """A proposed setting, its expected accuracy and expected wall time (seconds, after compilation)."""
 
     settings: Settings
     expected: ExpectedAccuracy
@@ -70,7 +71,7 @@ def propose_settings(
     sigma_bias_target=None,
     grid=None,
     dtype="float64",
-    z=2.0,
+    z=3.0,
     throughput=None,
 ) -> Proposal:
     """The cheapest grid setting whose expected accuracy meets the target(s).
@@ -81,7 +82,8 @@ def propose_settings(
       sigma_bias_target: bound on ``|sigma_scheme - 2|``, the scheme's tail bias.
       grid: dict with keys ``schemes`` ((method, fraction) pairs), ``n_particles``,
         ``n_ensembles``, ``t``; default :data:`DEFAULT_GRID`.
-      throughput: optional callable ``(method, fraction, n_particles) -> Throughput``
+      z: the number of standard errors of margin (see the module docstring).
+      throughput: optional callable ``(method, fraction, n_particles, n_ensembles) -> Throughput``
         (default: :func:`superstat.planning.cost.measure_throughput`, which runs
         short probes on this machine).
 
@@ -102,8 +104,9 @@ def propose_settings(
     g = dict(DEFAULT_GRID, **(grid or {}))
     if throughput is None:
 
-        def throughput(method, fraction, n):
-            return measure_throughput(r, n_particles=n, method=method, fraction=fraction, dtype=dtype)
+        def throughput(method, fraction, n, e):
+            return measure_throughput(r, n_particles=n, n_ensembles=e, method=method, fraction=fraction,
+                                      dtype=dtype)
 
     feasible = []
     for (method, f), t in itertools.product(g["schemes"], g["t"]):
@@ -125,11 +128,11 @@ def propose_settings(
     best = None
     seen = set()
     for s, acc in feasible:
-        sig = (s.method, s.fraction, s.n_particles)
+        sig = (s.method, s.fraction, s.n_particles, s.n_ensembles)
         if len(seen) >= 8 and sig not in seen:
             continue
         seen.add(sig)
-        thr = throughput(s.method, s.fraction, s.n_particles)
+        thr = throughput(s.method, s.fraction, s.n_particles, s.n_ensembles)
         sec = predicted_seconds(thr, n_particles=s.n_particles, n_ensembles=s.n_ensembles, t=s.t)
         if best is None or sec < best.seconds:
             best = Proposal(s, acc, sec)
