@@ -161,3 +161,24 @@ def test_run_reports_expected_accuracy():
                    n_particles=64, times=[0.5], observe=("velocities",))
     with pytest.raises(ValueError, match="needs a PureGas run"):
         run_expected_accuracy(mix)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("r,target", [(0.5, dict(cf_target=6e-3)), (0.0, dict(cf_target=6e-3)),
+                                      (0.9, dict(cf_target=1e-2, sigma_bias_target=0.02))])
+def test_proposal_meets_its_target_when_run(r, target):
+    """On three scenes the proposed settings, run, meet the target.
+
+    The margin is 3 standard errors per k, so a correct model fails a case
+    with probability below 0.4%; the seed is fixed.
+    """
+    from superstat.collisions import simulate
+    from superstat.scenes import PureGas
+
+    p = propose_settings(r, **target)
+    kw = p.settings.simulate_kwargs()
+    run = simulate(jax.random.key(6), PureGas(r=r), observe=("velocities",), **kw)
+    _, _, dist = cf_deviation(run.velocities[:, -1, :])
+    assert dist <= target["cf_target"]
+    if "sigma_bias_target" in target:
+        assert abs(p.expected.sigma_bias) <= target["sigma_bias_target"]
