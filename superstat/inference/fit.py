@@ -89,8 +89,6 @@ class Fit(NamedTuple):
         return "\n".join(rows)
 
 
-_MCMC_CACHE: dict = {}
-_CACHE_MAX = 16
 
 
 def _split_kwargs(kw: dict):
@@ -115,33 +113,22 @@ def _shape_key(obs):
 def _cached_mcmc(
     model, static, target_accept, num_warmup, num_samples, num_chains, chain_method, dt, obs
 ):
-    """One compiled sampler per (model, options, data shape): a rerun on new data of
-    the same shape does not recompile (numpyro's ``jit_model_args``)."""
-    key = (
-        model,
-        repr(sorted(static.items())),
-        target_accept,
-        num_warmup,
-        num_samples,
-        num_chains,
-        chain_method,
-        dt,
-        _shape_key(obs),
+    """A fresh NUTS sampler for (model, options).
+
+    A fresh object per fit: reusing one across fits of different data was
+    measured to save no compilation here, and sharing a sampler's state between
+    fits is a risk (a calibration test failed only when run after others that
+    shared its sampler).
+    """
+    bound = functools.partial(model, **static) if static else model
+    return MCMC(
+        NUTS(bound, target_accept_prob=target_accept),
+        num_warmup=num_warmup,
+        num_samples=num_samples,
+        num_chains=num_chains,
+        chain_method=chain_method,
+        progress_bar=False,
     )
-    if key not in _MCMC_CACHE:
-        if len(_MCMC_CACHE) >= _CACHE_MAX:
-            _MCMC_CACHE.pop(next(iter(_MCMC_CACHE)))
-        bound = functools.partial(model, **static) if static else model
-        _MCMC_CACHE[key] = MCMC(
-            NUTS(bound, target_accept_prob=target_accept),
-            num_warmup=num_warmup,
-            num_samples=num_samples,
-            num_chains=num_chains,
-            chain_method=chain_method,
-            progress_bar=False,
-            jit_model_args=True,
-        )
-    return _MCMC_CACHE[key]
 
 
 def _scalar_sites(samples: dict) -> dict:
