@@ -25,7 +25,7 @@ engine; temperatures are in units of the initial temperature, velocities of
 the gas are scaled by ``v0(t) = sqrt(T(t)/T0)``.
 """
 
-from superstat import collisions, inference, langevin, planning, scenes, theory
+from superstat import collisions, langevin, planning, scenes, theory
 from superstat._precision import enable_x64, resolve_dtype
 from superstat.collisions import GasRun, simulate
 from superstat.langevin import (
@@ -86,3 +86,13 @@ __all__ = [
     "run_expected_accuracy",
     "propose_settings",
 ]
+
+
+def __getattr__(name):
+    # numpyro and arviz are imported only when inference is first used, so a
+    # user who only simulates does not pay for them at import time.
+    if name == "inference":
+        import importlib
+
+        return importlib.import_module("superstat.inference")
+    raise AttributeError(f"module 'superstat' has no attribute {name!r}")
