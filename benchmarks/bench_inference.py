@@ -13,7 +13,8 @@ that powerlaw by default searches xmin over every distinct value, a cost
 that grows faster than N, so it is run on at most 10^5 points) against
 ``superstat.inference.tail_data`` + the conjugate Pareto posterior (O(N log N)).
 
-Run (writes benchmarks/inference.md):
+Run (rewrites the block between ``<!-- BEGIN bench_inference -->`` and
+``<!-- END bench_inference -->`` in benchmarks/inference.md):
 
     python benchmarks/bench_inference.py            # 10^4, 10^5, 10^6
     python benchmarks/bench_inference.py --quick    # 10^3, 10^4
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 
 import numpy as np
@@ -53,7 +55,7 @@ def _time_method(method, v, seed):
         samples *= 2
 
 
-START, END = "<!-- bench_inference:start -->", "<!-- bench_inference:end -->"
+START, END = "<!-- BEGIN bench_inference -->", "<!-- END bench_inference -->"
 
 
 def _write_section(path, body):
@@ -84,6 +86,7 @@ def main(argv=None):
     from superstat.inference import pareto_conjugate, tail_data
 
     sizes = args.sizes or ([1000, 10_000] if args.quick else [10_000, 100_000, 1_000_000])
+    load_before = os.getloadavg()
     rows, peers = [], []
     for N in sizes:
         rng = np.random.default_rng(N)
@@ -125,10 +128,14 @@ def main(argv=None):
                 (N, "powerlaw (not installed: pip install powerlaw)", float("nan"), float("nan"))
             )
         print(peers[-3:], flush=True)
+    load_after = os.getloadavg()
+    cmd = " ".join(["python benchmarks/bench_inference.py", *(argv if argv is not None else sys.argv[1:])])
     lines = [
-        f"Command: `python benchmarks/bench_inference.py{' --quick' if args.quick else ''}`. "
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}. "
-        "Data: Student-t, n = 3, unit variance. Wall time includes compilation; "
+        f"Command: `{cmd}`. "
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+        f"load average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after (cores "
+        "shared with other jobs unless both are below 1). "
+        "Data: Student-t, n = 3, unit variance (seed = N). Wall time includes compilation; "
         "2 chains, 500 warm-up, draws doubled until ESS(n) >= 400.",
         "",
         "| N | method | wall s | ESS(n) | draws/chain | mean n | sd n | bias / sd |",

@@ -4,7 +4,7 @@ The seed argues that at the parameters of Marconi & Puglisi (very light
 impurities, r = 0.95; Eq. (B1): P = (1 - r)/2, Q ~ -r) the coefficient B^(2)
 of the leading term (1 + c^2)^-2 in Eq. (3) nearly cancels, Eq. (B2)-(B4), so
 that over the range a simulation samples the law looks like the next term,
-(1 + c^2)^-3, i.e. sigma ~ 3 in Eq. (4). Note (REFERENCES.md section 3) that
+(1 + c^2)^-3, i.e. sigma ~ 3 in Eq. (4). Note (docs/theory.md §4.2) that
 the series ansatz behind Eq. (B3) holds only for Q >= 0, and Q < 0 here, so
 the claim is tested on simulated impurity velocities, not on the formula:
 

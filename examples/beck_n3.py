@@ -1,40 +1,34 @@
 """Does Beck's n = 3 hold in the simulated 1D inelastic Maxwell gas?
 
-The main job of the project. It
+The main job of the project. For a pure-gas scene (restitution ``--r``) it
 
-1. simulates the default pure-gas scene with the collision Monte Carlo
-   (``superstat.collisions.simulate``; r = 0.5, t counts collisions per
-   particle), keeping one snapshot (the last time) per independent ensemble,
-   (snapshots of one ensemble at successive times are correlated). Particles
-   of one finite ensemble still share its fluctuations, so with ``--ess auto``
-   (default, needs >= 3 ensembles) the log-likelihoods are scaled by the
-   measured N_eff/N (``superstat.inference.ensemble_ess_factor``: scatter of
-   per-ensemble estimates against the within-ensemble split-half scatter) and
-   the posteriors are not over-confident;
-2. infers Beck's n from the scaled velocities c = v/v0(t) with the Student-t
-   marginal, Eq. (12) (``models.beck_marginal``);
-3. infers the tail exponent sigma from the speeds above a threshold
-   (``models.power_law_tail``, fraction rule q = 0.01; the threshold's
-   influence is printed), P(c) ~ c^(-2 sigma), Eq. (4), (14);
-4. infers n from beta = 1/S, the per-particle inverse conditional variance
-   (chi-square, Eq. (10), ``models.chi2_beta``);
-5. runs the Beck test (n, 2 sigma - 1 from Eq. (18), their difference, 95% HDI,
-   Savage-Dickey Bayes factor for n = 3), prints a table and saves figures.
+1. **plans the run from the theory** (:func:`superstat.planning.plan_beck_run`):
+   every setting the user does not give (time ``--t``, ``--particles``,
+   ``--ensembles``) is chosen so that the expected finite-time (and, for
+   ``--method batch``, time-step) bias of each inferred quantity is at most
+   0.2 of its expected posterior sd; the bias comes from the exact mean-field
+   law at time t (:mod:`superstat.planning.estimands`), so it is printed and
+   written to the JSON next to each interval, with a loud warning and
+   ``bias_warning: true`` when given settings break the rule;
+2. simulates ``E`` independent gases (``superstat.collisions.simulate``, t
+   counts collisions per particle), one snapshot each at the final time;
+3. infers, with the ensembles as the independent units
+   (:func:`superstat.inference.beck_analysis`, hierarchical models with a
+   scale and a shape per ensemble): Beck's n from the scaled velocities
+   (Student-t marginal, Eq. (12)); the tail exponent sigma from the speeds
+   above the threshold leaving the fraction ``--tail-q`` (truncated
+   generalised Lorentzian, no threshold bias for Eq. (2)); n from
+   beta = 1/S, the per-particle inverse conditional variance (chi-square,
+   Eq. (10));
+4. runs the Beck test (n, 2 sigma - 1 from Eq. (18), their difference, 95%
+   HDI, Savage-Dickey Bayes factor for n = 3), prints a table and saves figures.
 
-The default scene: r = 0.5, 16 independent ensembles of 5000 particles,
-exact continuous-time scheme, one snapshot at t = 80, each ensemble rescaled
-by its own median before pooling. Why these (measured, see
-benchmarks/inference.md): the batch scheme at f = 0.02 has its own stationary
-law, whose tail gives n = 2 sigma - 1 = 3.024 (theory,
-``superstat.theory.batch_velocity_tail_exponent``), and the pooled fits
-showed n from beta = 1/S at 3.04-3.10 with it; at t = 40 the shape is not yet
-converged at the 1% level these 8 x 10^4 points resolve (n from beta 3.06-3.10);
-and the sample temperature of a finite ensemble fluctuates by ~N^(-1/3), so raw
-pooling mixes scales and biases n low (2.54-2.91 at N = 2500). With the
-exact scheme at t = 80 and median rescaling the quick estimates were
-n = 2.99-3.02 (velocities) and 2.98-3.03 (beta) over four runs.
+Truth: the exact scheme's scaling state has n = 3, sigma = 2 for every r < 1;
+the batch scheme's own stationary law has its own values
+(:func:`superstat.planning.beck_plan.truth`), which the intervals then test.
+Calibration over replicas: ``benchmarks/calibration.md``.
 
-Run: ``python examples/beck_n3.py [--json out.json] [--outdir DIR]``.
+Run: ``python examples/beck_n3.py [--r R] [--seed S] [--json out.json]``.
 """
 
 from __future__ import annotations
@@ -48,37 +42,73 @@ import time
 import numpy as np
 
 
+def _restitution(s):
+    v = float(s)
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1) (r = 1 is elastic: no cooling), got {v}")
+    return v
+
+
+def _int_at_least(lo):
+    def conv(s):
+        v = int(s)
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {v}")
+        return v
+
+    return conv
+
+
+def _positive(s):
+    v = float(s)
+    if not (v > 0 and np.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {v}")
+    return v
+
+
+def _fraction(s):
+    v = float(s)
+    if not 0.0 < v <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {v}")
+    return v
+
+
+def _open_unit(s):
+    v = float(s)
+    if not 0.0 < v < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1), got {v}")
+    return v
+
+
 def _parse(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--r", type=float, default=0.5, help="restitution coefficient")
-    p.add_argument("--particles", type=int, default=5000, help="particles per ensemble")
-    p.add_argument("--ensembles", type=int, default=16, help="independent ensembles")
-    p.add_argument("--t", type=float, default=80.0, help="time (collisions per particle)")
+    p.add_argument("--r", type=_restitution, default=0.5, help="restitution coefficient, [0, 1)")
+    p.add_argument("--particles", type=_int_at_least(2), default=None,
+                   help="particles per ensemble (default: planned)")
+    p.add_argument("--ensembles", type=_int_at_least(1), default=None,
+                   help="independent ensembles (default: planned, 16)")
+    p.add_argument("--t", type=_positive, default=None,
+                   help="time in collisions per particle (default: planned from the theory)")
     p.add_argument("--method", default="exact", choices=["exact", "batch"],
                    help="collision scheme (exact continuous time, or the batch scheme)")
-    p.add_argument("--fraction", type=float, default=None, help="batch scheme: fraction per step")
-    p.add_argument("--rescale", default="median", choices=["median", "none"],
-                   help="per-ensemble scale before pooling (see superstat.inference.independent_snapshots)")
-    p.add_argument("--samples", type=int, default=1000, help="posterior draws per chain")
-    p.add_argument("--warmup", type=int, default=500, help="warm-up iterations per chain")
-    p.add_argument("--chains", type=int, default=2)
-    p.add_argument("--tail-q", type=float, default=0.01, help="tail fraction for sigma (the threshold scan shows sigma reaching its plateau by q <= 0.01)")
+    p.add_argument("--fraction", type=_fraction, default=None,
+                   help="batch scheme: fraction per step (default 0.02)")
+    p.add_argument("--tail-q", type=_open_unit, default=0.1,
+                   help="fraction of the speeds in the tail fit for sigma")
+    p.add_argument("--inference", default="auto", choices=["auto", "nuts", "binned"],
+                   help="auto: binned likelihood from 2e4 points on (same posterior, O(bins) cost)")
+    p.add_argument("--budget", type=_positive, default=40.0,
+                   help="seconds of simulation the planner may spend (nominal rate)")
+    p.add_argument("--samples", type=_int_at_least(1), default=1000, help="posterior draws per chain")
+    p.add_argument("--warmup", type=_int_at_least(1), default=400, help="warm-up iterations per chain")
+    p.add_argument("--chains", type=_int_at_least(2), default=2)
     p.add_argument("--prior", default="gamma", choices=["gamma", "pc"], help="prior for n")
-    p.add_argument(
-        "--ess",
-        default="auto",
-        choices=["auto", "none"],
-        help="scale the likelihood by the measured N_eff/N between ensembles",
-    )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=_int_at_least(0), default=0)
     p.add_argument("--outdir", default="beck_n3_output")
     p.add_argument("--json", default=None, help="write the headline numbers here")
     p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="print only warnings")
     return p.parse_args(argv)
-
-
-def _entry(s) -> dict:
-    return {"mean": s.mean, "hdi95": [s.hdi95[0], s.hdi95[1]], "r_hat": s.r_hat, "ess": s.ess}
 
 
 def main(argv=None) -> dict:
@@ -86,147 +116,160 @@ def main(argv=None) -> dict:
     import jax
 
     import superstat
-    from models import beck_marginal, chi2_beta, power_law_tail
-    from models.priors import n_prior
     from superstat.collisions import simulate
-    from superstat.inference import (
-        beck_test,
-        ensemble_ess_factor,
-        fit,
-        independent_snapshots,
-        quick_n_chi2,
-        quick_n_student_t,
-        tail_data,
-        threshold_scan,
-    )
+    from superstat.inference import beck_analysis
+    from superstat.planning import plan_beck_run
+    from superstat.reporting import covers, entry
     from superstat.scenes import PureGas
 
     superstat.enable_x64()
+    say = (lambda *a, **k: None) if args.quiet else print
     t0 = time.perf_counter()
+    plan = plan_beck_run(
+        args.r,
+        method=args.method,
+        fraction=args.fraction,
+        n_particles=args.particles,
+        n_ensembles=args.ensembles,
+        t=args.t,
+        q=args.tail_q,
+        budget_s=args.budget,
+    )
+    t_plan = time.perf_counter() - t0
     run = simulate(
         jax.random.PRNGKey(args.seed),
         PureGas(r=args.r),
-        n_particles=args.particles,
-        times=[args.t],
-        n_ensembles=args.ensembles,
+        n_particles=plan.n_particles,
+        times=[plan.t],
+        n_ensembles=plan.n_ensembles,
         method=args.method,
-        fraction=args.fraction,
+        fraction=plan.fraction,
         observe=("velocities", "S"),
     )
-    rescale = None if args.rescale == "none" else args.rescale
-    c = independent_snapshots(np.asarray(run.velocities), rescale=rescale)
-    beta = independent_snapshots(1.0 / np.asarray(run.S), rescale=rescale)
-    t_sim = time.perf_counter() - t0
-    k_v = k_b = 1.0
-    if args.ess == "auto" and args.ensembles >= 3:
-        E = args.ensembles
-        k_v, _ = ensemble_ess_factor(c.reshape(E, -1), quick_n_student_t, seed=args.seed)
-        k_b, _ = ensemble_ess_factor(beta.reshape(E, -1), quick_n_chi2, seed=args.seed)
-    common = dict(
-        num_samples=args.samples, num_warmup=args.warmup, num_chains=args.chains, seed=args.seed
-    )
-    fv = fit(beck_marginal, c, model_kwargs={"prior": args.prior}, ess_factor=k_v, **common)
-    td = tail_data(c, q=args.tail_q)
-    ft = fit(power_law_tail, td.x, model_kwargs={"xmin": td.xmin}, ess_factor=k_v, **common)
-    fb = fit(
-        chi2_beta,
+    c = np.asarray(run.velocities)[:, -1, :]
+    beta = 1.0 / np.asarray(run.S)[:, -1, :]
+    t_sim = time.perf_counter() - t0 - t_plan
+    res = beck_analysis(
+        c,
         beta,
-        model_kwargs={"prior": args.prior, "beta_guess": 3.0},
-        ess_factor=k_b,
-        **common,
+        q=args.tail_q,
+        method=args.inference,
+        prior=args.prior,
+        num_warmup=args.warmup,
+        num_samples=args.samples,
+        num_chains=args.chains,
+        seed=args.seed,
     )
-    prior = n_prior(args.prior)
-    bt_v = beck_test(fv.draws("n"), ft.draws("sigma"), prior=prior)
-    bt_b = beck_test(fb.draws("n"), prior=prior)
-    scan = threshold_scan(c)
     runtime = time.perf_counter() - t0
+    fv, ft, fb = res.fits["n_velocities"], res.fits["sigma_tail"], res.fits["n_beta"]
+    bt_v, bt_b = res.beck_velocities, res.beck_beta
+    d = bt_v.difference
+    m = bt_v.two_sigma_minus_1
 
-    rows = [
-        ("n (velocities, Eq. 12)", fv.summary["n"], fv.ok),
-        ("sigma (tail, q=%g)" % args.tail_q, ft.summary["sigma"], ft.ok),
-        ("n (beta = 1/S, Eq. 10)", fb.summary["n"], fb.ok),
-    ]
-    print(
-        f"scene: PureGas(r={args.r}), {args.ensembles} ensembles x {args.particles} "
-        f"particles, t = {args.t}; {c.size} velocities; simulation {t_sim:.1f} s"
+    chosen = ", ".join(plan.chosen) or "none"
+    say(
+        f"scene: PureGas(r={args.r}), {args.method} scheme, {plan.n_ensembles} ensembles x "
+        f"{plan.n_particles} particles, t = {plan.t:.4g}; {c.size} velocities "
+        f"(planned: {chosen}); plan {t_plan:.1f} s, simulation {t_sim:.1f} s"
     )
-    print(f"effective sample size N_eff/N between ensembles: velocities {k_v:.3f}, beta {k_b:.3f}")
-    print(f"{'quantity':<26}{'mean':>9}{'hdi95_lo':>10}{'hdi95_hi':>10}{'r_hat':>8}{'ess':>7}  ok")
-    for name, s, ok in rows:
-        print(
-            f"{name:<26}{s.mean:9.4f}{s.hdi95[0]:10.4f}{s.hdi95[1]:10.4f}{s.r_hat:8.3f}"
-            f"{s.ess:7.0f}  {'yes' if ok else 'NO'}"
+    rows = [
+        ("n (velocities, Eq. 12)", "n_velocities", fv.summary["n"], fv.ok),
+        (f"sigma (tail, q={args.tail_q:g})", "sigma_tail", ft.summary["sigma"], ft.ok),
+        ("n (beta = 1/S, Eq. 10)", "n_beta", fb.summary["n"], fb.ok),
+    ]
+    say(f"{'quantity':<26}{'mean':>8}{'hdi95_lo':>10}{'hdi95_hi':>10}{'truth':>8}"
+        f"{'exp.bias':>10}{'r_hat':>7}{'ess':>6}  ok")
+    for name, key, s, ok in rows:
+        say(
+            f"{name:<26}{s.mean:8.4f}{s.hdi95[0]:10.4f}{s.hdi95[1]:10.4f}{plan.truth[key]:8.4f}"
+            f"{plan.bias[key]:+10.4f}{s.r_hat:7.3f}{s.ess:6.0f}  {'yes' if ok else 'NO'}"
         )
+    say(f"2 sigma - 1 (Eq. 18): mean {m['mean']:.3f}, 95% HDI [{m['hdi95'][0]:.3f}, {m['hdi95'][1]:.3f}]")
+    say(
+        f"n - (2 sigma - 1): mean {d['mean']:.3f}, 95% HDI [{d['hdi95'][0]:.3f}, {d['hdi95'][1]:.3f}]"
+        f" (truth {plan.truth['difference']:+.4f}, expected bias {plan.bias['difference']:+.4f})"
+    )
+    say("verdict (velocities):", bt_v.verdict)
+    say("verdict (beta = 1/S):", bt_b.verdict)
     for f in (fv, ft, fb):
         if not f.ok:
             print("!! DIAGNOSTICS FAILED:", "; ".join(f.problems))
-    m = bt_v.two_sigma_minus_1
-    d = bt_v.difference
-    print(
-        f"2 sigma - 1 (Eq. 18): mean {m['mean']:.3f}, 95% HDI [{m['hdi95'][0]:.3f}, {m['hdi95'][1]:.3f}]"
-    )
-    print(
-        f"n - (2 sigma - 1): mean {d['mean']:.3f}, 95% HDI [{d['hdi95'][0]:.3f}, {d['hdi95'][1]:.3f}]"
-    )
-    print("verdict (velocities):", bt_v.verdict)
-    print("verdict (beta = 1/S):", bt_b.verdict)
-    print("tail threshold influence (fraction q: sigma mean [95%]):")
-    for row in scan:
-        print(
-            f"  q={row['q']:<6} xmin={row['xmin']:.3f} k={row['k']:<6} sigma={row['sigma_mean']:.3f} "
-            f"[{row['sigma_lo']:.3f}, {row['sigma_hi']:.3f}]"
-        )
-    print(f"runtime {runtime:.1f} s")
+    for note in res.notes:
+        print("!! NOTE:", note)
+    if not plan.ok:
+        print("!! WARNING: the expected bias is not small against the interval width; the "
+              "intervals may exclude the truth for that reason alone:")
+        for p in plan.problems:
+            print("!!   " + p)
+        print("!!   leave --t (and --particles) to the planner, or raise --t")
+    say(f"runtime {runtime:.1f} s")
 
-    out = {
-        "n_velocities": _entry(fv.summary["n"]),
-        "sigma_tail": _entry(ft.summary["sigma"]),
-        "n_beta": _entry(fb.summary["n"]),
-        "two_sigma_minus_1": m,
-        "n_minus_two_sigma_minus_1": d,
-        "beck_test_velocities": {
-            "three_in_hdi95": bt_v.three_in_hdi95,
-            "log10_bf_n3": bt_v.log10_bf_n3,
-            "bf_method": bt_v.bf_method,
-        },
-        "beck_test_beta": {
-            "three_in_hdi95": bt_b.three_in_hdi95,
-            "log10_bf_n3": bt_b.log10_bf_n3,
-            "bf_method": bt_b.bf_method,
-        },
-        "diagnostics_ok": bool(fv.ok and ft.ok and fb.ok),
-        "tail_threshold_scan": scan,
-        "runtime_s": runtime,
-        "scene": {"kind": "PureGas", "r": args.r, "t": args.t},
-        "settings": {
-            "n_particles": args.particles,
-            "n_ensembles": args.ensembles,
-            "method": run.method,
-            "fraction": run.fraction if run.method == "batch" else None,
-            "rescale": args.rescale,
-            "snapshots": "one per ensemble (last time)",
-            "n_velocities": int(c.size),
-            "num_samples": args.samples,
-            "num_warmup": args.warmup,
-            "num_chains": args.chains,
-            "prior_n": args.prior,
-            "tail_rule": f"fraction q={args.tail_q}",
-            "xmin": td.xmin,
-            "seed": args.seed,
-            "dtype": fv.info["dtype"],
-            "ess_factor_velocities": k_v,
-            "ess_factor_beta": k_b,
-        },
+    intervals = {
+        "n_velocities": fv.summary["n"],
+        "sigma_tail": ft.summary["sigma"],
+        "n_beta": fb.summary["n"],
+    }
+    out = {k: entry(v) for k, v in intervals.items()}
+    out["two_sigma_minus_1"] = m
+    out["n_minus_two_sigma_minus_1"] = d
+    out["truth"] = plan.truth
+    out["expected"] = plan.expected
+    out["expected_bias"] = plan.bias
+    out["expected_sd_iid"] = plan.sd
+    out["bias_warning"] = not plan.ok
+    out["bias_problems"] = plan.problems
+    out["covers_truth"] = {
+        **{k: covers(v.hdi95, plan.truth[k]) for k, v in intervals.items()},
+        "difference": covers(d["hdi95"], plan.truth["difference"]),
+    }
+    out["beck_test_velocities"] = {
+        "three_in_hdi95": bt_v.three_in_hdi95,
+        "log10_bf_n3": bt_v.log10_bf_n3,
+        "bf_method": bt_v.bf_method,
+    }
+    out["beck_test_beta"] = {
+        "three_in_hdi95": bt_b.three_in_hdi95,
+        "log10_bf_n3": bt_b.log10_bf_n3,
+        "bf_method": bt_b.bf_method,
+    }
+    out["diagnostics_ok"] = bool(fv.ok and ft.ok and fb.ok)
+    out["between_ensemble_tau"] = {
+        k: entry(f.summary["tau"]) for k, f in res.fits.items() if "tau" in f.summary
+    }
+    out["notes"] = res.notes
+    out["runtime_s"] = runtime
+    out["scene"] = {"kind": "PureGas", "r": args.r, "t": plan.t}
+    out["settings"] = {
+        "n_particles": plan.n_particles,
+        "n_ensembles": plan.n_ensembles,
+        "t": plan.t,
+        "planned": list(plan.chosen),
+        "method": run.method,
+        "fraction": run.fraction if run.method == "batch" else None,
+        "snapshots": "one per ensemble (last time)",
+        "n_velocities": int(c.size),
+        "inference": fv.info["method"],
+        "model": "hierarchical (scale and shape per ensemble)" if res.hierarchical else "pooled",
+        "num_samples": args.samples,
+        "num_warmup": args.warmup,
+        "num_chains": args.chains,
+        "prior_n": args.prior,
+        "tail_rule": f"fraction q={args.tail_q} after per-ensemble median scaling",
+        "tail_model": "truncated Lorentzian (1 + x^2/b)^-sigma",
+        "xmin": res.xmin,
+        "seed": args.seed,
+        "dtype": fv.info["dtype"],
+        "predicted_simulation_s": plan.predicted_seconds,
     }
     if not args.no_figures:
-        _figures(args.outdir, c, fv, ft, fb)
+        _figures(args.outdir, c, fv, ft, fb, plan.truth)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)
     return out
 
 
-def _figures(outdir, c, fv, ft, fb):
+def _figures(outdir, c, fv, ft, fb, truth):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -234,13 +277,13 @@ def _figures(outdir, c, fv, ft, fb):
     from scipy import stats
 
     os.makedirs(outdir, exist_ok=True)
-    a = np.abs(c)
+    a = np.abs(np.ravel(c))
     edges = np.geomspace(max(a.min(), 1e-3), a.max(), 60)
     h, _ = np.histogram(a, edges)
     mid = np.sqrt(edges[1:] * edges[:-1])
     dens = h / (a.size * np.diff(edges)) / 2.0  # density of c per unit c (symmetric)
     n = fv.summary["n"].mean
-    scale = fv.summary["beta0"].mean ** -0.5
+    scale = float(np.sqrt((n - 2.0) / n)) if n > 2 else float(np.median(a))
     fig, ax = plt.subplots(figsize=(6, 4.5))
     ax.loglog(mid[h > 0], dens[h > 0], "k.", label="simulation")
     ax.loglog(mid, 2 / np.pi / (1 + mid**2) ** 2, "C0-", label="Eq. (2)")
@@ -260,7 +303,8 @@ def _figures(outdir, c, fv, ft, fb):
         strict=True,
     ):
         ax.hist(f.draws(name).ravel(), bins=40, density=True, color="0.6")
-        ax.axvline(2.0 if name == "sigma" else 3.0, color="C3")
+        key = {"n (velocities)": "n_velocities", "sigma (tail)": "sigma_tail"}.get(lab, "n_beta")
+        ax.axvline(truth[key], color="C3")
         ax.set_xlabel(lab)
     fig.tight_layout()
     fig.savefig(os.path.join(outdir, "posteriors.png"), dpi=110)

@@ -1,7 +1,7 @@
 """The impurity tail is set by the fluid, Eq. (21)-(22) of the seed paper.
 
 A light or heavy impurity (mass ratio M/m) in a granular fluid of restitution
-r, colliding with restitution r0 (REFERENCES.md section 3; impurities are test
+r, colliding with restitution r0 (docs/theory.md §4.1; impurities are test
 particles that do not act back on the fluid). Eq. (22): the relative velocity
 v_imp - v_fluid has a tail set by the fluid alone, so the impurity velocity
 law inherits the fluid's exponent sigma whatever M/m. This script simulates

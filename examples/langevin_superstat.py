@@ -5,12 +5,12 @@ the chi-square law Eq. (10) (n degrees of freedom, mean beta0) on a time scale
 tau much longer than the relaxation time 1/gamma (``superstat.langevin``).
 The superstatistical analysis of one tagged particle's velocity series
 (``superstat.inference.superstat_analysis``: local-kurtosis time scale T,
-beta per window, Bayesian fits of chi-square / inverse-chi-square / log-normal
-and their LOO comparison) should prefer the chi-square class; the n it
-returns is biased low when T is much shorter than tau (benchmarks/inference.md).
-Note the window estimate of beta = 1/var averages over the within-window
-Ornstein-Uhlenbeck correlations, adding noise of relative variance about
-2/(gamma T dt) to beta; with gamma tau >> 1 it is small against 2/n.
+window sums of squares with each window's beta integrated out, effective
+degrees of freedom for the within-window Ornstein-Uhlenbeck correlations,
+a composite-likelihood weight for windows that share a beta, Bayesian fits
+of chi-square / inverse-chi-square / log-normal and their LOO comparison;
+docs/theory.md §7.2-§7.4) should prefer the chi-square class; the coverage of
+its interval for n is measured in benchmarks/calibration_timeseries.md.
 
 Run: ``python examples/langevin_superstat.py [--json out.json]``.
 """

@@ -6,7 +6,7 @@ velocities. The scaled velocities c = v / v0(t) approach the homogeneous
 cooling state, Eq. (2): P(c) = (2/pi) (1 + c^2)^-2 (Baldassarri, Marconi &
 Puglisi 2002; Ernst & Brito 2002), and beta = 1/S, the inverse of each
 particle's conditional variance, approaches chi-square with 3 degrees of
-freedom (REFERENCES.md section 1). The script prints the scale-free
+freedom (docs/theory.md §2.7). The script prints the scale-free
 statistics and saves a log-log plot of the |c| histogram against Eq. (2).
 
     python examples/simulate_gas.py --r 0.5 --t 40 --n 16384 --ensembles 4 --plot gas.pdf

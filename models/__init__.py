@@ -7,12 +7,33 @@ and keyword-only options, and carries two attributes used by
 ``"tail"``) and ``headline`` (the sites whose diagnostics are checked).
 """
 
-from models._obs import Binned, Subsample, Weighted, make_binned, observe
+from models._obs import (
+    Binned,
+    EnsembleBinned,
+    Subsample,
+    Weighted,
+    make_binned,
+    make_binned_ensembles,
+    observe,
+    observe_ensembles,
+)
 from models.beck import beck_marginal, gaussian
 from models.beta import chi2_beta, inv_chi2_beta, lognormal_beta, small_beta_power_law
+from models.ensembles import (
+    beck_marginal_ensembles,
+    chi2_beta_ensembles,
+    lorentzian_tail_ensembles,
+)
 from models.lorentzian_sum import lorentzian_norm, lorentzian_sum
 from models.priors import PRIORS, PCStudentTDof, n_prior, pc_distance
-from models.tail import ParetoTail, generalised_lorentzian, power_law_tail
+from models.tail import (
+    LorentzianTail,
+    ParetoTail,
+    generalised_lorentzian,
+    lorentzian_tail,
+    lorentzian_tail_log_norm,
+    power_law_tail,
+)
 
 __all__ = [
     "Binned",
@@ -35,4 +56,13 @@ __all__ = [
     "ParetoTail",
     "power_law_tail",
     "generalised_lorentzian",
+    "LorentzianTail",
+    "lorentzian_tail",
+    "lorentzian_tail_log_norm",
+    "EnsembleBinned",
+    "make_binned_ensembles",
+    "observe_ensembles",
+    "beck_marginal_ensembles",
+    "chi2_beta_ensembles",
+    "lorentzian_tail_ensembles",
 ]

@@ -26,7 +26,17 @@ import jax.numpy as jnp
 import numpy as np
 import numpyro
 
-__all__ = ["Binned", "Subsample", "Weighted", "observe", "make_binned", "data_size"]
+__all__ = [
+    "Binned",
+    "EnsembleBinned",
+    "Subsample",
+    "Weighted",
+    "observe",
+    "observe_ensembles",
+    "make_binned",
+    "make_binned_ensembles",
+    "data_size",
+]
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
 
@@ -54,7 +64,24 @@ class Subsample(NamedTuple):
     size: int
 
 
+class EnsembleBinned(NamedTuple):
+    """Per-ensemble histograms in a bounded coordinate (see :func:`make_binned_ensembles`).
+
+    ``edges``: (n_bins + 1,) common edges in the coordinate; ``counts``: (E, n_bins);
+    ``scale``: (E,) the per-ensemble median ``s0_e`` (``"real"``/``"positive"``:
+    ``u = arctan(x / s0_e)``) or the threshold ``xmin`` repeated (``"tail"``:
+    ``w = xmin / x`` in (0, 1]); ``coord`` is ``"arctan"`` or ``"inverse"``.
+    """
+
+    edges: jnp.ndarray
+    counts: jnp.ndarray
+    scale: jnp.ndarray
+    coord: str = "arctan"
+
+
 def data_size(data) -> int:
+    if isinstance(data, EnsembleBinned):
+        return int(jnp.sum(data.counts))
     if isinstance(data, Weighted):
         return data_size(data.data)
     if isinstance(data, Binned):
@@ -81,6 +108,89 @@ def make_binned(x, *, n_bins: int = 200, support: str = "real", dtype=None) -> B
     counts = np.bincount(idx, minlength=n_bins).astype(np.float64)
     dt = dtype if dtype is not None else jnp.result_type(float)
     return Binned(jnp.asarray(edges, dt), jnp.asarray(counts, dt), jnp.asarray(s0, dt))
+
+
+def make_binned_ensembles(x, *, n_bins: int = 200, support: str = "real", xmin=None, dtype=None):
+    """Bin each row of ``x`` (E, N; ``nan`` marks padding) into ``n_bins`` common bins.
+
+    ``support="real"``/``"positive"``: equal bins of ``u = arctan(x / s0_e)``, ``s0_e``
+    the row's median ``|x|``; ``support="tail"``: equal bins of ``w = xmin / x``
+    on (0, 1]. Cost O(E N).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 2:
+        raise ValueError(f"ensemble data must have shape (ensembles, points), got {x.shape}")
+    E = x.shape[0]
+    counts = np.zeros((E, n_bins))
+    if support == "tail":
+        if xmin is None or not xmin > 0:
+            raise ValueError("support='tail' needs the threshold xmin > 0")
+        edges = np.linspace(0.0, 1.0, n_bins + 1)
+        scale = np.full(E, float(xmin))
+        for e in range(E):
+            row = x[e][np.isfinite(x[e])]
+            w = xmin / row
+            idx = np.clip((w * n_bins).astype(np.int64), 0, n_bins - 1)
+            counts[e] = np.bincount(idx, minlength=n_bins)
+        coord = "inverse"
+    else:
+        lo = -np.pi / 2 if support == "real" else 0.0
+        edges = np.linspace(lo, np.pi / 2, n_bins + 1)
+        scale = np.empty(E)
+        for e in range(E):
+            row = x[e][np.isfinite(x[e])]
+            s0 = float(np.median(np.abs(row)))
+            if not s0 > 0:
+                raise ValueError(f"cannot bin ensemble {e}: its median |x| is 0")
+            scale[e] = s0
+            u = np.arctan(row / s0)
+            idx = np.clip(((u - lo) / (np.pi / 2 - lo) * n_bins).astype(np.int64), 0, n_bins - 1)
+            counts[e] = np.bincount(idx, minlength=n_bins)
+        coord = "arctan"
+    dt = dtype if dtype is not None else jnp.result_type(float)
+    return EnsembleBinned(
+        jnp.asarray(edges, dt), jnp.asarray(counts, dt), jnp.asarray(scale, dt), coord
+    )
+
+
+def _ensemble_bin_log_probs(d, b: EnsembleBinned):
+    """(E, n_bins) log model probability of each bin; ``d`` has batch shape (E, 1)."""
+    a, c = b.edges[:-1], b.edges[1:]
+    half = 0.5 * (c - a)
+    mid = 0.5 * (c + a)
+    nodes = jnp.asarray(_GL_NODES, b.edges.dtype)
+    weights = jnp.asarray(_GL_WEIGHTS, b.edges.dtype)
+    u = (mid[:, None] + half[:, None] * nodes[None, :]).reshape(-1)  # (n_bins * nodes,)
+    s = b.scale[:, None]
+    if b.coord == "inverse":
+        x = s / u[None, :]
+        logj = jnp.log(s) - 2.0 * jnp.log(u)[None, :]
+    else:
+        x = s * jnp.tan(u)[None, :]
+        logj = jnp.log(s) - 2.0 * jnp.log(jnp.cos(u))[None, :]
+    logp = (d.log_prob(x) + logj).reshape(x.shape[0], a.shape[0], nodes.shape[0])
+    logp = logp + jnp.log(weights)[None, None, :]
+    return jnp.log(half)[None, :] + jax_logsumexp(logp, axis=2)
+
+
+def observe_ensembles(name: str, d, data):
+    """Likelihood of grouped data under ``d`` (batch shape ``(E, 1)``).
+
+    ``data``: an ``(E, N)`` array (``nan`` entries are padding and contribute
+    nothing), an :class:`EnsembleBinned`, or either wrapped in :class:`Weighted`.
+    """
+    if isinstance(data, Weighted):
+        with numpyro.handlers.scale(scale=data.factor):
+            return observe_ensembles(name, d, data.data)
+    if isinstance(data, EnsembleBinned):
+        lp = _ensemble_bin_log_probs(d, data)
+        numpyro.factor(name, jnp.sum(jnp.where(data.counts > 0, data.counts * lp, 0.0)))
+        return None
+    x = jnp.asarray(data)
+    ok = jnp.isfinite(x)
+    fill = jnp.where(ok, x, jnp.nanmax(x))
+    numpyro.factor(name, jnp.sum(jnp.where(ok, d.log_prob(fill), 0.0)))
+    return None
 
 
 def _bin_log_probs(dist, b: Binned):

@@ -25,7 +25,14 @@ import numpyro.distributions as dist
 
 from models._obs import observe
 
-__all__ = ["power_law_tail", "generalised_lorentzian", "ParetoTail"]
+__all__ = [
+    "power_law_tail",
+    "lorentzian_tail",
+    "generalised_lorentzian",
+    "ParetoTail",
+    "LorentzianTail",
+    "lorentzian_tail_log_norm",
+]
 
 
 class ParetoTail(dist.Distribution):
@@ -49,6 +56,79 @@ class ParetoTail(dist.Distribution):
 
         u = jax.random.uniform(key, sample_shape + self.batch_shape)
         return self.xmin * u ** (-1.0 / self.a)
+
+
+_HYP_TERMS = 64
+
+
+def lorentzian_tail_log_norm(sigma, b, xmin):
+    r"""``log int_xmin^inf (1 + x^2/b)^-sigma dx`` for ``sigma > 1/2``, ``0 < b <= xmin^2``.
+
+    With ``theta = b / xmin^2`` the integral is
+    ``xmin^(1-2 sigma) b^sigma / (2 sigma - 1) 2F1(sigma, sigma - 1/2; sigma + 1/2; -theta)``,
+    and Pfaff's transformation turns the hypergeometric function into
+    ``(1 + theta)^(1/2 - sigma) 2F1(1/2, sigma - 1/2; sigma + 1/2; y)``,
+    ``y = theta / (1 + theta) <= 1/2``: a series of positive terms whose ratio
+    tends to ``y``, summed to 64 terms (error below ``2^-64``). Differentiable.
+    """
+    sigma = jnp.asarray(sigma)
+    theta = b / (xmin * xmin)
+    y = theta / (1.0 + theta)
+    j = jnp.arange(_HYP_TERMS, dtype=jnp.result_type(sigma, float))
+    sh = jnp.shape(sigma)
+    jj = j.reshape((1,) * len(sh) + (-1,))
+    s = sigma[..., None]
+    ratio = (0.5 + jj) * (s - 0.5 + jj) / ((s + 0.5 + jj) * (jj + 1.0)) * jnp.asarray(y)[..., None]
+    terms = jnp.concatenate([jnp.ones(sh + (1,), ratio.dtype), jnp.cumprod(ratio, axis=-1)[..., :-1]], -1)
+    log_f = jnp.log(jnp.sum(terms, axis=-1))
+    return (
+        (1.0 - 2.0 * sigma) * jnp.log(xmin)
+        + sigma * jnp.log(b)
+        - jnp.log(2.0 * sigma - 1.0)
+        + (0.5 - sigma) * jnp.log1p(theta)
+        + log_f
+    )
+
+
+class LorentzianTail(dist.Distribution):
+    """``p(x) = (1 + x^2/b)^-sigma / Z`` on ``x > xmin`` (sigma > 1/2, 0 < b <= xmin^2).
+
+    The tail of the seed's ansatz Eq. (4), (14) with its own scale ``b`` (the
+    square of ``v0``): exact for Eq. (2) with ``sigma = 2``, ``b = 1``, at any
+    threshold, unlike a pure power law above ``xmin`` (docs/theory.md §6.1).
+    """
+
+    arg_constraints = {"sigma": dist.constraints.greater_than(0.5), "b": dist.constraints.positive}
+
+    def __init__(self, sigma, b, xmin, *, validate_args=None):
+        self.sigma, self.b, self.xmin = sigma, b, xmin
+        batch = jnp.broadcast_shapes(jnp.shape(sigma), jnp.shape(b))
+        super().__init__(batch_shape=batch, validate_args=validate_args)
+
+    @dist.constraints.dependent_property(is_discrete=False, event_dim=0)
+    def support(self):
+        return dist.constraints.greater_than(self.xmin)
+
+    def log_prob(self, x):
+        return -self.sigma * jnp.log1p(x * x / self.b) - lorentzian_tail_log_norm(
+            self.sigma, self.b, self.xmin
+        )
+
+
+def lorentzian_tail(x, *, xmin: float):
+    """Truncated Lorentzian tail of the speeds above ``xmin``: sites ``sigma``, ``b``.
+
+    ``m = 2 sigma - 1 ~ Gamma(2, 0.1)``; ``b = theta xmin^2``, ``theta ~ Uniform(0, 1)``.
+    """
+    m = numpyro.sample("m", dist.Gamma(2.0, 0.1))
+    sigma = numpyro.deterministic("sigma", 0.5 * (m + 1.0))
+    theta = numpyro.sample("theta", dist.Uniform(0.0, 1.0))
+    b = numpyro.deterministic("b", theta * xmin * xmin)
+    observe("x", LorentzianTail(sigma, b, xmin), x)
+
+
+lorentzian_tail.support = "tail"
+lorentzian_tail.headline = ("sigma",)
 
 
 def power_law_tail(x, *, xmin: float):

@@ -10,6 +10,7 @@ inspected and are passed through unchecked.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -23,6 +24,12 @@ __all__ = [
     "check_int",
     "check_array",
     "check_choice",
+    "values_of",
+    "check_each_range",
+    "check_each_positive",
+    "check_in_dtype",
+    "check_key",
+    "check_memory",
 ]
 
 
@@ -41,8 +48,11 @@ def is_concrete(value) -> bool:
 def _fmt_interval(lo, hi, lo_open, hi_open) -> str:
     left = "(" if lo_open else "["
     right = ")" if hi_open else "]"
-    lo_s = "-inf" if lo is None else f"{lo:g}"
-    hi_s = "inf" if hi is None else f"{hi:g}"
+    def fmt(x):
+        return str(x) if isinstance(x, (int, np.integer)) else f"{x:g}"
+
+    lo_s = "-inf" if lo is None else fmt(lo)
+    hi_s = "inf" if hi is None else fmt(hi)
     return f"{left}{lo_s}, {hi_s}{right}"
 
 
@@ -138,3 +148,136 @@ def check_choice(name: str, value, choices: Sequence[str]) -> str:
     if value not in choices:
         raise ValueError(f"{name} must be one of {sorted(choices)}, got {value!r}")
     return value
+
+
+def values_of(name: str, value):
+    """The elements of a concrete number, list, tuple or array, as a float64 array.
+
+    A one-element list or array is a number here, and a longer one (a sweep) is
+    checked element by element. Raises naming ``name`` for strings, ``None``,
+    bools, complex or non-numeric values. Returns ``None`` for a JAX tracer.
+    """
+    if not is_concrete(value):
+        return None
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ValueError(f"{name} must be a real number (or an array of them), got {value!r}")
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a real number, got the bool {value!r}")
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:
+        raise ValueError(f"{name} must be a real number (or an array of them), got {value!r}") from exc
+    if arr.dtype == object:
+        try:
+            arr = arr.astype(np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be a real number (or an array of them), got {value!r}") from exc
+    if arr.dtype == np.bool_ or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise ValueError(f"{name} must be real, got {value!r} (dtype {arr.dtype})")
+    if arr.size == 0:
+        raise ValueError(f"{name} must hold at least one value, got an empty array")
+    return np.ravel(arr).astype(np.float64)
+
+
+def check_each_range(name, value, lo=None, hi=None, *, lo_open=False, hi_open=False):
+    """Every element of ``value`` (number, list or array) finite and in the interval.
+
+    Tracers pass through; returns ``value`` unchanged.
+    """
+    vals = values_of(name, value)
+    if vals is None:
+        return value
+    for x in vals.tolist():
+        if not math.isfinite(x) or (lo is not None and (x < lo or (lo_open and x == lo))) or (
+            hi is not None and (x > hi or (hi_open and x == hi))
+        ):
+            where = "" if vals.size == 1 else " (one element of the array)"
+            raise ValueError(
+                f"{name} must be in {_fmt_interval(lo, hi, lo_open, hi_open)}{where}, got {x!r}"
+            )
+    return value
+
+
+def check_each_positive(name, value):
+    """Every element finite and > 0."""
+    return check_each_range(name, value, 0.0, None, lo_open=True)
+
+
+def check_in_dtype(name, value, dtype, *, allow_zero=False):
+    """Every element of ``value`` representable in ``dtype`` without overflow or underflow.
+
+    float32 holds magnitudes in about [1.2e-38, 3.4e38]; a value outside becomes
+    inf (or 0) and then NaN downstream. Raises naming ``name``, the dtype and its
+    range; tracers pass through.
+    """
+    vals = values_of(name, value)
+    if vals is None:
+        return value
+    fi = np.finfo(np.dtype(dtype))
+    mag = np.abs(vals)
+    bad_hi = mag > float(fi.max)
+    bad_lo = (mag > 0) & (mag < float(fi.tiny)) if not allow_zero else np.zeros_like(bad_hi)
+    if np.any(bad_hi) or np.any(bad_lo):
+        x = float(vals[np.argmax(bad_hi | bad_lo)])
+        raise ValueError(
+            f"{name} = {x!r} does not fit in {np.dtype(dtype).name}: magnitudes must be in "
+            f"[{float(fi.tiny):g}, {float(fi.max):g}]; use dtype='float64' "
+            "(superstat.enable_x64()) or rescale"
+        )
+    return value
+
+
+def check_key(name: str, key):
+    """A JAX PRNG key: a typed key array (``jax.random.key(seed)``) or raw ``uint32``
+    key data (``jax.random.PRNGKey(seed)``, shape ``(..., 2)``). Returns ``key``.
+
+    Raises naming ``name`` for anything else (a string, ``None``, a plain int seed,
+    a float array), before anything is traced.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    if not is_concrete(key):
+        return key
+    hint = "make one with jax.random.key(seed)"
+    if isinstance(key, jax.Array) and jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
+        return key
+    if isinstance(key, (str, bytes, bool, int, float)) or key is None:
+        raise ValueError(f"{name} must be a JAX PRNG key ({hint}), got {key!r}")
+    try:
+        arr = np.asarray(key)
+    except Exception as exc:
+        raise ValueError(f"{name} must be a JAX PRNG key ({hint}), got {key!r}") from exc
+    width = np.asarray(jax.random.key_data(jax.random.key(0))).shape[-1]
+    if arr.dtype != np.uint32 or arr.ndim < 1 or arr.shape[-1] != width:
+        raise ValueError(
+            f"{name} must be a JAX PRNG key ({hint}) or raw uint32 key data of shape (..., {width}), "
+            f"got dtype {arr.dtype} and shape {arr.shape}"
+        )
+    return key
+
+
+def _available_bytes() -> int | None:
+    """Memory of the default device (bytes), or the host's physical memory."""
+    try:
+        import jax
+
+        stats = jax.devices()[0].memory_stats()
+        if stats and stats.get("bytes_limit"):
+            return int(stats["bytes_limit"])
+    except Exception:  # pragma: no cover - backend dependent
+        pass
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - platform dependent
+        return None
+
+
+def check_memory(what: str, n_bytes: float, advice: str) -> None:
+    """Refuse a run whose arrays would not fit in memory, naming the settings in ``what``."""
+    avail = _available_bytes()
+    if avail is not None and n_bytes > avail:
+        raise ValueError(
+            f"{what} needs about {n_bytes / 2**30:.3g} GiB of arrays, more than the "
+            f"{avail / 2**30:.3g} GiB of memory here; {advice}"
+        )

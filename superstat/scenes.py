@@ -13,14 +13,16 @@ physical quantities (traced, so that a sweep can ``jax.vmap`` over them):
   masses; scaling state Eq. (2)).
 * :class:`Mixture` -- two species, masses ``m1, m2``, number fraction ``p`` of
   species 1, restitutions ``r11, r22, r12``; partners are chosen regardless of
-  species (seed Eq. (1); REFERENCES.md section 2).
+  species (seed Eq. (1); docs/theory.md §3.1).
 * :class:`Impurity` -- the limit ``p -> 0``: a pure fluid (restitution ``r``)
   plus test particles of mass ``M = mass_ratio * m`` that collide only with the
   fluid (restitution ``r0``) and do not act back on it (Ben-Naim & Krapivsky,
-  REFERENCES.md section 3). The number of impurities is chosen at simulate time.
+  docs/theory.md §4.1). The number of impurities is chosen at simulate time.
 
 Concrete values are validated on construction (a ``ValueError`` naming the
-parameter and its allowed range); traced values are passed through.
+parameter and its allowed range); a one-element list or array is checked like a
+number, a longer one (a sweep) element by element, and lists become numpy
+arrays; traced values are passed through.
 
 Example::
 
@@ -38,35 +40,39 @@ import dataclasses
 import jax
 import numpy as np
 
-from superstat._validation import check_positive, check_range, is_concrete
+from superstat._validation import check_each_range, is_concrete
 
 __all__ = ["PureGas", "Mixture", "Impurity", "Scene"]
 
 
 def _inspectable(value) -> bool:
-    """True for a concrete number or array (not a tracer, None or a placeholder)."""
+    """True for a concrete number, list or array (not a tracer, None or a placeholder)."""
     if not is_concrete(value):
         return False
-    if isinstance(value, (bool, int, float, np.number, np.ndarray, jax.Array)):
-        return True
-    return False
+    return isinstance(value, (bool, int, float, str, bytes, list, tuple, np.number, np.ndarray,
+                              jax.Array))
 
 
-def _values(value):
-    """The scalars of a concrete field (a sweep may hold a 1-D array)."""
-    return np.ravel(np.asarray(value)).tolist() if np.ndim(value) else [value]
+def _field(obj, name, lo, hi, **kw):
+    """Check field ``name`` element by element; a list or tuple becomes a numpy array.
+
+    A one-element list is checked like a number; a longer one (a sweep) element
+    by element.
+    """
+    value = getattr(obj, name)
+    if not _inspectable(value):
+        return
+    check_each_range(name, value, lo, hi, **kw)
+    if isinstance(value, (list, tuple)):
+        object.__setattr__(obj, name, np.asarray(value, dtype=np.float64))
 
 
-def _unit(name, value):
-    if _inspectable(value):
-        for v in _values(value):
-            check_range(name, v, 0.0, 1.0)
+def _unit(obj, name):
+    _field(obj, name, 0.0, 1.0)
 
 
-def _pos(name, value):
-    if _inspectable(value):
-        for v in _values(value):
-            check_positive(name, v)
+def _pos(obj, name):
+    _field(obj, name, 0.0, None, lo_open=True)
 
 
 def _register(cls):
@@ -87,7 +93,7 @@ class PureGas:
     r: float
 
     def __post_init__(self):
-        _unit("r", self.r)
+        _unit(self, "r")
 
 
 @_register
@@ -97,7 +103,7 @@ class Mixture:
 
     Particles ``0 .. round(p N) - 1`` are species 1, the rest species 2;
     partners are chosen uniformly regardless of species. Species temperatures
-    are ``T_a = m_a <v_a^2>`` (REFERENCES.md section 2).
+    are ``T_a = m_a <v_a^2>`` (docs/theory.md §3.1).
     """
 
     m1: float
@@ -108,12 +114,12 @@ class Mixture:
     r12: float
 
     def __post_init__(self):
-        _pos("m1", self.m1)
-        _pos("m2", self.m2)
-        _unit("p", self.p)
-        _unit("r11", self.r11)
-        _unit("r22", self.r22)
-        _unit("r12", self.r12)
+        _pos(self, "m1")
+        _pos(self, "m2")
+        _unit(self, "p")
+        _unit(self, "r11")
+        _unit(self, "r22")
+        _unit(self, "r12")
 
 
 @_register
@@ -123,7 +129,7 @@ class Impurity:
 
     Each impurity (mass ``M = mass_ratio``) collides at rate 1 with a random
     fluid particle: ``w' = Q w + (1 - Q) v``, ``Q = 1 - (1 + r0) m / (m + M)``;
-    the fluid is unaffected (REFERENCES.md section 3). The impurity temperature
+    the fluid is unaffected (docs/theory.md §4.1). The impurity temperature
     is ``T_imp = M <w^2>``.
     """
 
@@ -132,9 +138,9 @@ class Impurity:
     mass_ratio: float
 
     def __post_init__(self):
-        _unit("r", self.r)
-        _unit("r0", self.r0)
-        _pos("mass_ratio", self.mass_ratio)
+        _unit(self, "r")
+        _unit(self, "r0")
+        _pos(self, "mass_ratio")
 
 
 Scene = PureGas | Mixture | Impurity

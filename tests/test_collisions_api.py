@@ -99,17 +99,21 @@ def test_mixture_and_impurity_outputs():
 def test_member_result_does_not_depend_on_the_others(method):
     """Member e gives the same result alone or among others.
 
-    Same pairs, same collisions: equal to round-off (rtol 1e-13). Not always
-    to the last bit, because XLA may contract multiply-adds differently for a
-    different batch shape.
+    The promise of the simulate docstring, exactly: the same pairs collide
+    (identical collision counts) and every float agrees within
+    64 eps max(|x|, 1). Not always to the last bit, because XLA may contract
+    multiply-adds differently for a different batch shape.
     """
     keys = jax.random.split(jax.random.key(5), 6)
-    kw = dict(n_particles=200, times=[0.5, 4.0], method=method)
+    kw = dict(n_particles=200, times=[0.5, 4.0], method=method,
+              observe=("velocities", "S", "temperature", "counts"))
     many = simulate(keys, GAS, n_ensembles=6, **kw)
     alone = simulate(keys[4:5], GAS, n_ensembles=1, **kw)
-    np.testing.assert_allclose(many.velocities[4], alone.velocities[0], rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(many.S[4], alone.S[0], rtol=1e-13)
-    np.testing.assert_allclose(many.log_v0[4], alone.log_v0[0], rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(many.collision_counts[4], alone.collision_counts[0])
+    eps = np.finfo(np.float64).eps
+    for name in ("velocities", "S", "log_v0", "log_temperature"):
+        a, b = getattr(many, name)[4], getattr(alone, name)[0]
+        assert np.all(np.abs(a - b) <= 64 * eps * np.maximum(np.abs(b), 1.0)), name
     again = simulate(jax.random.key(5), GAS, n_ensembles=6, **kw)
     np.testing.assert_array_equal(many.velocities, again.velocities)
 

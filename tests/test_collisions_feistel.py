@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from superstat.collisions.feistel import _permute, feistel_indices, n_bits
+from superstat.collisions.feistel import N_ROUNDS, _permute, feistel_indices, n_bits
 
 
 @pytest.mark.parametrize("n", [2, 3, 5, 64, 1000, 1024, 4099])
@@ -16,11 +16,27 @@ def test_indices_are_distinct_and_in_range(n):
         assert len(np.unique(idx)) == n  # a permutation of [0, n)
 
 
-def test_network_is_a_bijection_of_its_domain():
-    bits = n_bits(1000)
-    keys = jax.random.bits(jax.random.key(3), (4,), np.uint32)
-    x = np.asarray(_permute(np.arange(2**bits, dtype=np.uint32), keys, bits))
+@pytest.mark.parametrize("n", [4, 6, 1000, 1024])
+def test_network_is_a_bijection_of_its_domain(n):
+    """The N_ROUNDS-round network (one key per round) permutes [0, 2^bits), every
+    round key matters, and feistel_indices is that network (no walk for N = 2^b)."""
+    bits = n_bits(n)
+    keys = jax.random.bits(jax.random.key(3), (N_ROUNDS,), np.uint32)
+    dom = np.arange(2**bits, dtype=np.uint32)
+    x = np.asarray(_permute(dom, keys, bits))
     assert sorted(x.tolist()) == list(range(2**bits))
+    # a changed key in any round changes the permutation (checked on 10-bit domains; a
+    # 2- or 3-bit domain has so few permutations that a changed key may give the same one)
+    for r in range(N_ROUNDS if bits >= 10 else 0):
+        other = np.asarray(keys).copy()
+        other[r] ^= np.uint32(0x5BD1E995)
+        assert not np.array_equal(np.asarray(_permute(dom, other, bits)), x), r
+    if n == 2**bits:
+        key = jax.random.key(5)
+        same = jax.random.bits(key, (N_ROUNDS,), np.uint32)
+        np.testing.assert_array_equal(
+            np.asarray(feistel_indices(key, n, n)), np.asarray(_permute(dom, same, bits))
+        )
 
 
 def test_images_are_uniform_and_pairs_unbiased():

@@ -1,4 +1,4 @@
-"""Physics of the collision Monte Carlo against exact results (REFERENCES.md).
+"""Physics of the collision Monte Carlo against exact results (docs/theory.md).
 
 Statistical tests use fixed seeds and compare in units of the Monte Carlo
 standard error across independent ensemble members. With m members the error
@@ -16,14 +16,15 @@ from scipy.optimize import brentq
 
 from superstat.collisions import init, make_config, simulate, step
 from superstat.scenes import Impurity, Mixture, PureGas
+from superstat.theory import mixture_cooling_rate, mixture_temperature_ratio
 
 ALPHA = 1e-5
 
-# closed forms of REFERENCES.md (kept local to the tests)
+# closed forms of docs/theory.md (kept local to the tests)
 
 
 def mixture_rates(m1, m2, p, r11, r22, r12):
-    """``(R, lam)``: fixed ratio ``T1/T2`` and common cooling rate (REFERENCES.md s. 2)."""
+    """``(R, lam)``: fixed ratio ``T1/T2`` and common cooling rate (docs/theory.md §3.2)."""
     g12 = (1 + r12) * m2 / (m1 + m2)
     g21 = (1 + r12) * m1 / (m1 + m2)
     a11 = p * (1 - r11**2) / 2 + (1 - p) * g12 * (2 - g12)
@@ -36,7 +37,7 @@ def mixture_rates(m1, m2, p, r11, r22, r12):
 
 
 def impurity_theta(r, r0, mass_ratio):
-    """``theta = <w^2>/<v^2>`` (REFERENCES.md section 3); ``T_imp/T = M theta``."""
+    """``theta = <w^2>/<v^2>`` (docs/theory.md §4.4); ``T_imp/T = M theta``."""
     P = (1 - r) / 2
     Q = 1 - (1 + r0) / (1 + mass_ratio)
     return (1 - Q) ** 2 / (1 - Q**2 - 2 * P * (1 - P))
@@ -134,13 +135,14 @@ def _mixture_matrix(m1, m2, p, r11, r22, r12):
 
 
 def test_mixture_temperatures_follow_the_exact_moment_equations():
-    """Species temperatures T1, T2 of a mixture (exact scheme), REFERENCES.md s. 2.
+    """Species temperatures T1, T2 of a mixture (exact scheme), docs/theory.md §3.2.
 
     The second moments obey dT/dt = A T exactly (infinite N), so
     E[T(t) | T(0)] = expm(A t) T(0); tested per member at t = 1, 3, 6 in units
     of the MC error over 16 members of N = 2048. The late-time ratio T1/T2
-    and cooling rate approach the fixed point R, lambda of REFERENCES.md:
-    the test also checks T1/T2 at t = 6 against expm (which is within 1e-3 of R).
+    and cooling rate approach the fixed point R, lambda of docs/theory.md §3.2:
+    the test checks that (R, lambda) is the leading eigenpair of A (to round-off),
+    and the measured rate between t = 3 and 6 against its exact conditional prediction.
     Finite-N partner-selection corrections are O(1/N) = 5e-4 relative.
     """
     pars = dict(m1=3.0, m2=1.0, p=0.4, r11=0.9, r22=0.6, r12=0.8)
@@ -161,20 +163,34 @@ def test_mixture_temperatures_follow_the_exact_moment_equations():
         for s in range(2):
             z = _z(T[:, it, s] - pred[:, s], 0.0)
             assert abs(z) < _bound(m), (it, s, z)
+    # the fixed point (R, lambda) is the leading eigenpair of A: deterministic, to round-off
     R, lam = mixture_rates(**pars)
-    pred6 = linalg.expm(a * 6.0) @ np.array([1.0, 1.0])
-    assert pred6[0] / pred6[1] == pytest.approx(R, rel=2e-2)  # near the fixed point
-    # the cooling rate between t = 3 and 6 against the fixed-point rate
-    rate = -np.log(T[:, 3].sum(-1) / T[:, 2].sum(-1)) / 3.0
-    assert abs(_z(rate, lam)) < _bound(m) + 3  # transient ~ e^{-3 gap} included in the slack
+    w, vec = np.linalg.eig(a)
+    lead = np.argmax(w.real)
+    assert -w[lead].real == pytest.approx(lam, rel=1e-12)
+    assert vec[0, lead].real / vec[1, lead].real == pytest.approx(R, rel=1e-12)
+    assert float(mixture_temperature_ratio(**pars)) == pytest.approx(R, rel=1e-12)
+    assert float(mixture_cooling_rate(**pars)) == pytest.approx(lam, rel=1e-12)
+    # the cooling rate between t = 3 and 6, per member, against its exact
+    # conditional prediction -log(1' expm(3A) T(3) / 1' T(3)) / 3 (which holds the
+    # transient towards lambda exactly, no slack). X = 1'T(6) / 1' expm(3A) T(3)
+    # has mean 1; E[-log X] = var(X)/2 + O(var^{3/2}) (Jensen, delta method) is
+    # added to the expectation. Bound: Student-t, two-sided false alarm ALPHA = 1e-5.
+    s3 = T[:, 2].sum(-1)
+    pred_s6 = np.einsum("ij,ej->e", linalg.expm(a * 3.0), T[:, 2])
+    rate = -np.log(T[:, 3].sum(-1) / s3) / 3.0
+    pred_rate = -np.log(pred_s6 / s3) / 3.0
+    x = T[:, 3].sum(-1) / pred_s6
+    jensen = x.var(ddof=1) / 2 / 3.0
+    assert abs(_z(rate - pred_rate, jensen)) < _bound(m), (rate.mean(), pred_rate.mean(), lam)
 
 
 def test_impurity_temperature_ratio():
-    """Impurity temperature (exact scheme), REFERENCES.md section 3.
+    """Impurity temperature (exact scheme), docs/theory.md §4.4.
 
     theta = <w^2>/<v^2> obeys the exact moment equation
     d theta/dt = -(1 - Q^2 - 2P(1-P)) theta + (1-Q)^2 (the fluid unaffected),
-    whose fixed point is theta of REFERENCES.md; from theta(0) = 1/M. Tested
+    whose fixed point is theta of docs/theory.md §4.4; from theta(0) = 1/M. Tested
     at t = 4 and 8 in units of the MC error (16 members, N = 1024 fluid,
     256 impurities each).
     """
@@ -256,7 +272,7 @@ def test_batch_f1_keeps_a_gaussian():
     """f = 1: every particle collides once per step; a Gaussian stays Gaussian.
 
     The ECF at k = 1 in median units stays at the Gaussian's value
-    exp(-(0.4416 k/0.6745)^2/2) rather than Eq. (2) (REFERENCES.md s. 1).
+    exp(-(0.4416 k/0.6745)^2/2) rather than Eq. (2) (docs/theory.md §2.5).
     """
     m = 8
     run = simulate(

@@ -4,11 +4,39 @@ per particle, mass ratio 1e6, p in {0, 1}: finite results and the right limits."
 import jax
 import numpy as np
 import pytest
+from scipy import stats
 
 from superstat.collisions import simulate
 from superstat.scenes import Mixture, PureGas
 
 T_LONG = 1e4
+# two-sided false-alarm rate of each statistical check in this file, and its normal quantile
+ALPHA = 1e-5
+Z_MAX = stats.norm.ppf(1 - ALPHA / 2)  # 4.42
+STOPS = np.linspace(0.0, T_LONG, 1001)  # observe every 10 units of t
+
+
+def cooling_martingale_z(run, r):
+    """z-score of the per-interval cooling factors of one long run against their exact mean.
+
+    With zero momentum, every batch step multiplies the conditional mean of the
+    sample temperature by exactly ``1 - K (1 - r^2)/(N - 1)`` (every exact-scheme
+    collision by ``1 - (1 - r^2)/(N - 1)``). So between successive stops the
+    ratio ``Y_i = T(t_(i+1)) / T(t_i) / factor^(units)`` has ``E[Y_i | past] = 1``:
+    the ``Y_i - 1`` are martingale differences (uncorrelated, bounded at r = 0),
+    and their mean over the 1000 intervals of the run, in units of its standard
+    error, is asymptotically N(0, 1) (martingale central limit theorem). This
+    tests the whole 10^4 collisions per particle at finite N, exactly, where
+    ``log T(t)`` itself has no closed-form mean (E[log T] < log E[T]).
+    """
+    cfg = run.config
+    n = cfg.n_particles
+    units = np.round(np.asarray(run.times, np.float64) * cfg.units_per_t)
+    k = cfg.n_pairs if cfg.method == "batch" else 1
+    log_f = np.log1p(-k * (1 - r * r) / (n - 1))
+    lt = np.asarray(run.log_temperature[0], np.float64)
+    y = np.exp(np.diff(lt) - np.diff(units) * log_f)
+    return (y.mean() - 1) / (y.std(ddof=1) / np.sqrt(y.size))
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
@@ -18,10 +46,9 @@ def test_long_runs_at_r_0_and_1(dtype, r):
 
     r = 0: T falls by exp(-5000) (underflows any float), yet the scaled state is
     finite, keeps unit temperature and zero momentum, does not collapse onto
-    the centre-of-mass velocity, and log T matches log E[T] = steps *
-    log(1 - K/(N-1)) within 3%: measured -5831 (float64) and -5842 (float32,
-    other initial draws) against -5780; E[log T] < log E[T] (Jensen) and the
-    finite-N fluctuations of log T at N = 256 make up the ~1% difference.
+    the centre-of-mass velocity, and its cooling follows the exact finite-N law
+    over the whole run (:func:`cooling_martingale_z`, |z| < 4.42: two-sided
+    false alarm 1e-5 per case).
     r = 1: T conserved (log T ~ 0).
     """
     n = 256
@@ -29,7 +56,7 @@ def test_long_runs_at_r_0_and_1(dtype, r):
         jax.random.key(21),
         PureGas(r=r),
         n_particles=n,
-        times=[T_LONG],
+        times=STOPS,
         fraction=0.5,
         dtype=dtype,
         observe=("velocities", "S", "temperature"),
@@ -44,10 +71,8 @@ def test_long_runs_at_r_0_and_1(dtype, r):
     if r == 1.0:
         assert abs(lt) < (1e-2 if dtype == "float32" else 1e-8)
     else:
-        k = run.config.n_pairs
-        steps = round(T_LONG * run.config.units_per_t)
-        expected = steps * np.log(1 - k / (n - 1))
-        assert lt == pytest.approx(expected, rel=0.03)
+        z = cooling_martingale_z(run, r)
+        assert abs(z) < Z_MAX, z
         assert np.exp(lt) == 0.0 or dtype == "float64" and np.exp(lt) < 1e-300
 
 
@@ -60,13 +85,16 @@ def test_exact_long_run_r0(dtype):
     rate (1 - r^2)/2 while a finite sample cools at (1 - r^2)/2 N/(N-1), so in
     units of the sample temperature S drifts like exp(t / (2 (N-1))) at r = 0:
     e^9.8 here (at N = 64 it would be e^79 and overflow float32).
+    The cooling follows the exact finite-N law, E[T] x (1 - 1/(N-1)) per
+    collision, over the whole run (:func:`cooling_martingale_z`, |z| < 4.42:
+    two-sided false alarm 1e-5 per case).
     """
     n = 512
     run = simulate(
         jax.random.key(22),
         PureGas(r=0.0),
         n_particles=n,
-        times=[T_LONG],
+        times=STOPS,
         method="exact",
         dtype=dtype,
         observe=("velocities", "S", "temperature"),
@@ -74,57 +102,59 @@ def test_exact_long_run_r0(dtype):
     c = run.velocities[0, -1].astype(np.float64)
     assert np.isfinite(c).all() and np.isfinite(run.S).all()
     assert np.std(c) > 0.99 and len(np.unique(c)) > n // 2
-    # mean rate (1 - r^2)/2 N/(N-1); finite-N fluctuations of log T are a few %
-    assert float(run.log_temperature[0, -1]) / T_LONG == pytest.approx(-0.5 * n / (n - 1), rel=0.05)
+    z = cooling_martingale_z(run, 0.0)
+    assert abs(z) < Z_MAX, z
 
 
 @pytest.mark.parametrize("dtype", [pytest.param("float32", marks=pytest.mark.slow), "float64"])
 def test_mass_ratio_1e6(dtype):
     """m1/m2 = 1e6: finite results, momentum zero, and the heavy species'
     temperature relative to the light one follows the moment equations
-    (light particles cool on heavy ones with g ~ 1 + r; heavy ones barely move)."""
+    (light particles cool on heavy ones with g ~ 1 + r; heavy ones barely move).
+
+    Per member, T(2) - expm(2A) T(0) has mean zero (infinite-N moment equations;
+    finite-N partner-selection corrections are O(1/N) = 1e-3 relative, below
+    the Monte Carlo error of 16 members); tested per species in units of its
+    standard error against the Student-t quantile for a two-sided false alarm
+    of 1e-5 (15 degrees of freedom: 6.50).
+    """
     from scipy import linalg
-    from test_collisions_physics import _mixture_matrix
+    from test_collisions_physics import _bound, _mixture_matrix, _z
 
     pars = dict(m1=1e6, m2=1.0, p=0.5, r11=0.9, r22=0.9, r12=0.9)
+    m = 16
     run = simulate(
         jax.random.key(23),
         Mixture(**pars),
         n_particles=1024,
         times=[0.0, 2.0],
-        n_ensembles=4,
+        n_ensembles=m,
         method="exact",
         dtype=dtype,
         observe=("velocities", "temperature"),
     )
     assert np.isfinite(run.velocities).all() and np.isfinite(run.log_temperature).all()
-    m = np.where(run.species == 1, 1e6, 1.0)
-    mom = (m * run.velocities.astype(np.float64)).sum(-1)
+    mass = np.where(run.species == 1, 1e6, 1.0)
+    mom = (mass * run.velocities.astype(np.float64)).sum(-1)
     assert np.abs(mom).max() < (1e-2 if dtype == "float32" else 1e-9) * np.sqrt(1e6 * 1024)
-    T = np.exp(run.log_temperature.astype(np.float64)).mean(0)
-    pred = linalg.expm(_mixture_matrix(**pars) * 2.0) @ T[0]
-    np.testing.assert_allclose(T[1], pred, rtol=0.1)
+    T = np.exp(run.log_temperature.astype(np.float64))  # (member, time, species)
+    pred = np.einsum("ij,ej->ei", linalg.expm(_mixture_matrix(**pars) * 2.0), T[:, 0])
+    for s in range(2):
+        z = _z(T[:, 1, s] - pred[:, s], 0.0)
+        assert abs(z) < _bound(m), (s, z, T[:, 1, s].mean(), pred[:, s].mean())
 
 
-@pytest.mark.parametrize("p, present, r_present", [(0.0, 1, 0.6), (1.0, 0, 0.3)])
-def test_mixture_p_at_0_and_1_is_a_pure_gas(p, present, r_present):
-    """p = 0 (p = 1): all particles are species 2 (1); the gas cools like a pure
-    gas with r22 (r11): E[T] = (1 - (1-r^2)/(N-1))^n exactly (exact scheme).
-    The absent species' temperature is NaN (no particles)."""
-    from test_collisions_physics import _bound, _z
-
-    n, m = 256, 16
-    run = simulate(
-        jax.random.key(24),
-        Mixture(m1=2.0, m2=1.0, p=p, r11=0.3, r22=0.6, r12=0.0),
-        n_particles=n,
-        times=[1.0],
-        n_ensembles=m,
-        method="exact",
-        observe=("velocities", "temperature"),
-    )
-    assert np.isfinite(run.velocities).all()
-    assert np.isnan(run.log_temperature[..., 1 - present]).all()
-    expected = (1 - (1 - r_present**2) / (n - 1)) ** round(n / 2)
-    z = _z(np.exp(run.log_temperature[:, 0, present]), expected)
-    assert abs(z) < _bound(m)
+@pytest.mark.parametrize("p, empty", [(0.0, 1), (1.0, 2)])
+def test_mixture_p_at_0_and_1_is_refused(p, empty):
+    """p = 0 (p = 1) leaves species 1 (2) without particles: an empty species has no
+    temperature, so simulate refuses it before running and points to PureGas."""
+    with pytest.raises(ValueError, match=rf"p = {p} .* leaves species {empty} empty.*PureGas"):
+        simulate(
+            jax.random.key(24),
+            Mixture(m1=2.0, m2=1.0, p=p, r11=0.3, r22=0.6, r12=0.0),
+            n_particles=256,
+            times=[1.0],
+            n_ensembles=16,
+            method="exact",
+            observe=("velocities", "temperature"),
+        )

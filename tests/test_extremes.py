@@ -56,20 +56,24 @@ def test_pure_gas_restitution_corners(r, dtype):
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_ten_thousand_collisions_per_particle(dtype):
-    """10^4 collisions per particle at r = 0: no underflow, no collapse onto the centre of mass."""
-    run = simulate(jax.random.key(1), PureGas(r=0.0), n_particles=1024, times=[1e4], method="batch",
+    """10^4 collisions per particle at r = 0: no underflow, no collapse onto the centre of mass.
+
+    The cooling follows the exact finite-N law over the whole run: the mean of
+    the 1000 per-interval factors T(t + 10)/T(t) over their exact conditional
+    mean, in units of its standard error (martingale differences; see
+    tests/test_collisions_stability.py::cooling_martingale_z), |z| < 4.42
+    (two-sided false alarm 1e-5 per dtype).
+    """
+    from test_collisions_stability import STOPS, Z_MAX, cooling_martingale_z
+
+    run = simulate(jax.random.key(1), PureGas(r=0.0), n_particles=1024, times=STOPS, method="batch",
                    fraction=0.5, dtype=dtype, observe=("velocities", "temperature"))
     c = run.velocities[0, -1]
     assert _finite(c, run.log_temperature)
     assert np.std(c) > 0.9  # not collapsed
     assert abs(np.mean(c)) < 1e-3
-    # exact finite-N mean: E[T] shrinks by 1 - K/(N - 1) per step (r = 0); log T lies
-    # below log E[T] by the Jensen term of the accumulated fluctuations, measured
-    # here at about 0.5% of log E[T] after 2 * 10^4 steps (bound: 2%)
-    k = run.config.n_pairs
-    steps = round(float(run.times[-1]) * 1024 / (2 * k))
-    log_mean = steps * math.log1p(-k / 1023)
-    assert abs(run.log_temperature[0, -1] / log_mean - 1) < 0.02
+    z = cooling_martingale_z(run, 0.0)
+    assert abs(z) < Z_MAX, z
 
 
 @pytest.mark.parametrize("mass_ratio", [1e-6, 1e6])
@@ -81,14 +85,19 @@ def test_impurity_mass_ratio_extremes(mass_ratio):
 
 
 @pytest.mark.parametrize("p", [0.0, 1e-6, 1.0])
+def test_mixture_with_an_empty_species_is_refused(p):
+    """p in {0, 1e-6, 1} with N = 1024 leaves a species empty: refused before running, naming p."""
+    with pytest.raises(ValueError, match=r"p = .* leaves species [12] empty"):
+        simulate(jax.random.key(3), Mixture(m1=1e6, m2=1.0, p=p, r11=0.9, r22=0.9, r12=0.9),
+                 n_particles=1024, times=[5.0], observe=("velocities", "temperature"))
+
+
+@pytest.mark.parametrize("p", [1 / 1024, 1023 / 1024])
 def test_mixture_number_fraction_extremes(p):
-    """p in {0, 1e-6, 1} with mass ratio 1e6: finite; the absent species has T = NaN by design."""
+    """One particle of a species (p = 1/N or 1 - 1/N) with mass ratio 1e6: all finite."""
     run = simulate(jax.random.key(3), Mixture(m1=1e6, m2=1.0, p=p, r11=0.9, r22=0.9, r12=0.9),
                    n_particles=1024, times=[5.0], observe=("velocities", "temperature"))
-    assert _finite(run.velocities)
-    present = [i for i in (0, 1) if np.isfinite(run.log_temperature[0, -1, i])]
-    assert present  # at least one species is there
-    assert _finite(run.log_temperature[..., present])
+    assert _finite(run.velocities, run.log_temperature)
 
 
 @pytest.mark.parametrize("method", ["batch", "exact"])

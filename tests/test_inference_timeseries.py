@@ -1,40 +1,321 @@
-"""Time-series superstatistics on series whose beta process is known."""
+"""Time-series superstatistics: the window-sum likelihood and the pipeline around it.
 
+Theory in docs/theory.md §7.2-§7.4. Statistical tests use fixed seeds and
+state their false-alarm rate (the probability of failing when the code is
+right); the full coverage table is written by
+``benchmarks/calibration_timeseries.py``.
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.integrate as si
+import scipy.stats as st
 
+from models.window_sums import (
+    _chi2_u,
+    _inv_chi2_u,
+    _lognormal_u,
+    window_sum_chi2_logpdf,
+    window_sum_logpdf_quadrature,
+)
 from superstat.inference import long_time_scale, superstat_analysis
-from superstat.inference.timeseries import chi2_beta_series
+from superstat.inference.timeseries import (
+    _chi2_window_terms,
+    chi2_beta_series,
+    composite_weight,
+    effective_dof,
+    local_kurtosis,
+    window_autocorrelation,
+    window_sums,
+)
+
+CASES = [
+    (10.0, 3.0, 1.0, 1.0),
+    (49.0, 1.5, 2.0, 1.0),
+    (4.0, 10.0, 0.5, 1.7),
+    (200.0, 100.0, 3.0, 0.6),
+    (7.3, 0.8, 5.0, 2.2),
+]
 
 
-def test_long_time_scale_recovers_block_length():
-    """beta held for 400 samples on average (random renewals): the kurtosis
-    criterion finds a T shorter than the mean holding time, where the excess
-    kurtosis from windows straddling a renewal balances the small-sample bias
-    of the kurtosis (measured T = 61 at this seed); a series with no beta
-    fluctuations must not give such a T (checked below)."""
+# ---------------------------------------------------------------- the law of Q
+
+
+@pytest.mark.parametrize("k,n,beta0,c", CASES)
+def test_window_sum_law_is_normalised_and_is_an_F_law(k, n, beta0, c):
+    """int p(Q) dQ = 1 by adaptive quadrature (scipy.quad, error estimate < 1e-9),
+    and Q beta0 / (c k) ~ F(k, n) (scipy.stats.f) to rounding error."""
+
+    def pdf(q):
+        return math.exp(float(window_sum_chi2_logpdf(q, k, n, beta0, c)))
+
+    mode = c * k / beta0
+    parts = [si.quad(pdf, a, b, limit=400) for a, b in ((0, mode), (mode, 50 * mode),
+                                                          (50 * mode, np.inf))]
+    assert abs(sum(p[0] for p in parts) - 1.0) < 1e-8
+    q = mode * np.array([0.01, 0.3, 1.0, 4.0, 100.0])
+    ref = st.f.logpdf(q * beta0 / (c * k), k, n) + np.log(beta0 / (c * k))
+    np.testing.assert_allclose(np.asarray(window_sum_chi2_logpdf(q, k, n, beta0, c)), ref,
+                               rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("T,demean", [(8, True), (50, True), (50, False)])
+def test_window_sums_of_gaussian_samples_follow_the_law(T, demean):
+    """Simulated from the definition (beta ~ chi-square(3), mean 2; T Gaussian
+    samples given beta; window mean removed or not): the masses of the 20
+    equal-probability bins of the law's CDF (F(k, n), k = T - 1 or T) pass a
+    chi-square goodness-of-fit test at level 1e-4 (false-alarm rate 1e-4)."""
+    rng = np.random.default_rng(11 + T + demean)
+    m, n, beta0 = 40_000, 3.0, 2.0
+    beta = rng.gamma(n / 2, 2 * beta0 / n, size=m)
+    u = (rng.standard_normal((m, T)) / np.sqrt(beta)[:, None]).ravel()
+    Q, k = window_sums(u, T, demean=demean)
+    assert k == (T - 1 if demean else T)
+    cdf = st.f.cdf(Q * beta0 / k, k, n)
+    counts = np.bincount(np.minimum((cdf * 20).astype(int), 19), minlength=20)
+    stat = np.sum((counts - m / 20) ** 2 / (m / 20))
+    assert st.chi2.sf(stat, 19) > 1e-4, stat
+
+
+@pytest.mark.parametrize("k,n,beta0,c", CASES)
+def test_quadrature_matches_the_closed_form(k, n, beta0, c):
+    """The Gauss-Hermite marginal (used for the inverse-chi-square and
+    log-normal classes) reproduces the chi-square closed form to 1e-6 from the
+    1e-6 to the 1 - 1e-6 quantile of Q (deterministic; far outside, where the
+    prior and the window's likelihood barely overlap, it degrades)."""
+    q = c * k / beta0 * st.f.ppf([1e-6, 0.01, 0.5, 0.99, 1 - 1e-6], k, n)
+    exact = np.asarray(window_sum_chi2_logpdf(q, k, n, beta0, c))
+    quad = np.asarray(window_sum_logpdf_quadrature(q, k, *_chi2_u(n, beta0), scale=c))
+    np.testing.assert_allclose(quad, exact, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("law", ["inv_chi2", "lognormal"])
+def test_quadrature_matches_adaptive_integration(law):
+    """Other classes: Gauss-Hermite against scipy.quad of p(Q | beta) f(beta) over
+    log beta, agreement 1e-7 (deterministic)."""
+    k, c = 20.0, 1.3
+    ulaw = _inv_chi2_u(4.0, 2.0) if law == "inv_chi2" else _lognormal_u(0.5, 0.7)
+    logf = ulaw[0]
+    for q in (2.0, 10.0, 40.0):
+        x = q / c
+
+        def integrand(u):
+            lp = st.gamma.logpdf(x, k / 2, scale=2 / math.exp(u)) + float(logf(jnp.asarray(u)))
+            return math.exp(lp)
+
+        ref = si.quad(integrand, -30, 30, limit=400, points=[math.log(k / x)])[0] / c
+        got = float(window_sum_logpdf_quadrature(q, k, *ulaw, scale=c))
+        assert abs(got - math.log(ref)) < 1e-7
+
+
+def test_score_and_hessian_match_autodiff():
+    """The closed-form score and Hessian used by composite_weight agree with JAX
+    autodiff of the log density to 1e-10 (deterministic)."""
+    Q = np.array([0.5, 3.0, 10.0, 40.0, 200.0])
+    k, c, th = 12.3, 0.8, np.array([math.log(2.7), math.log(1.3)])
+    ll, S, H = _chi2_window_terms(Q, k, c, th)
+
+    def f(t):
+        return window_sum_chi2_logpdf(jnp.asarray(Q), k, jnp.exp(t[0]), jnp.exp(t[1]), c)
+
+    tj = jnp.asarray(th)
+    np.testing.assert_allclose(ll, np.asarray(f(tj)), atol=1e-10)
+    np.testing.assert_allclose(S, np.asarray(jax.jacobian(f)(tj)), atol=1e-10)
+    np.testing.assert_allclose(H, np.asarray(jax.hessian(lambda t: jnp.sum(f(t)))(tj)), atol=1e-10)
+
+
+# ------------------------------------------------------------ correlated samples
+
+
+def _ar1(rng, rho, size):
+    z = rng.standard_normal(size)
+    x = np.empty(size)
+    x[0] = z[0]
+    s = math.sqrt(1 - rho * rho)
+    for i in range(1, size):
+        x[i] = rho * x[i - 1] + s * z[i]
+    return x
+
+
+def test_effective_dof_independent_samples_is_exact():
+    """rho = [1]: k = T - 1 (mean removed) or T, c = 1 (deterministic)."""
+    assert effective_dof([1.0], 30) == (29.0, 1.0)
+    assert effective_dof([1.0], 30, demean=False) == (30.0, 1.0)
+    k, c = effective_dof(np.array([1.0, 0.0, 0.0]), 30)
+    assert abs(k - 29.0) < 1e-12 and abs(c - 1.0) < 1e-12
+
+
+def test_effective_dof_matches_moments_of_correlated_windows():
+    """AR(1) samples, rho = 0.6, T = 40, window mean removed: the Monte Carlo
+    mean and variance of Q over 20000 windows equal c k and 2 c^2 k (exact
+    identities for a Gaussian quadratic form) within 4.5 standard errors
+    (false-alarm rate below 1e-4 for the pair)."""
+    rho, T, m = 0.6, 40, 20_000
+    rng = np.random.default_rng(3)
+    u = _ar1(rng, rho, m * T)
+    # independent windows: restart the chain at each window
+    w = u.reshape(m, T)
+    w[:, 0] = rng.standard_normal(m)
+    for i in range(1, T):
+        w[:, i] = rho * w[:, i - 1] + math.sqrt(1 - rho * rho) * rng.standard_normal(m)
+    Q, _ = window_sums(w.ravel(), T)
+    k, c = effective_dof(rho ** np.arange(T), T)
+    mean, var = c * k, 2 * c * c * k
+    se_mean = math.sqrt(np.var(Q) / m)
+    assert abs(np.mean(Q) - mean) < 4.5 * se_mean
+    q2 = (Q - np.mean(Q)) ** 2
+    assert abs(np.var(Q) - var) < 4.5 * math.sqrt(np.var(q2) / m)
+    assert k < 0.6 * (T - 1)  # the correlation removes degrees of freedom
+
+
+def test_window_autocorrelation():
+    """Independent samples give rho = [1] unless a lag product exceeds 4 noise
+    sd (probability ~3e-5); AR(1) with rho = 0.6 gives rho_1 within 0.01 of it
+    (the noise sd of the pooled estimate is about 1/sqrt(N) = 0.0016 at
+    N = 4e5, so 0.01 is 6 sd; the residual bias of the window-mean
+    correction is O(tau^2/T^2) = 4e-4 at T = 200)."""
+    rng = np.random.default_rng(4)
+    iid = rng.standard_normal(400_000) * np.repeat(rng.gamma(1.5, 1, 2000), 200)
+    assert list(window_autocorrelation(iid, 100)) == [1.0]
+    x = _ar1(rng, 0.6, 400_000) * np.repeat(1 / np.sqrt(rng.gamma(1.5, 1, 200)), 2000)
+    r = window_autocorrelation(x, 200)
+    assert abs(r[1] - 0.6) < 0.01, r[:3]
+    assert abs(r[2] - 0.36) < 0.012, r[:3]
+
+
+# -------------------------------------------------------- the composite weight
+
+
+def test_composite_weight_independent_and_held_windows():
+    """Windows with independent betas: the long-run variance equals the
+    model-based one, weight near 1 (the estimated tau_int of white noise has
+    a relative sd of about sqrt(22/M) = 0.05 and var(psi) about 0.03 at
+    M = 10000; 0.8 is more than 3.5 combined sd below 1). Betas held over 20
+    windows: the weight falls to about 1/tau_int ~ 1/20 (< 0.2 is more than
+    10 sd from 1)."""
+    rng = np.random.default_rng(6)
+    T, M = 50, 10_000
+    beta = rng.gamma(1.5, 2 * 2.0 / 3.0, size=M)
+    u = (rng.standard_normal((M, T)) / np.sqrt(beta)[:, None]).ravel()
+    Q, k = window_sums(u, T)
+    w = composite_weight(Q, k)
+    assert 0.8 < w["weight"] <= 1.0, w
+    assert abs(w["n_mle"] - 3.0) < 5 * 3.0 * w["sd_log_n"], w
+    held = np.repeat(rng.gamma(1.5, 2 * 2.0 / 3.0, size=M // 20), 20 * T)
+    u2 = rng.standard_normal(M * T) / np.sqrt(held)
+    Q2, k2 = window_sums(u2, T)
+    w2 = composite_weight(Q2, k2)
+    assert w2["weight"] < 0.2 and w2["tau_int"] > 5, w2
+
+
+# ----------------------------------------------------------- the time scale T
+
+
+def test_local_kurtosis_of_gaussian_windows():
+    """For m iid Gaussian points the expected sample kurtosis is exactly
+    3 (m - 1)/(m + 1); 100000 windows of m = 10 match it within 4.5 standard
+    errors (false-alarm rate 7e-6)."""
+    rng = np.random.default_rng(7)
+    m, nw = 10, 100_000
+    u = rng.standard_normal(m * nw)
+    w = u.reshape(nw, m)
+    d = w - w.mean(axis=1, keepdims=True)
+    b2 = np.mean(d**4, axis=1) / np.mean(d**2, axis=1) ** 2
+    assert abs(local_kurtosis(u, m) - 3 * (m - 1) / (m + 1)) < 4.5 * np.std(b2) / math.sqrt(nw)
+
+
+def test_long_time_scale_is_the_crossing_of_three():
+    """The returned T lies between the two grid windows where the local
+    kurtosis crosses 3 (a property of the code), below the mean holding time
+    of beta (the straddling excess grows with T/tau, the small-sample deficit
+    falls with T, so the crossing is below tau); an iid Gaussian series never
+    crosses (its kurtosis deficit is 3 (m - 1)/(m + 1) < 3 at every m)."""
     rng = np.random.default_rng(0)
     u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=500, window=400)
     T, w, k = long_time_scale(u)
-    assert 20 <= T <= 400, T
+    i = int(np.argmax(k >= 3))
+    assert i > 0 and w[i - 1] <= T <= w[i] and k[i - 1] < 3 <= k[i]
+    assert T < 400
     iid = np.random.default_rng(5).standard_normal(200_000)
     with pytest.raises(ValueError, match="never reaches"):
         long_time_scale(iid)
 
 
-@pytest.mark.slow
-def test_chi2_series_recovered_and_preferred():
-    """Known chi-square(3) beta process (mean holding 2000 samples, T from the
-    kurtosis criterion): LOO ranks chi-square first. The posterior of n is
-    biased low (measured n = 2.63 [2.53, 2.71] with T = 102): windows much
-    shorter than the holding time add estimator noise (relative variance
-    2/T) and windows straddling a renewal mix two betas; both broaden the
-    beta law. The assertion bounds n to that documented bias band instead
-    of claiming recovery."""
-    rng = np.random.default_rng(1)
-    u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=300, window=2000)
-    res = superstat_analysis(u, seed=3, on_fail="ignore")
-    print(res.T, res.betas.size, res.n, res.comparison)
+# ----------------------------------------------------------------- the pipeline
+
+
+def test_superstat_analysis_recovers_n_on_one_large_series():
+    """chi-square(3) beta held for 500 samples on average, 1000 holding times,
+    windows of T = 25 (T/tau = 0.05: the straddling bias of n is about
+    +0.35 n T/tau = +0.05, a third of the posterior sd). The posterior mean is
+    within 4.5 posterior sd of n = 3: with the bias that is a false-alarm
+    rate below 1e-4. Diagnostics must pass (r_hat, ESS, divergences)."""
+    rng = np.random.default_rng(21)
+    u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=1000, window=500)
+    res = superstat_analysis(u, T=25, seed=2, classes=("chi2",), on_fail="warn")
     assert res.fits["chi2"].ok, res.fits["chi2"].problems
-    assert 2.3 < res.n["mean"] < 3.0
-    assert res.best == "chi2"
+    assert res.window == 25 and res.dof == 24.0 and res.scale == 1.0
+    assert abs(res.n["mean"] - 3.0) < 4.5 * res.n["sd"], res.n
+    # the composite weight is well below 1: about 20 windows share a beta
+    assert res.weight["weight"] < 0.3
+    # backward-compatible fields
+    assert res.betas.shape == res.Q.shape and res.best == "chi2" and res.comparison is None
+
+
+def test_superstat_analysis_bad_options():
+    u = np.random.default_rng(0).standard_normal(10_000)
+    with pytest.raises(ValueError, match="correlation"):
+        superstat_analysis(u, T=50, correlation="bogus")
+    with pytest.raises(ValueError, match="classes"):
+        superstat_analysis(u, T=50, classes=("lognormal",))
+    with pytest.raises(ValueError, match="windows"):
+        superstat_analysis(u, T=2000)
+
+
+@pytest.mark.slow
+def test_superstat_analysis_compares_three_classes():
+    """All three classes on a chi-square(3) series: the comparison table ranks
+    three fits and every fit passes its diagnostics (failures are counted:
+    none is allowed, as none occurred in the calibration runs)."""
+    rng = np.random.default_rng(1)
+    u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=200, window=2000)
+    res = superstat_analysis(u, seed=3, on_fail="warn")
+    assert len(res.comparison) == 3
+    failed = [k for k, f in res.fits.items() if not f.ok]
+    assert not failed, {k: res.fits[k].problems for k in failed}
+    assert res.best in ("chi2", "inv_chi2", "lognormal")
+
+
+@pytest.mark.slow
+def test_coverage_of_n_over_replicas():
+    """20 replicas, chi-square(3) beta held for 1000 samples on average, 100
+    holding times each, the whole pipeline (kurtosis T, window sums, weight).
+
+    Coverage: if the 95% intervals were exact the number covering n = 3 is
+    Binomial(20, 0.95); P(X <= 13) = 3.4e-5, so ``covered >= 14`` fails by
+    chance with probability 3.4e-5. Width: the RMS posterior sd against the
+    sd of the 20 posterior means; for exact posteriors their squared ratio is
+    19 / chi-square(19), and the two-sided 1e-4 quantiles give the bounds
+    (false-alarm rate 1e-4). Diagnostics: failures counted, at most 2 of 20
+    allowed (none in the calibration runs). Total false-alarm rate about 2e-4.
+    """
+    covered, means, sds, failed = 0, [], [], 0
+    for rep in range(20):
+        rng = np.random.default_rng(1000 + rep)
+        u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=100, window=1000)
+        res = superstat_analysis(u, seed=rep, classes=("chi2",), on_fail="warn",
+                                 num_warmup=300, num_samples=600)
+        lo, hi = res.n["hdi95"]
+        covered += lo <= 3.0 <= hi
+        means.append(res.n["mean"])
+        sds.append(res.n["sd"])
+        failed += not res.fits["chi2"].ok
+    assert covered >= 14, covered
+    ratio = math.sqrt(np.mean(np.square(sds))) / np.std(means, ddof=1)
+    lo_q, hi_q = st.chi2.ppf([5e-5, 1 - 5e-5], 19)
+    assert math.sqrt(19 / hi_q) < ratio < math.sqrt(19 / lo_q), (ratio, means, sds)
+    assert failed <= 2, failed

@@ -60,8 +60,8 @@ def test_euler_bias_of_second_moment():
 
 
 def test_reference_laws_match_the_theory_module():
-    """The scipy forms used above agree with superstat.theory (where present)."""
-    theory = pytest.importorskip("superstat.theory.langevin_stationary")
+    """The scipy forms used above agree with superstat.theory."""
+    from superstat.theory import langevin_stationary as theory
     x = np.linspace(-20, 20, 81)
     for reading, gamma, expo in (("ito", 1.0, 3.0), ("stratonovich", 1.0, 2.5),
                                  ("stratonovich", 1.25, 3.0)):

@@ -132,17 +132,7 @@ def test_self_consistent_one_generation_from_gaussian_start_is_k0():
     assert st.kstest(v, st.norm().cdf).pvalue < 1e-10
 
 
-def _collisions_simulate():
-    try:
-        from superstat import collisions
-    except ImportError:
-        return None
-    return getattr(collisions, "simulate", None)
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(_collisions_simulate() is None,
-                    reason="superstat.collisions.simulate is not available yet")
 def test_from_collisions_pure_gas_runs():
     """Beta from a collision Monte Carlo snapshot of a pure gas (r = 0.5): the
     stationary law is the superstatistical marginal of its v_rel (two-sample KS
@@ -199,9 +189,9 @@ def test_example_gaussian_not_fixed_point_tiny(tmp_path):
 
 
 def test_reference_laws_match_the_theory_module():
-    """The scipy forms used above agree with superstat.theory (where present):
+    """The scipy forms used above agree with superstat.theory:
     Eq. (12) as a Student-t, Eq. (20) with a = sqrt(2 beta0)."""
-    marg = pytest.importorskip("superstat.theory.marginals")
+    from superstat.theory import marginals as marg
     v = np.linspace(-30, 30, 121)
     np.testing.assert_allclose(marg.beck_marginal_logpdf(v, 3.0, 3.0),
                                st.t(df=3, scale=1 / np.sqrt(3.0)).logpdf(v), rtol=1e-10)

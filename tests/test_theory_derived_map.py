@@ -5,6 +5,7 @@ import math
 import jax
 import numpy as np
 import pytest
+from scipy import stats
 
 from superstat.theory import (
     DerivedMapState,
@@ -18,6 +19,7 @@ from superstat.theory import (
     k0_marginal_logpdf,
     local_log_slope,
     log_singularity_coefficient,
+    median_abs,
     relative_velocity_logpdf,
 )
 
@@ -98,9 +100,24 @@ def test_c_bulk_log_singularity_and_beta_tail(step_median):
     coef = float(log_singularity_coefficient(st.logp, GRID))
     pred = float(info.p_rel0) * math.sqrt(2 / (math.pi * float(info.c))) / float(info.norm)
     assert coef == pytest.approx(pred, rel=1e-4)
-    # quantify the bulk: L1 distance to the Student-t with the same n and median (measured ~0.36)
+    # quantify the bulk: L1 distance over |v| < 10 to the Student-t with the same n and median.
+    # Deterministic, so tested against its value computed another way: the median-keeping map
+    # leaves the median of |v| at the input's, so the reference Student-t is the input itself,
+    # and the same L1 integral is evaluated here directly against the input. The two differ
+    # only through the grid median's error delta (relative): |d - d_direct| <= delta *
+    # int |p + v p'| dv = 0.827 delta for a Student-t(3) scale family, to first order in delta.
     d = float(bulk_distance_to_student(st.logp, n, GRID))
-    assert 0.1 < d < 1.0
+    inside = V <= 10.0
+    d_direct = 2 * GRID.h * np.sum(
+        np.abs(np.exp(np.asarray(st.logp)) - np.exp(np.asarray(lp)))[inside] * V[inside]
+    )
+    med_true = stats.t.ppf(0.75, n) / math.sqrt(3.0)  # median |v| of the input (beta0 = 3)
+    delta = abs(float(median_abs(st.logp, GRID)) / med_true - 1)
+    assert delta < 1e-3  # the map keeps the median (grid interpolation error only)
+    assert abs(d - d_direct) <= 0.83 * delta + 1e-12, (d, d_direct, delta)
+    # and the value on this grid (0.3270480; 4x and 8x finer grids give 0.3269536 and 0.3269323:
+    # the default grid's discretisation error is ~1.2e-4, far below the distance itself)
+    assert d == pytest.approx(0.3270480225, abs=1e-8)
 
 
 def test_population_dynamics_matches_grid():

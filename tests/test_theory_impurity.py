@@ -99,13 +99,14 @@ def test_tail_amplitude_equals_B2_for_nonnegative_Q_and_appendix_b_values():
     # Appendix B: r = r0 = 0.95, very light impurity (M/m -> 0): Q -> -0.95
     P, Q = 0.025, -0.95
     Pp = P * (1 - P)
-    formal_B2 = (1 - Q) ** 3 / (1 - Q**3 - 3 * Pp)  # Eq. (B2) used outside its domain
-    assert formal_B2 == pytest.approx(
-        4.157, abs=2e-3
-    )  # not ~0: the claimed cancellation does not occur
+    # Appendix B uses Eq. (B2) here, outside its domain (Q < 0): the package refuses it
+    for fn in (impurity_B2, impurity_B2_closed):
+        with pytest.raises(ValueError, match="Q >= 0"):
+            fn(P, Q)
+    # the c^-4 tail amplitude that does hold for Q < 0 (perpetuity form, |Q| in the
+    # denominator) is 106.7 fluid units, not ~0: the claimed cancellation does not occur
     amp = float(impurity_tail_amplitude(P, Q))
     assert amp == pytest.approx(1.95**3 / (1 - 0.95**3 - 3 * Pp), rel=1e-14)
-    assert amp > 100  # in fluid units; the impurity is far hotter: theta ~ 78
     assert float(impurity_theta(P, Q)) == pytest.approx(1.95**2 / (1 - 0.95**2 - 2 * Pp), rel=1e-14)
 
 

@@ -67,6 +67,14 @@ def run_numba_exact(n, r, t, seed=0):
     return c, s, log_v0, n_coll
 
 
+def loop_numba_exact(c, s, r, n_coll, seed=0):
+    """The compiled collision loop alone, in place on ``c``, ``s`` (the initial draw
+    excluded, as the benchmark times it); returns log_v0."""
+    if _jit_loop is None:
+        raise RuntimeError("numba is not installed (pip install superstat[bench])")
+    return _jit_loop(c, s, int(n_coll), (1 + r) / 2, seed)
+
+
 def warm_up():
     if _jit_loop is not None:
         _jit_loop(np.array([1.0, -1.0, 0.5, -0.5]), np.ones(4), 4, 0.75, 0)

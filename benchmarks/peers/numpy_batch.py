@@ -18,6 +18,14 @@ def run_numpy_batch(n, r, t, fraction, seed=0):
     s = np.ones(n)
     k = int(fraction * n / 2)
     steps = int(round(t * n / (2 * k)))
+    return loop_numpy_batch(c, s, r, k, steps, rng)
+
+
+def loop_numpy_batch(c, s, r, k, steps, rng):
+    """The collision loop alone, in place on the initial state ``c``, ``s`` (K = ``k``
+    pairs per step); returns (c, S, log_v0, n_collisions). Timed by the benchmark
+    without the initial draw."""
+    n = c.shape[0]
     eps = (1 + r) / 2
     p2, q2 = (1 - eps) ** 2, eps**2
     log_v0 = 0.0

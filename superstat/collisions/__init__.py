@@ -5,7 +5,7 @@ over independent ensembles, reproducible from a seed. Time ``t`` counts
 collisions per particle; velocities are kept scaled by ``v0(t)`` (temperatures
 in units of the initial one) with the centre-of-mass mode projected out; every
 particle carries its conditional variance ``S`` so that ``beta = 1/S`` is
-Beck's fluctuating inverse temperature (REFERENCES.md section 1).
+Beck's fluctuating inverse temperature (docs/theory.md §2.7).
 
 Public API: :func:`simulate` / :class:`GasRun`, and underneath the pure pair
 :func:`init` / :func:`step` on a :class:`State` built from a

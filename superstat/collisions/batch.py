@@ -11,7 +11,7 @@ step lasts ``dt = 2K/N`` units of t (t counts collisions per particle).
 
 Bias: the scheme is exact only as ``f -> 0``. With ``f = 1`` every particle
 collides exactly once per step and a Gaussian stays Gaussian for ever
-(REFERENCES.md section 1); each ``f`` has its own stationary shape. The
+(docs/theory.md §2.5); each ``f`` has its own stationary shape. The
 measured bias against the exact scheme is in benchmarks/collisions.md.
 
 Impurities (Impurity scene) collide with probability ``2K/N`` per step each,

@@ -1,7 +1,7 @@
 """The collision map of seed Eq. (1) on packed particle rows, per scene.
 
 A particle row holds its scaled velocity ``c`` and, when tracked, its
-conditional variance ``S`` (REFERENCES.md section 1). A collision of ``a``
+conditional variance ``S`` (docs/theory.md §2.7). A collision of ``a``
 with ``b`` is
 
     c_a' = c_a - g_ab (c_a - c_b),     c_b' = c_b + g_ba (c_a - c_b),

@@ -2,10 +2,10 @@
 
 All in the units of :mod:`superstat.collisions.state`: velocities scaled by
 ``v0(t)`` and temperatures in units of the initial temperature ``T0``.
-Species temperatures are ``T_a = m_a <v_a^2>`` (REFERENCES.md section 2); for
+Species temperatures are ``T_a = m_a <v_a^2>`` (docs/theory.md §3.1); for
 the Impurity scene the two "species" are the fluid and the impurities
-(``T_imp = M <w^2>``). The temperature of a species with no particles (a
-mixture with ``p = 0`` or ``p = 1``) is NaN.
+(``T_imp = M <w^2>``). A mixture with an empty species (``round(p N)`` equal
+to 0 or N) is refused by :func:`~superstat.collisions.simulate` before it runs.
 """
 
 from __future__ import annotations

@@ -14,12 +14,21 @@ from __future__ import annotations
 import dataclasses
 import os
 import tempfile
+import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from superstat._validation import check_array, check_choice, check_int
+from superstat._validation import (
+    check_array,
+    check_choice,
+    check_int,
+    check_key,
+    check_memory,
+    check_positive,
+)
+from superstat.collisions import _checkpoint
 from superstat.collisions.config import DEFAULT_FRACTION, CollisionConfig, make_config
 from superstat.collisions.driver import advance
 from superstat.collisions.kernels import n_species1
@@ -89,7 +98,11 @@ def _scene_axis(scene, n_ensembles):
     if nd == {0}:
         return None
     if nd != {1}:
-        raise ValueError("scene fields must be scalars, or 1-D arrays (a sweep) of one length")
+        shapes = {f.name: np.shape(getattr(scene, f.name)) for f in dataclasses.fields(scene)}
+        raise ValueError(
+            "scene fields must be scalars, or all 1-D arrays (a sweep) of length n_ensembles; "
+            f"got shapes {shapes}"
+        )
     lengths = {int(np.shape(v)[0]) for v in jax.tree_util.tree_leaves(scene)}
     if lengths != {n_ensembles}:
         raise ValueError(
@@ -127,44 +140,51 @@ def _resolve_sharding(sharding, n_ensembles):
     raise ValueError(f"sharding must be None, 'auto' or a jax.sharding.Sharding, got {sharding!r}")
 
 
-def _fingerprint(cfg, scene, times_u, n_ensembles, key_data, names):
-    leaves = [np.asarray(v).tolist() for v in jax.tree_util.tree_leaves(scene)]
-    return repr(
-        (cfg, type(scene).__name__, leaves, list(times_u), n_ensembles, key_data.tolist(), names)
-    )
-
-
 def _save(path, states, keys_data, done, obs, fp):
-    leaves = jax.tree_util.tree_leaves(jax.device_get(states))
-    arrays = {f"state_{i}": np.asarray(a) for i, a in enumerate(leaves)}
-    for name, vals in obs.items():
-        arrays[f"obs_{name}"] = np.stack(vals) if vals else np.zeros((0,))
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, suffix=".npz")
-    with os.fdopen(fd, "wb") as fh:
-        np.savez(
-            fh,
-            done=np.int64(done),
-            n_obs=np.int64(len(next(iter(obs.values()), []))),
-            fingerprint=np.array(fp),
-            keys=keys_data,
-            **arrays,
+    _checkpoint.save(path, states, keys_data, done, obs, fp)
+
+
+def _load(path, states_like, obs_like, fp, *, units, stops, big):
+    return _checkpoint.load(path, states_like, obs_like, fp, units=units, stops=stops, big=big)
+
+
+def _check_species(cfg, scene, n_particles):
+    """A mixture needs both species present: ``1 <= round(p N) <= N - 1`` (each member)."""
+    if cfg.kind != "mixture":
+        return
+    p = np.ravel(np.asarray(scene.p, dtype=np.float64)).astype(cfg.dtype)
+    n1 = np.round(p * np.asarray(n_particles, cfg.dtype)).astype(np.int64)
+    bad = (n1 < 1) | (n1 > n_particles - 1)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        empty = 1 if n1[i] < 1 else 2
+        raise ValueError(
+            f"p = {float(p[i])!r} with n_particles={n_particles} leaves species {empty} empty "
+            f"(round(p N) = {int(n1[i])}); p must be in [{0.5 / n_particles:.3g}, "
+            f"{1 - 0.5 / n_particles:.3g}] so that each species has at least one particle "
+            "(for a single species use PureGas; for a vanishing fraction, Impurity)"
         )
-    os.replace(tmp, path)
 
 
-def _load(path, states_like, fp):
-    with np.load(path, allow_pickle=False) as z:
-        if str(z["fingerprint"]) != fp:
-            raise ValueError(
-                f"checkpoint {path!r} was written by a different run (settings differ)"
-            )
-        treedef = jax.tree_util.tree_structure(states_like)
-        n_leaves = treedef.num_leaves
-        leaves = [jnp.asarray(z[f"state_{i}"]) for i in range(n_leaves)]
-        n_obs = int(z["n_obs"])
-        obs = {k[4:]: list(z[k]) if n_obs else [] for k in z.files if k.startswith("obs_")}
-        return jax.tree_util.tree_unflatten(treedef, leaves), int(z["done"]), obs
+def _check_checkpoint_path(checkpoint):
+    """The checkpoint's folder exists and is writable (checked before any work)."""
+    path = os.fspath(checkpoint)
+    if not isinstance(path, str) or not path:
+        raise ValueError(f"checkpoint must be a file path, got {checkpoint!r}")
+    if os.path.isdir(path):
+        raise ValueError(f"checkpoint {path!r} is a folder; give a file path such as run.npz")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ValueError(f"checkpoint {path!r}: its folder {folder!r} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".probe")
+        os.close(fd)
+        os.remove(tmp)
+    except OSError as exc:
+        raise ValueError(
+            f"checkpoint {path!r}: its folder {folder!r} is not writable ({exc.strerror})"
+        ) from None
+    return path
 
 
 def simulate(
@@ -191,12 +211,25 @@ def simulate(
     """Simulate ``n_ensembles`` independent gases of ``n_particles`` (seed Eq. (1)).
 
     Args:
-      key: a JAX PRNG key; member e uses ``split(key, n_ensembles)[e]``, so its
-        result is the same whether it runs alone or among others. An array
-        of ``n_ensembles`` keys gives the member keys directly (so
+      key: a JAX PRNG key (``jax.random.key(seed)``, or raw ``uint32`` key
+        data); member e uses ``split(key, n_ensembles)[e]``. An array of
+        ``n_ensembles`` keys gives the member keys directly (so
         ``simulate(keys[e:e+1], ..., n_ensembles=1)`` reruns member e alone).
+        Reproducibility, exactly: (1) the same call (key, settings,
+        ``n_ensembles``, dtype, on the same backend and JAX version) gives
+        bit-identical results, also when it is interrupted and resumed from a
+        checkpoint, and with or without ``progress``; (2) member e alone and
+        member e among others draw the same random stream: the same pairs
+        collide at the same steps, so ``collision_counts`` are identical, and
+        every floating-point output agrees to rounding, within
+        ``64 * eps * max(|x|, 1)`` elementwise (``eps`` of the dtype; tested at
+        t <= 20). Not to the last bit: XLA (on CPU it always allows fused
+        multiply-adds) may contract ``a*b + c`` differently for another batch
+        shape, which changes the last bit of some conditional variances S.
       scene: :class:`~superstat.scenes.PureGas`, ``Mixture`` or ``Impurity``;
         fields may be 1-D arrays of length ``n_ensembles`` (a parameter sweep).
+        A ``Mixture`` must leave both species non-empty, ``1 <= round(p N) <=
+        N - 1`` (else ``ValueError``: an empty species has no temperature).
       times: sorted non-negative times (t = collisions per particle) at which
         to observe.
       method: ``"batch"`` (fraction ``f`` of the particles per step; the seed's
@@ -210,11 +243,15 @@ def simulate(
         ``"ecf"`` (needs ``ecf_k``), ``"histogram"`` (needs ``hist_edges``).
       init_state: ``"gaussian"`` (the only initial law for which S is exact).
       progress: show a tqdm bar over stops.
-      checkpoint: a ``.npz`` path written every ``checkpoint_every`` units of t
+      checkpoint: a ``.npz`` path (its folder must exist and be writable; this
+        is checked before the run) written every ``checkpoint_every`` units of t
         (rounded to a whole number, at least 1) and at the end; with
         ``resume=True`` a run restarts from it and gives bit-identical results
         to an uninterrupted run (the renormalisation points do not depend on
-        where a run stops). The file also holds the snapshots taken so far.
+        where a run stops). The file also holds the snapshots taken so far and
+        a checksum; a damaged, foreign or edited file, or one from other
+        settings (the differing setting is named), raises ``ValueError``; with
+        ``resume=True`` and no file a ``UserWarning`` says the run starts at 0.
       sharding: ``"auto"`` places the ensemble axis over ``jax.devices()``
         when it divides evenly; ``None`` or a ``jax.sharding.Sharding``.
 
@@ -236,6 +273,7 @@ def simulate(
         dtype=dtype,
         observe=observe,
     )
+    check_key("key", key)
     names = (observe,) if isinstance(observe, str) else tuple(observe)
     n_e = check_int("n_ensembles", n_ensembles, 1, 2**31 - 1)
     check_choice("init_state", init_state, ("gaussian",))
@@ -255,17 +293,32 @@ def simulate(
         hist_edges = check_array("hist_edges", hist_edges, ndim=1, min_size=2)
         if np.any(np.diff(hist_edges) <= 0):
             raise ValueError("hist_edges must be strictly increasing")
-    check_array("checkpoint_every", [checkpoint_every])
-    if checkpoint_every <= 0:
-        raise ValueError("checkpoint_every must be > 0")
+    check_positive("checkpoint_every", checkpoint_every)
+    if not isinstance(resume, (bool, np.bool_)):
+        raise ValueError(f"resume must be True or False, got {resume!r}")
+    if checkpoint is not None:
+        checkpoint = _check_checkpoint_path(checkpoint)
     scene_axis = _scene_axis(scene, n_e)
+    _check_species(cfg, scene, cfg.n_particles)
     sharding = _resolve_sharding(sharding, n_e)
+    per_obs = {"velocities": cfg.n_rows, "S": cfg.n_rows, "temperature": 2, "counts": cfg.n_rows,
+               "ecf": 0 if ecf_k is None else np.size(ecf_k),
+               "histogram": 0 if hist_edges is None else np.size(hist_edges)}
+    check_memory(
+        f"n_ensembles={n_e} x n_particles={cfg.n_rows} with {t_arr.size} observation times",
+        np.dtype(cfg.dtype).itemsize * n_e
+        * (4.0 * cfg.n_rows * (cfg.n_cols + 2) + t_arr.size * (1 + sum(per_obs[n] for n in set(names)))),
+        "reduce n_particles, n_ensembles, the number of times or what is observed",
+    )
 
     per_t = cfg.units_per_t
     big = cfg.units_per_block
     units = [int(round(float(t) * per_t)) for t in t_arr]
     if units[-1] >= big * (2**31 - 1):
-        raise ValueError("times too long for the int32 block counter")
+        raise ValueError(
+            f"times must be below {big * (2**31 - 1) / per_t:g} (the int32 block counter), "
+            f"got {float(t_arr[-1]):g}"
+        )
     chunk = max(1, int(round(checkpoint_every))) * big if checkpoint is not None else None
     stops = set(units)
     if chunk:
@@ -291,13 +344,22 @@ def simulate(
     )
 
     key_data = np.asarray(jax.random.key_data(keys))
-    fp = _fingerprint(cfg, scene, units, n_e, key_data, names)
+    fp = _checkpoint.fingerprint(cfg, scene, units, n_e, key_data, names)
     obs: dict[str, list] = {}
     done = 0
-    if checkpoint is not None and resume and os.path.exists(checkpoint):
-        states, done, obs = _load(checkpoint, states, fp)
-        if sharding is not None:
-            states = _place(states, sharding)
+    if checkpoint is not None and resume:
+        if os.path.exists(checkpoint):
+            obs_like = jax.eval_shape(vobs, states, scene_j)
+            states, done, obs = _load(checkpoint, states, obs_like, fp, units=units, stops=stops,
+                                      big=big)
+            if sharding is not None:
+                states = _place(states, sharding)
+        else:
+            warnings.warn(
+                f"resume=True but checkpoint {checkpoint!r} does not exist: starting from t = 0",
+                UserWarning,
+                stacklevel=2,
+            )
 
     todo = [u for u in stops if u > done] if done else stops
     bar = None

@@ -18,14 +18,19 @@ from superstat.inference.ensembles import (
     quick_n_student_t,
 )
 from superstat.inference.fit import FLOAT32_MAX_N, METHODS, Fit, PrecisionWarning, fit
+from superstat.inference.pure_gas import BeckAnalysis, beck_analysis, ensemble_tail
 from superstat.inference.tail import TailData, pareto_conjugate, tail_data, threshold_scan
 from superstat.inference.timeseries import (
     SuperstatAnalysis,
     beta_per_window,
     chi2_beta_series,
+    composite_weight,
+    effective_dof,
     local_kurtosis,
     long_time_scale,
     superstat_analysis,
+    window_autocorrelation,
+    window_sums,
 )
 
 __all__ = [
@@ -60,4 +65,11 @@ __all__ = [
     "local_kurtosis",
     "long_time_scale",
     "superstat_analysis",
+    "window_sums",
+    "window_autocorrelation",
+    "effective_dof",
+    "composite_weight",
+    "BeckAnalysis",
+    "beck_analysis",
+    "ensemble_tail",
 ]

@@ -64,22 +64,60 @@ def savage_dickey(n_draws, prior_logpdf_at_3: float, value: float = 3.0) -> tupl
     return (logdens - prior_logpdf_at_3) / np.log(10.0), "normal fit to log n (3 outside draws)"
 
 
+#: Fewest posterior draws accepted: an HDI and a kernel density need a sample.
+MIN_DRAWS = 10
+
+
+def _check_draws(name, draws, lower, what, *, constant_ok):
+    """Finite real draws, all > ``lower``, at least MIN_DRAWS of them (and, unless
+    ``constant_ok``, not all equal: a kernel density of one value is a spike)."""
+    if draws is None or isinstance(draws, (str, bytes)):
+        raise ValueError(f"{name} must be an array of posterior draws, got {draws!r}")
+    try:
+        arr = np.asarray(draws, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of real posterior draws, got {draws!r}") from None
+    arr = np.ravel(arr)
+    if arr.size < MIN_DRAWS:
+        raise ValueError(f"{name} must hold at least {MIN_DRAWS} draws, got {arr.size}")
+    n_bad = int(arr.size - np.count_nonzero(np.isfinite(arr)))
+    if n_bad:
+        raise ValueError(f"{name} must be finite, got {n_bad} NaN or inf draw(s)")
+    if np.any(arr <= lower):
+        raise ValueError(
+            f"{name} must all be in ({lower:g}, inf) ({what}), got a minimum of {float(arr.min())!r}"
+        )
+    if not constant_ok and float(np.ptp(arr)) <= 1e-12 * float(np.max(np.abs(arr))):
+        raise ValueError(
+            f"{name} must vary (a posterior sample), got {arr.size} draws all equal to "
+            f"{float(arr[0])!r}"
+        )
+    return arr
+
+
 def beck_test(n_draws, sigma_draws=None, *, prior=None, seed: int = 0) -> BeckTest:
     """Run the Beck test on posterior draws of n (and optionally sigma).
 
     ``prior``: the numpyro prior of n used in the fit (default Gamma(2, 0.1)).
+    Draws are validated first (``ValueError`` naming the argument): finite, at
+    least ``MIN_DRAWS``, ``n > 0`` and not all equal, ``sigma > 1/2``.
     """
     import numpyro.distributions as dist
 
-    n = np.ravel(np.asarray(n_draws, dtype=np.float64))
+    n = _check_draws("n_draws", n_draws, 0.0, "n > 0 (degrees of freedom)", constant_ok=False)
     prior = prior if prior is not None else dist.Gamma(2.0, 0.1)
+    if not callable(getattr(prior, "log_prob", None)):
+        raise ValueError(f"prior must be a numpyro distribution (with log_prob), got {prior!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     lp3 = float(prior.log_prob(3.0))
     lbf, method = savage_dickey(n, lp3)
     lo, hi = hdi(n, 0.95)
     inside = bool(lo <= 3.0 <= hi)
     ts = diff = None
     if sigma_draws is not None:
-        s = np.ravel(np.asarray(sigma_draws, dtype=np.float64))
+        s = _check_draws("sigma_draws", sigma_draws, 0.5, "sigma > 1/2 (normalisable tail)",
+                         constant_ok=True)
         m = 2.0 * s - 1.0
         rng = np.random.default_rng(seed)
         k = min(n.size, m.size)

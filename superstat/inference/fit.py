@@ -40,7 +40,7 @@ from numpyro.infer import HMCECS, MCMC, NUTS, SVI, Predictive, Trace_ELBO
 from numpyro.infer import log_likelihood as _log_likelihood
 from numpyro.infer.autoguide import AutoDelta, AutoMultivariateNormal
 
-from models._obs import Binned, Subsample, Weighted, make_binned
+from models._obs import Binned, Subsample, Weighted, make_binned, make_binned_ensembles
 from superstat._precision import resolve_dtype
 from superstat._validation import check_choice, check_int, check_range
 from superstat.inference._arviz import to_idata
@@ -49,8 +49,13 @@ from superstat.inference.diagnostics import check_diagnostics, summarize
 
 __all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N"]
 
-METHODS = ("nuts", "binned", "svi", "subsample")
+METHODS = ("nuts", "binned", "svi", "subsample", "auto")
 FLOAT32_MAX_N = 100_000
+AUTO_BINNED_MIN_N = 20_000
+"""``method="auto"`` bins the data from this many points on: the binned
+posterior equals the full-data one within a small fraction of its width there
+(tests/test_inference_methods.py, tests/test_inference_ensembles_models.py) and
+costs O(n_bins) per gradient instead of O(N)."""
 
 
 class PrecisionWarning(UserWarning):
@@ -102,12 +107,27 @@ def _split_kwargs(kw: dict):
     return static, dynamic
 
 
-def _shape_key(obs):
-    if isinstance(obs, Weighted):
-        return ("weighted",) + _shape_key(obs.data)
-    if isinstance(obs, Binned):
-        return ("binned", obs.counts.shape)
-    return ("full", obs.shape)
+def _check_grouped(name, data, support, min_size):
+    """Validate (E, N) ensemble data (``nan`` = padding); returns float64 array."""
+    a = np.asarray(data, dtype=np.float64)
+    if a.ndim != 2 or a.shape[0] < 1:
+        raise ValueError(f"{name} must have shape (ensembles, points) for a grouped model, got {a.shape}")
+    if np.any(np.isinf(a)):
+        raise ValueError(f"{name} holds inf values")
+    ok = np.isfinite(a)
+    counts = ok.sum(axis=1)
+    if np.any(counts < min_size):
+        raise ValueError(
+            f"{name}: ensemble {int(np.argmin(counts))} holds {int(counts.min())} value(s), "
+            f"need at least {min_size}"
+        )
+    if support in ("positive", "tail") and np.any(a[ok] <= 0):
+        raise ValueError(f"{name} must be > 0, holds {int(np.sum(a[ok] <= 0))} value(s) <= 0")
+    for e in range(a.shape[0]):
+        row = a[e][ok[e]]
+        if np.all(row == row[0]):
+            raise ValueError(f"{name}: ensemble {e} is constant: nothing to fit")
+    return a
 
 
 def _cached_mcmc(
@@ -133,6 +153,20 @@ def _cached_mcmc(
 
 def _scalar_sites(samples: dict) -> dict:
     return {k: v for k, v in samples.items() if np.ndim(v) == 2}
+
+
+def _check_headline(model, x, kw, headline, grouped):
+    """Unknown headline sites are an error (a typo would switch the diagnostics off)."""
+    if not headline:
+        return
+    small = x[:, : min(x.shape[1], 16)] if grouped else x[: min(x.size, 16)]
+    tr = handlers.trace(handlers.seed(model, 0)).get_trace(jnp.asarray(small), **kw)
+    sites = {k for k, v in tr.items() if v["type"] in ("sample", "deterministic")}
+    unknown = [h for h in headline if h not in sites]
+    if unknown:
+        raise ValueError(
+            f"headline names site(s) {unknown} that the model does not have; its sites: {sorted(sites)}"
+        )
 
 
 def fit(
@@ -164,7 +198,11 @@ def fit(
         model: a function from :mod:`models` (first argument the data).
         data: the observations, validated here (NaN, inf, empty, constant and
             too-small samples raise ValueError before anything is compiled).
-        method: ``"nuts"``, ``"binned"``, ``"svi"`` or ``"subsample"``.
+        method: ``"nuts"``, ``"binned"``, ``"svi"``, ``"subsample"`` or
+            ``"auto"`` (``"binned"`` from ``AUTO_BINNED_MIN_N`` points on,
+            ``"nuts"`` below; models with ``support="tail"`` always ``"nuts"``
+            unless grouped). Grouped models (``model.grouped``, data of shape
+            ``(ensembles, points)``) take ``"nuts"`` or ``"binned"``.
         num_chains: >= 2, so r_hat is defined.
         dtype: ``"float32"``/``"float64"``; None: float64 if x64 is on.
         chain_method: numpyro's ``"vectorized"`` (default: one process, both
@@ -199,7 +237,17 @@ def fit(
     check_choice("chain_method", chain_method, ("vectorized", "sequential", "parallel"))
     check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
     support = getattr(model, "support", "real")
-    x = check_sample("data", data, min_size=min_size, support=support)
+    grouped = bool(getattr(model, "grouped", False))
+    if grouped:
+        x = _check_grouped("data", data, support, min_size)
+    else:
+        x = check_sample("data", data, min_size=min_size, support=support)
+    n_points = int(np.sum(np.isfinite(x)))
+    if method == "auto":
+        big = n_points >= AUTO_BINNED_MIN_N
+        method = "binned" if big and (grouped or support != "tail") else "nuts"
+    if grouped and method not in ("nuts", "binned"):
+        raise ValueError(f"method={method!r}: a grouped model takes 'nuts' or 'binned'")
     if dtype is None:
         dtype = "float64" if jax.config.read("jax_enable_x64") else "float32"
     dt = resolve_dtype(dtype)
@@ -211,7 +259,7 @@ def fit(
             PrecisionWarning,
             stacklevel=2,
         )
-    if method == "binned" and support == "tail":
+    if method == "binned" and support == "tail" and not grouped:
         raise ValueError("method='binned' needs a model over the whole range, not a tail model")
     if method == "subsample" and subsample_size >= x.size:
         raise ValueError(f"subsample_size={subsample_size} must be < the data size {x.size}")
@@ -220,6 +268,9 @@ def fit(
         raise ValueError("ess_factor needs method='nuts' or 'binned'")
     kw = dict(model_kwargs or {})
     headline = tuple(headline or getattr(model, "headline", ()))
+    if grouped and method == "binned" and support == "tail" and "xmin" not in kw:
+        raise ValueError("a grouped tail model needs model_kwargs={'xmin': ...}")
+    _check_headline(model, x, kw, headline, grouped)
     key = jax.random.PRNGKey(seed)
     k_run, k_post = jax.random.split(key)
     xj = jnp.asarray(x, dtype=dt)
@@ -228,12 +279,19 @@ def fit(
     info = {
         "method": method,
         "dtype": str(dt),
-        "n_data": int(x.size),
+        "n_data": n_points,
         "num_chains": num_chains,
         "ess_factor": float(ess_factor),
     }
     if method in ("nuts", "binned"):
-        obs = make_binned(x, n_bins=n_bins, support=support, dtype=dt) if method == "binned" else xj
+        if method == "binned" and grouped:
+            obs = make_binned_ensembles(
+                x, n_bins=n_bins, support=support, xmin=kw.get("xmin"), dtype=dt
+            )
+        elif method == "binned":
+            obs = make_binned(x, n_bins=n_bins, support=support, dtype=dt)
+        else:
+            obs = xj
         if ess_factor != 1.0:
             obs = Weighted(obs, jnp.asarray(ess_factor, dt))
         static, dynamic = _split_kwargs(kw)

@@ -10,32 +10,62 @@ Steps, for a series u(t) sampled at equal steps (t counts samples):
    the first crossing of 3. (The sample kurtosis of m Gaussian points is
    biased low, about ``3 (m - 1)/(m + 1)``; as in the original criterion the
    target is 3 itself, so short windows never cross it by bias alone.)
-2. beta per window of length T: ``beta = 1 / var(window)``.
+2. Window sums of squares ``Q_w = sum (u - m_w)^2`` over non-overlapping
+   windows of T samples (``m_w`` the window mean, or 0 with ``demean=False``).
+   Given the window's beta, ``beta Q / c ~ chi-square(k)``: ``k = T - 1``
+   (``T`` without the mean) and ``c = 1`` for independent samples; for
+   correlated samples ``k`` and ``c`` come from the autocorrelation measured
+   in the series (``correlation="acf"``, docs/theory.md §7.3), or the series is
+   thinned by its correlation time (``correlation="thin"``).
 3. Bayesian fits of the three classes (chi-square, inverse chi-square,
-   log-normal; :mod:`models.beta`) to the betas and their PSIS-LOO comparison,
-   with the posterior of n from the chi-square fit.
+   log-normal; :mod:`models.window_sums`) to the Q's, each window's beta
+   integrated out (the exact likelihood of the window sums, docs/theory.md
+   §7.2), and their PSIS-LOO comparison, with the posterior of n from the
+   chi-square fit. Windows inside one holding time of beta share it, so the
+   Q's are not independent: the likelihood is a composite one, and its
+   weight (an effective-sample-size factor) is the ratio of
+   the model-based variance of the estimate of n to its long-run variance
+   measured from the series (a Godambe-sandwich magnitude adjustment,
+   docs/theory.md §7.4), applied inside the model (its ``weight`` option), so
+   every ``method`` of :func:`~superstat.inference.fit` accepts it. Without
+   it the interval of n is too narrow by about the square root of the number
+   of windows per holding time.
 
-Peers that do steps 1-2 without uncertainty: the ``Superstatistics``
-repositories of LRydin and of schaefer-benjamin on GitHub.
+Window choice (docs/theory.md §7.3): windows much shorter than the holding
+time of beta; a window that straddles a change of beta mixes two betas and
+narrows the apparent beta law (n biased high by a fraction of order T/tau).
+Measured coverage: ``benchmarks/calibration_timeseries.md``.
+
+Peers that do steps 1-2 without uncertainty (and read ``T/Q`` as an exact
+beta): the ``Superstatistics`` repositories of LRydin and of schaefer-benjamin
+on GitHub.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
-from superstat._validation import check_int
+from superstat._validation import check_choice, check_int
 from superstat.inference._data import check_sample
 
 __all__ = [
     "local_kurtosis",
     "long_time_scale",
     "beta_per_window",
+    "window_sums",
+    "window_autocorrelation",
+    "effective_dof",
+    "composite_weight",
     "SuperstatAnalysis",
     "superstat_analysis",
     "chi2_beta_series",
 ]
+
+CORRELATION = ("acf", "thin", "none")
+CLASSES = ("chi2", "inv_chi2", "lognormal")
 
 
 def local_kurtosis(u, window: int) -> float:
@@ -75,7 +105,12 @@ def long_time_scale(u, windows=None) -> tuple[float, np.ndarray, np.ndarray]:
 
 
 def beta_per_window(u, T: int) -> np.ndarray:
-    """1 / variance of each non-overlapping window of ``T`` samples."""
+    """Plug-in ``1 / variance`` of each non-overlapping window of ``T`` samples.
+
+    This reads ``(T - 1)/Q`` as the window's beta and so ignores the chi-square
+    noise of a finite window (relative variance about ``2/(T - 1)``); the fits
+    of :func:`superstat_analysis` use :func:`window_sums` instead.
+    """
     u = check_sample("u", u, min_size=2 * T)
     T = check_int("T", int(T), 2, None)
     m = u.size // T
@@ -83,51 +118,282 @@ def beta_per_window(u, T: int) -> np.ndarray:
     return 1.0 / np.var(w, axis=1, ddof=1)
 
 
+def _windows(u, T: int, demean: bool) -> np.ndarray:
+    m = u.size // T
+    w = u[: m * T].reshape(m, T)
+    return w - w.mean(axis=1, keepdims=True) if demean else w
+
+
+def window_sums(u, T: int, *, demean: bool = True) -> tuple[np.ndarray, int]:
+    """``(Q, k)``: sums of squares of the non-overlapping windows of ``T`` samples.
+
+    ``Q_w = sum_t (u_t - m_w)^2`` with ``m_w`` the window mean (``demean=True``,
+    then ``k = T - 1``) or 0 (``k = T``); for independent Gaussian samples of
+    inverse variance ``beta``, ``beta Q_w ~ chi-square(k)`` (docs/theory.md §7.2).
+    """
+    u = check_sample("u", u, min_size=2 * T)
+    T = check_int("T", int(T), 2, None)
+    w = _windows(u, T, demean)
+    return np.sum(w * w, axis=1), (T - 1 if demean else T)
+
+
+def window_autocorrelation(u, T: int, *, demean: bool = True, max_lag: int | None = None):
+    """Autocorrelation ``rho_l`` of the samples at fixed beta, pooled over windows of ``T``.
+
+    Each window is standardised by its own root mean square (so the
+    fluctuating beta drops out), the lag products are averaged over windows,
+    and the bias of the window mean is removed: for a window of ``T`` samples
+    the demeaned estimate is ``(1 - l/T)(rho_l - tau/T)/(1 - tau/T)`` with
+    ``tau = 1 + 2 sum rho_l``, inverted by fixed-point iteration. Lags are kept
+    while the estimate exceeds ``4/sqrt(N)`` (N samples; the noise of a pooled
+    lag product is ``1/sqrt(N)``), so an uncorrelated series gives ``[1.0]``
+    except with probability about 3e-5. Returns ``rho`` with ``rho[0] = 1``.
+    """
+    u = check_sample("u", u, min_size=2 * T)
+    T = check_int("T", int(T), 4, None)
+    max_lag = T // 2 if max_lag is None else check_int("max_lag", max_lag, 1, T - 1)
+    w = _windows(u, T, demean)
+    rms = np.sqrt(np.mean(w * w, axis=1, keepdims=True))
+    z = w[rms[:, 0] > 0] / rms[rms[:, 0] > 0]
+    n_tot = z.size
+    raw = np.array([np.mean(np.sum(z[:, : T - lag] * z[:, lag:], axis=1)) / T
+                    for lag in range(1, max_lag + 1)])
+    thresh = 4.0 / math.sqrt(n_tot)
+    rho = raw.copy()
+    tau = 1.0
+    for _ in range(5 if demean else 1):
+        if demean:
+            lags = np.arange(1, max_lag + 1)
+            rho = raw * (1.0 - tau / T) * T / (T - lags) + tau / T
+        keep = np.cumprod(rho > thresh).astype(bool)
+        tau = 1.0 + 2.0 * float(np.sum(rho[keep]))
+    return np.concatenate([[1.0], rho[keep]])
+
+
+def effective_dof(rho, T: int, *, demean: bool = True) -> tuple[float, float]:
+    """``(k, c)`` with ``beta Q / c`` approximately chi-square(k) for correlated samples.
+
+    ``Q = x^T A x`` with ``A`` the centring matrix (or the identity) and ``x``
+    Gaussian with the Toeplitz correlation ``Sigma`` of ``rho`` over ``1/beta``:
+    ``E[beta Q] = tr(A Sigma)``, ``Var[beta Q] = 2 tr((A Sigma)^2)``; matching a
+    scaled chi-square (Satterthwaite) gives ``k = tr(A Sigma)^2 / tr((A Sigma)^2)``
+    and ``c = tr((A Sigma)^2) / tr(A Sigma)`` (docs/theory.md §7.3). Exact for
+    ``rho = [1]``: ``(T - 1, 1)`` or ``(T, 1)``.
+    """
+    T = check_int("T", int(T), 2, None)
+    rho = np.asarray(rho, dtype=np.float64)
+    if rho.size == 1:
+        return float(T - 1 if demean else T), 1.0
+    col = np.zeros(T)
+    col[: min(T, rho.size)] = rho[:T]
+    idx = np.abs(np.arange(T)[:, None] - np.arange(T)[None, :])
+    S = col[idx]
+    if demean:
+        S = S - S.mean(axis=0, keepdims=True)
+        S = S - S.mean(axis=1, keepdims=True)  # C S C (C symmetric, idempotent)
+    a1 = float(np.trace(S))
+    a2 = float(np.sum(S * S))
+    return a1 * a1 / a2, a2 / a1
+
+
+def _sokal_tau(x, c: float = 5.0) -> float:
+    """Integrated autocorrelation time with Sokal's automatic window (``W >= c tau``)."""
+    x = np.asarray(x, dtype=np.float64) - np.mean(x)
+    n = x.size
+    f = np.fft.rfft(x, n=2 * n)
+    acf = np.fft.irfft(f * np.conj(f))[:n]
+    acf = acf / acf[0]
+    taus = 2.0 * np.cumsum(acf) - 1.0
+    ok = np.arange(n) >= c * taus
+    W = int(np.argmax(ok)) if np.any(ok) else n - 1
+    return float(max(taus[W], 1.0))
+
+
+def _chi2_window_terms(Q, k, scale, th):
+    """Per-window log-likelihood, score and Hessian of the chi-square window-sum law.
+
+    Parameters ``th = (log n, log beta0)``; closed form (docs/theory.md §7.2):
+    with ``h = k/2``, ``m = n/2``, ``y = (Q/c) beta0/n``, ``g = y/(1 + y)``,
+    ``d l/d log beta0 = h - (h + m) g`` and
+    ``d l/d log n = m [psi(h + m) - psi(m) - log1p(y)] - d l/d log beta0``.
+    """
+    from scipy.special import gammaln, polygamma, psi
+
+    n, b0 = math.exp(th[0]), math.exp(th[1])
+    h, m = 0.5 * k, 0.5 * n
+    y = (Q / scale) * b0 / n
+    g = y / (1.0 + y)
+    g2 = y / (1.0 + y) ** 2
+    ll = (gammaln(h + m) - gammaln(h) - gammaln(m) + (h - 1.0) * np.log(y)
+          - (h + m) * np.log1p(y) + math.log(b0 / n) - math.log(scale))
+    A = m * (psi(h + m) - psi(m) - np.log1p(y))
+    sb = h - (h + m) * g
+    sa = A - sb
+    hbb = -(h + m) * g2
+    hab = -m * g + (h + m) * g2
+    dA = A + m * m * (polygamma(1, h + m) - polygamma(1, m)) + m * g
+    haa = dA - hab
+    hess = np.array([[haa.sum(), hab.sum()], [hab.sum(), hbb.sum()]])
+    return ll, np.stack([sa, sb], axis=1), hess
+
+
+def composite_weight(Q, k: float, scale: float = 1.0, *, beta_guess: float | None = None):
+    """Weight of the window-sum composite likelihood, from the series itself.
+
+    At the maximum of the chi-square window-sum likelihood (in ``log n``,
+    ``log beta0``), the influence of window ``w`` on ``log n`` is
+    ``psi_w = [H^-1 s_w]_n`` (``s_w`` its score, ``H`` the summed negative
+    Hessian). If the windows were independent and the model right, the
+    variance of the estimate would be ``[H^-1]_nn``; its long-run variance is
+    ``M var(psi) tau_int`` (``tau_int`` the integrated autocorrelation time of
+    ``psi`` along the series, Sokal's window). The weight is their ratio,
+    capped at 1 (docs/theory.md §7.4). Returns a dict with ``weight``,
+    ``tau_int`` (in windows), ``n_mle``, ``beta0_mle``, ``sd_log_n`` (the
+    sandwich standard deviation of ``log n``).
+    """
+    from scipy.optimize import minimize
+
+    Q = np.asarray(Q, dtype=np.float64)
+    if beta_guess is None:
+        beta_guess = float(np.median(k * scale / Q))
+
+    def nll(th):
+        ll, s, _ = _chi2_window_terms(Q, k, scale, th)
+        return -float(np.mean(ll)), -np.mean(s, axis=0)
+
+    best = None
+    for n0 in (1.0, 3.0, 10.0, 30.0):
+        res = minimize(nll, np.array([math.log(n0), math.log(beta_guess)]), jac=True,
+                       method="BFGS")
+        if best is None or res.fun < best.fun:
+            best = res
+    _, S, Hs = _chi2_window_terms(Q, k, scale, best.x)
+    Hinv = np.linalg.inv(-Hs)
+    psi_w = S @ Hinv[:, 0]
+    tau = _sokal_tau(psi_w)
+    var_lr = psi_w.size * float(np.var(psi_w)) * tau
+    weight = float(min(1.0, Hinv[0, 0] / var_lr))
+    return {
+        "weight": weight,
+        "tau_int": tau,
+        "n_mle": float(np.exp(best.x[0])),
+        "beta0_mle": float(np.exp(best.x[1])),
+        "sd_log_n": math.sqrt(var_lr),
+    }
+
+
 class SuperstatAnalysis(NamedTuple):
     T: float
     windows: np.ndarray
     kappa: np.ndarray
-    betas: np.ndarray
+    betas: np.ndarray  # plug-in (k c)/Q per window (not used by the fits)
     fits: dict  # class name -> Fit
-    comparison: object  # arviz compare DataFrame
+    comparison: object  # arviz compare DataFrame (None with a single class)
     best: str
     n: dict  # posterior summary of n (chi-square fit)
+    Q: np.ndarray | None = None  # window sums of squares (thinned samples if thinned)
+    window: int | None = None  # samples per window used for Q
+    dof: float | None = None  # k of beta Q / c ~ chi-square(k)
+    scale: float | None = None  # c
+    thin: int = 1  # every thin-th sample was kept
+    rho: np.ndarray | None = None  # autocorrelation at fixed beta (lags 0..L)
+    weight: dict | None = None  # composite_weight output (weight, tau_int, n_mle, ...)
 
 
-def superstat_analysis(u, *, T=None, seed: int = 0, on_fail: str = "warn", **fit_kwargs):
-    """Steps 1-3 of the module docstring; ``T`` overrides the kurtosis criterion."""
-    from models import chi2_beta, inv_chi2_beta, lognormal_beta
+def superstat_analysis(
+    u,
+    *,
+    T=None,
+    seed: int = 0,
+    on_fail: str = "warn",
+    demean: bool = True,
+    correlation: str = "acf",
+    adjust: bool = True,
+    classes=CLASSES,
+    **fit_kwargs,
+):
+    """Steps 1-3 of the module docstring; ``T`` overrides the kurtosis criterion.
+
+    Args:
+        u: the series (1-D, at least 100 finite values).
+        T: window length in samples (default: the kurtosis criterion).
+        demean: subtract each window's mean (``k = T - 1``); False for a series
+            known to have zero mean (``k = T``).
+        correlation: ``"acf"`` (effective ``k`` and ``c`` from the measured
+            autocorrelation), ``"thin"`` (keep every m-th sample, m the ceiling
+            of the integrated correlation time, then treat samples as
+            independent) or ``"none"``.
+        adjust: weight the composite likelihood by :func:`composite_weight`
+            (False: windows treated as independent; intervals then too narrow
+            when beta is held over several windows).
+        classes: which of ``"chi2"``, ``"inv_chi2"``, ``"lognormal"`` to fit
+            (the comparison needs two or more; n comes from ``"chi2"``).
+        fit_kwargs: passed to :func:`superstat.inference.fit`.
+
+    Returns a :class:`SuperstatAnalysis`; ``n`` is the posterior summary of n.
+    """
+    from models.window_sums import chi2_window_sums, inv_chi2_window_sums, lognormal_window_sums
     from superstat.inference.compare import compare_models
     from superstat.inference.fit import fit
 
+    check_choice("correlation", correlation, CORRELATION)
+    classes = tuple(classes)
+    for c in classes:
+        check_choice("classes", c, CLASSES)
+    if "chi2" not in classes:
+        raise ValueError("classes must include 'chi2' (the posterior of n comes from it)")
     u = check_sample("u", u, min_size=100)
     if T is None:
         T, windows, kappa = long_time_scale(u)
     else:
         windows, kappa = np.array([]), np.array([])
-    Ti = max(2, int(round(T)))
-    betas = beta_per_window(u, Ti)
-    if betas.size < 20:
-        raise ValueError(f"only {betas.size} windows of length {Ti}: need at least 20 for the fits")
-    guess = float(np.mean(betas))
+    Ti = max(4, int(round(T)))
+    if u.size // Ti < 20:
+        raise ValueError(
+            f"only {u.size // Ti} windows of length {Ti}: need at least 20 for the fits"
+        )
+    thin, rho = 1, np.array([1.0])
+    if correlation != "none":
+        rho = window_autocorrelation(u, Ti, demean=demean)
+    if correlation == "thin":
+        thin = int(math.ceil(1.0 + 2.0 * float(np.sum(rho[1:]))))
+        u = u[::thin]
+        Ti = max(4, int(round(Ti / thin)))
+        rho = np.array([1.0])
+    Q, k = window_sums(u, Ti, demean=demean)
+    k, c = effective_dof(rho, Ti, demean=demean)
+    if Q.size < 20:
+        raise ValueError(f"only {Q.size} windows of length {Ti}: need at least 20 for the fits")
+    betas = k * c / Q
+    guess = float(np.median(betas))
+    weight = composite_weight(Q, k, c, beta_guess=guess) if adjust else None
+    factor = weight["weight"] if adjust else 1.0
+    models = {
+        "chi2": chi2_window_sums,
+        "inv_chi2": inv_chi2_window_sums,
+        "lognormal": lognormal_window_sums,
+    }
     fits = {}
-    for name, model in (
-        ("chi2", chi2_beta),
-        ("inv_chi2", inv_chi2_beta),
-        ("lognormal", lognormal_beta),
-    ):
+    for name in classes:
         fits[name] = fit(
-            model,
-            betas,
+            models[name],
+            Q,
             seed=seed,
-            log_likelihood=True,
+            log_likelihood=len(classes) > 1 and fit_kwargs.get("method", "nuts") == "nuts",
             on_fail=on_fail,
-            model_kwargs={"beta_guess": guess},
+            model_kwargs={"k": float(k), "scale": float(c), "weight": float(factor),
+                          "beta_guess": guess},
             **fit_kwargs,
         )
-    table, best = compare_models(fits)
+    if len(classes) > 1 and fit_kwargs.get("method", "nuts") == "nuts":
+        table, best = compare_models(fits)
+    else:
+        table, best = None, classes[0]
     s = fits["chi2"].summary["n"]
-    return SuperstatAnalysis(float(T), windows, kappa, betas, fits, table, best, s.as_dict())
+    return SuperstatAnalysis(
+        float(T), windows, kappa, betas, fits, table, best, s.as_dict(),
+        Q=Q, window=Ti, dof=float(k), scale=float(c), thin=thin, rho=rho, weight=weight,
+    )
 
 
 def chi2_beta_series(rng, *, n: float, beta0: float, n_windows: int, window: int):

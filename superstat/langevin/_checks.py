@@ -2,20 +2,33 @@
 
 from __future__ import annotations
 
-from superstat._validation import check_positive, check_range
+import jax
+import numpy as np
+
+from superstat._validation import check_each_range, is_concrete
 from superstat.langevin._pytree import is_number
 
 __all__ = ["positive_if_number", "range_if_number", "check_gamma_matches"]
 
 
+def _concrete_value(value) -> bool:
+    """A concrete number, list or array (tracers and JAX's pytree placeholders skip)."""
+    if not is_concrete(value):
+        return False
+    return isinstance(value, (bool, int, float, str, bytes, list, tuple, np.number, np.ndarray,
+                              jax.Array))
+
+
 def positive_if_number(name, value):
-    if is_number(value):
-        check_positive(name, value)
+    """Every element of a concrete ``value`` finite and > 0 (a one-element list is a number)."""
+    if _concrete_value(value):
+        check_each_range(name, value, 0.0, None, lo_open=True)
 
 
 def range_if_number(name, value, lo=None, hi=None, **kw):
-    if is_number(value):
-        check_range(name, value, lo, hi, **kw)
+    """Every element of a concrete ``value`` finite and in the interval."""
+    if _concrete_value(value):
+        check_each_range(name, value, lo, hi, **kw)
 
 
 def check_gamma_matches(source, gamma):

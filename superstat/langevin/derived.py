@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from superstat._validation import check_array, check_choice
-from superstat.langevin._checks import derived_temperature, positive_if_number
+from superstat.langevin._checks import derived_temperature, positive_if_number, range_if_number
 from superstat.langevin._gamma import log_gamma_variates
 from superstat.langevin._pytree import is_number, pytree_dataclass, static_field
 from superstat.langevin.beck import _Source
@@ -67,10 +67,8 @@ class DerivedFromDensity(_Source):
 
     def __post_init__(self):
         check_choice("density", self.density, _DENSITIES)
-        if self.density == "student_t" and is_number(self.sigma):
-            from superstat._validation import check_range
-
-            check_range("sigma", self.sigma, 0.5, None, lo_open=True)
+        if self.density == "student_t":
+            range_if_number("sigma", self.sigma, 0.5, None, lo_open=True)
         positive_if_number("v0", self.v0)
         _check_common(self)
 

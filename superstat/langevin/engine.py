@@ -42,7 +42,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from superstat._precision import resolve_dtype
-from superstat._validation import check_array, check_int, check_positive, is_concrete
+from superstat._validation import (
+    check_array,
+    check_in_dtype,
+    check_int,
+    check_key,
+    check_memory,
+    check_positive,
+    is_concrete,
+)
 from superstat.langevin._checks import check_gamma_matches
 from superstat.langevin._driver import run_chunks
 from superstat.langevin._pytree import is_number, pytree_dataclass, static_field
@@ -193,20 +201,47 @@ def _chunk(key, state, params, n_saves, save_every):
     return jax.lax.scan(one_save, state, None, length=n_saves)
 
 
-def _validate(source, integrator, gamma, dt, n_steps, n_paths, save_every):
+INT32_MAX = 2**31 - 1
+
+
+def _check_source_in_dtype(source, dtype):
+    """Every concrete physical field of ``source`` fits in ``dtype`` (no overflow to inf)."""
+    for f in dataclasses.fields(source):
+        if f.metadata.get("static", False):
+            continue
+        value = getattr(source, f.name)
+        if value is None or isinstance(value, str) or not is_concrete(value):
+            continue
+        check_in_dtype(f"{type(source).__name__}.{f.name}", value, dtype)
+
+
+def _validate(source, integrator, gamma, dt, n_steps, n_paths, save_every, dtype=None):
     if not isinstance(source, _Source):
         raise ValueError(f"source must be a beta source (e.g. BeckChiSquare), got {source!r}")
     if not isinstance(integrator, (ExactOU, EulerMaruyama)):
         raise ValueError(f"integrator must be ExactOU() or EulerMaruyama(), got {integrator!r}")
     gamma = check_positive("gamma", gamma)
     dt = check_positive("dt", dt)
-    check_int("n_steps", n_steps, 1)
+    check_int("n_steps", n_steps, 1, INT32_MAX)  # the step counter is int32
     min_paths = 3 if getattr(source, "needs_ensemble", False) else 1
-    check_int("n_paths", n_paths, min_paths)
+    check_int("n_paths", n_paths, min_paths, INT32_MAX)
     check_int("save_every", save_every, 1, n_steps)
     if n_steps % save_every:
         raise ValueError(f"save_every ({save_every}) must divide n_steps ({n_steps})")
     check_gamma_matches(source, gamma)
+    if dtype is not None:
+        check_in_dtype("gamma", gamma, dtype)
+        check_in_dtype("dt", dt, dtype)
+        if is_number(gamma) and is_number(dt):
+            check_in_dtype("2 * gamma * dt", 2.0 * float(gamma) * float(dt), dtype)
+        _check_source_in_dtype(source, dtype)
+        itemsize = np.dtype(dtype).itemsize
+        n_saves = n_steps // save_every
+        check_memory(
+            f"n_paths={n_paths} with {n_saves} saves",
+            (2.0 * n_saves + 8.0) * n_paths * itemsize,
+            "reduce n_paths or save less often (a larger save_every)",
+        )
     if isinstance(integrator, EulerMaruyama) and is_number(gamma) and is_number(dt):
         if float(gamma) * float(dt) >= 2:
             raise ValueError(
@@ -245,9 +280,13 @@ def simulate_langevin(
     ``dtype`` ("float32"/"float64"), ``progress`` (tqdm bar over chunks; the
     result does not depend on it: each step's key is ``fold_in(key, step)``).
 
-    Bad input raises ValueError before anything is compiled. One compilation
-    per shape/configuration.
+    Bad input raises ValueError before anything is compiled: a bad ``key``;
+    ``n_steps`` or ``n_paths`` beyond the int32 counters (2**31 - 1) or whose
+    saved arrays would not fit in memory; ``gamma``, ``dt``, ``2 gamma dt`` or a
+    source parameter that overflows (or underflows to 0 in) the dtype (float32:
+    magnitudes in [1.2e-38, 3.4e38]). One compilation per shape/configuration.
     """
+    check_key("key", key)
     integrator = ExactOU() if integrator is None else integrator
     dt_ = resolve_dtype(dtype)
     if gamma_tau is not None:
@@ -256,17 +295,22 @@ def simulate_langevin(
         check_positive("gamma_tau", gamma_tau)
         check_positive("gamma", gamma)
         source = dataclasses.replace(source, tau=gamma_tau / gamma)
-    _validate(source, integrator, gamma, dt, n_steps, n_paths, save_every)
+    _validate(source, integrator, gamma, dt, n_steps, n_paths, save_every, dt_)
     if v0 is not None and is_concrete(v0):
         arr = check_array("v0", v0, ndim=(0, 1))
         if arr.ndim == 1 and arr.shape[0] != n_paths:
             raise ValueError(f"v0 must be a scalar or have shape ({n_paths},), got {arr.shape}")
-    k_init, k_run = jax.random.split(key)
-    state = init(k_init, source, n_paths=n_paths, gamma=gamma, v0=v0, dtype=dt_)
-    if renewal_capacity == "auto":
+        check_in_dtype("v0", arr, dt_)
+    if isinstance(renewal_capacity, str):
+        if renewal_capacity != "auto":
+            raise ValueError(
+                f"renewal_capacity must be 'auto', None or an integer >= 1, got {renewal_capacity!r}"
+            )
         renewal_capacity = _auto_capacity(source, dt, n_paths)
     elif renewal_capacity is not None:
         renewal_capacity = check_int("renewal_capacity", renewal_capacity, 1)
+    k_init, k_run = jax.random.split(key)
+    state = init(k_init, source, n_paths=n_paths, gamma=gamma, v0=v0, dtype=dt_)
     params = LangevinParams(source=source, integrator=integrator, gamma=gamma, dt=dt,
                             renewal_capacity=renewal_capacity)
     n_saves = n_steps // save_every

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from superstat._validation import check_array
+from superstat.langevin._checks import positive_if_number
 from superstat.langevin.derived import FromSamples
 
 __all__ = ["FromCollisions", "from_collision_run"]
@@ -82,6 +84,30 @@ def from_collision_run(run, scene, *, tau, species=None, keep=None, scale=None, 
     raise ValueError(f"scene must be PureGas, Mixture or Impurity, got {name}")
 
 
+def _check_before_run(scene, times, *, tau, species, keep, scale, gamma):
+    positive_if_number("tau", tau)
+    if tau is None or isinstance(tau, str):
+        raise ValueError(f"tau must be a positive number, got {tau!r}")
+    if scale is not None:
+        positive_if_number("scale", scale)
+    if gamma is not None:
+        positive_if_number("gamma", gamma)
+    name = type(scene).__name__
+    if name not in ("PureGas", "Mixture", "Impurity"):
+        raise ValueError(f"scene must be PureGas, Mixture or Impurity, got {name}")
+    if name == "Mixture" and species not in (1, 2):
+        raise ValueError(f"species must be one of the labels [1, 2] for a Mixture, got {species!r}")
+    if keep is not None:
+        n_times = int(np.size(check_array("times", times, ndim=(0, 1))))
+        try:
+            np.atleast_1d(np.arange(n_times)[keep])
+        except (IndexError, TypeError, ValueError) as exc:
+            raise ValueError(
+                f"keep must select snapshot indices in [0, {n_times - 1}] (one per time), "
+                f"got {keep!r}"
+            ) from exc
+
+
 def FromCollisions(  # noqa: N802 - a source constructor, named like the other sources
     key,
     scene,
@@ -97,7 +123,14 @@ def FromCollisions(  # noqa: N802 - a source constructor, named like the other s
     dtype="float64",
     **simulate_kwargs,
 ):
-    """Run the collision Monte Carlo and return a :class:`FromSamples` source."""
+    """Run the collision Monte Carlo and return a :class:`FromSamples` source.
+
+    The source's own settings (``tau``, ``scale``, ``gamma``, ``species``,
+    ``keep``) are validated before the collision run, so bad input costs no
+    simulation.
+    """
+    _check_before_run(scene, times, tau=tau, species=species, keep=keep, scale=scale,
+                      gamma=gamma)
     try:
         from superstat import collisions
     except ImportError as exc:  # pragma: no cover - depends on the installation

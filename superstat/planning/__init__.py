@@ -5,8 +5,11 @@
   theory of the scheme at finite time) and noise (finite ``N E``).
 * :mod:`~superstat.planning.cost` -- measured seconds per collision.
 * :mod:`~superstat.planning.propose` -- the cheapest settings meeting a target.
+* :mod:`~superstat.planning.estimands` -- pseudo-true n and sigma at finite time.
+* :mod:`~superstat.planning.beck_plan` -- settings of the Beck test chosen from them.
 """
 
+from superstat.planning.beck_plan import BeckPlan, expected_bias, plan_beck_run
 from superstat.planning.cost import Throughput, measure_throughput, predicted_seconds
 from superstat.planning.measures import (
     DEFAULT_KS,
@@ -15,6 +18,7 @@ from superstat.planning.measures import (
     eq2_abs_cdf,
     median_scaled_ecf,
 )
+from superstat.planning.estimands import Estimands, fisher_sd, pseudo_true
 from superstat.planning.predict import (
     ExpectedAccuracy,
     expected_accuracy,
@@ -44,4 +48,10 @@ __all__ = [
     "Proposal",
     "propose_settings",
     "DEFAULT_GRID",
+    "BeckPlan",
+    "plan_beck_run",
+    "expected_bias",
+    "Estimands",
+    "pseudo_true",
+    "fisher_sd",
 ]

@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from superstat._validation import check_positive, check_range
+from superstat._validation import check_choice, check_finite, check_int, check_positive, check_range
 from superstat.planning.cost import measure_throughput, predicted_seconds
 from superstat.planning.predict import ExpectedAccuracy, expected_accuracy
 
@@ -64,6 +64,45 @@ DEFAULT_GRID = dict(
 )
 
 
+def _check_grid(grid):
+    """The grid, merged with :data:`DEFAULT_GRID`; every entry one that ``simulate`` accepts."""
+    if grid is not None and not isinstance(grid, dict):
+        raise ValueError(f"grid must be a dict with keys {sorted(DEFAULT_GRID)}, got {grid!r}")
+    unknown = sorted(set(grid or {}) - set(DEFAULT_GRID))
+    if unknown:
+        raise ValueError(f"grid has unknown keys {unknown}; allowed keys are {sorted(DEFAULT_GRID)}")
+    g = dict(DEFAULT_GRID, **(grid or {}))
+    for key in DEFAULT_GRID:
+        try:
+            n_vals = len(g[key])
+        except TypeError:
+            raise ValueError(f"grid[{key!r}] must be a non-empty sequence, got {g[key]!r}") from None
+        if n_vals == 0:
+            raise ValueError(f"grid[{key!r}] must be a non-empty sequence, got {g[key]!r}")
+    for n in g["n_particles"]:
+        check_int("grid['n_particles'] entry", n, 2, 2**30)
+    for e in g["n_ensembles"]:
+        check_int("grid['n_ensembles'] entry", e, 1, 2**31 - 1)
+    for t in g["t"]:
+        check_range("grid['t'] entry", t, 0.0, None, lo_open=True)
+    for scheme in g["schemes"]:
+        if not (isinstance(scheme, (tuple, list)) and len(scheme) == 2):
+            raise ValueError(f"grid['schemes'] entries must be (method, fraction) pairs, got {scheme!r}")
+        method, f = scheme
+        check_choice("grid['schemes'] method", method, ("batch", "exact"))
+        if method == "batch":
+            check_range("grid['schemes'] fraction", f, 0.0, 1.0, lo_open=True)
+            for n in g["n_particles"]:
+                if int(f * n / 2) < 1:
+                    raise ValueError(
+                        f"grid['schemes'] fraction {f:g} with n_particles={n} pairs nobody per step: "
+                        f"need fraction >= {2 / n:g}"
+                    )
+        else:
+            check_finite("grid['schemes'] fraction", f)
+    return g
+
+
 def propose_settings(
     r,
     *,
@@ -82,12 +121,15 @@ def propose_settings(
       sigma_bias_target: bound on ``|sigma_scheme - 2|``, the scheme's tail bias.
       grid: dict with keys ``schemes`` ((method, fraction) pairs), ``n_particles``,
         ``n_ensembles``, ``t``; default :data:`DEFAULT_GRID`.
-      z: the number of standard errors of margin (see the module docstring).
+      z: the number of standard errors of margin (see the module docstring), finite and > 0.
       throughput: optional callable ``(method, fraction, n_particles, n_ensembles) -> Throughput``
         (default: :func:`superstat.planning.cost.measure_throughput`, which runs
         short probes on this machine).
 
-    Raises ``ValueError`` if no setting on the grid meets the targets.
+    Raises ``ValueError`` if no setting on the grid meets the targets, and,
+    before any work, for a bad ``r``, target, ``z`` or grid entry (sizes must be
+    ones :func:`superstat.collisions.simulate` accepts: ``2 <= N <= 2**30``,
+    ``E >= 1``, ``t > 0``, ``fraction`` in (0, 1] pairing someone).
 
     Example::
 
@@ -101,7 +143,8 @@ def propose_settings(
         check_positive("cf_target", cf_target)
     if sigma_bias_target is not None:
         check_positive("sigma_bias_target", sigma_bias_target)
-    g = dict(DEFAULT_GRID, **(grid or {}))
+    z = check_positive("z", z)
+    g = _check_grid(grid)
     if throughput is None:
 
         def throughput(method, fraction, n, e):

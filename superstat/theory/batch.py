@@ -36,8 +36,11 @@ nothing is selected: the functions here refuse ``r = 1``.
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from superstat._validation import check_int, check_range, is_concrete
 from superstat.theory._checks import check_range_all
@@ -67,18 +70,48 @@ def _check_fr(f, r, *, r_open=True):
         check_range_all("r", r, 0.0, 1.0)
 
 
+def _phi(x):
+    """``-log1p(-x) - x = x^2/2 + x^3/3 + ...`` for ``0 <= x < 1``, without cancellation."""
+    small = x < 0.1
+    xs = jnp.where(small, x, 0.05)
+    xb = jnp.where(small, 0.5, x)
+    series = sum(xs**k / k for k in range(18, 1, -1))
+    return jnp.where(small, series, -jnp.log1p(-xb) - xb)
+
+
+def _psi(x):
+    """``exp(-x) - 1 + x = x^2/2 - x^3/6 + ...`` for ``x >= 0``, without cancellation."""
+    small = x < 0.1
+    xs = jnp.where(small, x, 0.05)
+    xb = jnp.where(small, 0.5, x)
+    fact = [math.factorial(k) for k in range(13)]
+    series = sum((-xs) ** k / fact[k] for k in range(12, 1, -1))
+    return jnp.where(small, series, jnp.expm1(-xb) + xb)
+
+
 def _balance(s, f, r):
-    """``H(s) = 1 - p^s - q^s - (1 - lambda^s)/f``; its root ``s > 2`` is the tail exponent.
+    r"""``H(s) = 1 - p^s - q^s - (1 - lambda^s)/f``; its root ``s > 2`` is the tail exponent.
 
     ``H > 0`` on ``(2, s*)`` and ``< 0`` above; at ``f = 0`` the bracket is ``s a/2``.
+    Computed without the cancellation of ``1 - q^s`` against ``(1 - lambda^s)/f``
+    (both about ``s p`` while ``H`` is about ``s p^2``, which lost every digit
+    near ``r = 1``): with ``A = -s log(1 - p)``, ``B = -(s/2) log(1 - 2 f p q)``,
+    ``phi(x) = -log(1 - x) - x``, ``psi(x) = e^{-x} - 1 + x``, exactly
+
+    .. math:: H = s\,[p^2 + \phi(p) - \phi(2fpq)/(2f)] - \psi(A) + \psi(B)/f - p^s,
+
+    using ``p - pq = p^2``; every term is of order ``p^2`` (``f -> 0``: the
+    ``phi(2fpq)`` and ``psi(B)`` terms vanish).
     """
     p = (1.0 - r) / 2.0
     q = 1.0 - p
-    a = (1.0 - r * r) / 2.0
     fpos = f > 0
     fs = jnp.where(fpos, f, 1.0)
-    cool = jnp.where(fpos, -jnp.expm1(0.5 * s * jnp.log1p(-fs * a)) / fs, 0.5 * s * a)
-    return 1.0 - p**s - q**s - cool
+    x = 2.0 * fs * p * q
+    A = -s * jnp.log1p(-p)
+    B = -0.5 * s * jnp.log1p(-x)
+    cool_terms = jnp.where(fpos, -s * _phi(x) / (2.0 * fs) + _psi(B) / fs, 0.0)
+    return s * (p * p + _phi(p)) - _psi(A) + cool_terms - p**s
 
 
 @jax.jit
@@ -114,6 +147,8 @@ def batch_tail_exponent(f, r):
     ``f = 0`` gives the Boltzmann value 3, ``f = 1/2`` gives 4, ``f = 1`` gives ``inf``
     (Gaussian). ``0 <= f <= 1``, ``0 <= r < 1``. Differentiable in ``f`` and ``r``
     (implicit function theorem). The velocity tail is ``P(c) ~ |c|^-(s+1)``.
+    The balance is evaluated without cancellation (see ``_balance``), so the
+    root stays accurate in float32 and float64 up to ``r -> 1`` and ``f -> 0``.
 
     Example::
 
@@ -121,6 +156,16 @@ def batch_tail_exponent(f, r):
         4.0
     """
     _check_fr(f, r)
+    if is_concrete(f) and is_concrete(r):
+        dtype = jnp.result_type(float, f)
+        ra = np.asarray(r, dtype=np.float64)
+        if np.any(ra.astype(dtype) >= 1.0):
+            x = float(np.max(ra))
+            raise ValueError(
+                f"r must be < 1 after rounding to {np.dtype(dtype).name}, got r = {x!r}, which "
+                f"rounds to 1 (collisions only exchange velocities there); use r <= "
+                f"{1 - float(np.finfo(dtype).epsneg):.9g} or float64"
+            )
     return _root_exponent(f, r)
 
 

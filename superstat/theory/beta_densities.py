@@ -1,6 +1,6 @@
 """Densities of the fluctuating inverse temperature ``beta`` (superstatistics).
 
-Seed Eq. (10) and REFERENCES.md section 4 (Beck, PRL 87, 180601 (2001); Beck &
+Seed Eq. (10) and docs/theory.md §5.1 (Beck, PRL 87, 180601 (2001); Beck &
 Cohen, Physica A 322, 267 (2003)). ``beta`` is an inverse temperature in units
 of the inverse of the velocity variance (``H = v^2 / 2``, unit mass), so that a
 Gaussian at fixed ``beta`` has variance ``1/beta``.

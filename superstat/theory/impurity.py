@@ -1,7 +1,7 @@
 r"""An impurity in a cooling Maxwell fluid: the ``p -> 0`` limit of the mixture.
 
 Ben-Naim & Krapivsky, Phys. Rev. E 66, 011309 (2002); seed Eq. (3) and
-Appendix B; REFERENCES.md section 3. Velocities are measured in units where
+Appendix B; docs/theory.md §4. Velocities are measured in units where
 the fluid has unit variance (fluid scaling state Eq. (2)); ``t`` counts
 impurity collisions.
 
@@ -192,15 +192,47 @@ def impurity_B(m, P, Q, *, n_max=40):
     return out[0] if np.ndim(m) == 0 else out
 
 
+def _B2_checks(P, Q):
+    """``0 <= Q`` and ``1 - Q^3 - 3 P(1-P) > 0`` (which implies ``Q < Q_c``).
+
+    Where the Eq. (B3) denominator at n = 3 is <= 0 the impurity's own tail
+    ``|c|^-(s*+1)`` with ``s* <= 3`` dominates (module docstring), so ``B^(2)``
+    is no tail amplitude: the formula would give a negative or infinite value.
+    """
+    _PQ_checks(P, Q)
+    if is_concrete(P) and is_concrete(Q):
+        Pa, Qa = np.broadcast_arrays(np.asarray(P, float), np.asarray(Q, float))
+        Pp = Pa * (1.0 - Pa)
+        den = 1.0 - Qa**3 - 3.0 * Pp
+        if np.any(den <= 0):
+            i = np.unravel_index(np.argmin(den), den.shape)
+            q3 = float(np.cbrt(1.0 - 3.0 * Pp[i]))
+            qc = float(np.sqrt(1.0 - 2.0 * Pp[i]))
+            raise ValueError(
+                f"Q must be < (1 - 3P(1-P))^(1/3) = {q3:g} for P = {float(Pa[i]):g} "
+                f"(and so below Q_c = {qc:g}), got {float(Qa[i]):g}: there 1 - Q^3 - 3P(1-P) <= 0, "
+                "the impurity's own tail |c|^-(s*+1), s* <= 3, dominates and B^(2) is not an "
+                "amplitude (see impurity_tail_amplitude)"
+            )
+
+
 def impurity_B2(P, Q):
-    """``B^(2) = 1 - 3 A_2 + 3 A_3``, seed Eq. (B2) via Eq. (B3) (units of ``2/pi``), ``Q >= 0``."""
+    """``B^(2) = 1 - 3 A_2 + 3 A_3``, seed Eq. (B2) via Eq. (B3) (units of ``2/pi``).
+
+    Needs ``0 <= Q`` and ``1 - Q^3 - 3P(1-P) > 0`` (so ``Q < Q_c``); outside,
+    ``ValueError``.
+    """
+    _B2_checks(P, Q)
     A = impurity_A(3, P, Q)
     return 1.0 - 3.0 * A[2] + 3.0 * A[3]
 
 
 def impurity_B2_closed(P, Q):
-    """Closed form of Eq. (B2): ``(1 - Q)^3 / (1 - Q^3 - 3 P (1 - P))`` (``Q >= 0``)."""
-    _PQ_checks(P, Q)
+    """Closed form of Eq. (B2): ``(1 - Q)^3 / (1 - Q^3 - 3 P (1 - P))``.
+
+    Same domain as :func:`impurity_B2`: ``0 <= Q``, ``1 - Q^3 - 3P(1-P) > 0``.
+    """
+    _B2_checks(P, Q)
     P = jnp.asarray(P, dtype=jnp.result_type(float, P))
     return (1.0 - Q) ** 3 / (1.0 - Q**3 - 3.0 * P * (1.0 - P))
 

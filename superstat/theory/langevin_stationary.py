@@ -1,6 +1,6 @@
 r"""Stationary law of a Langevin equation with multiplicative noise (seed Appendix A).
 
-``dx = -gamma x dt + sqrt(a + b x^2) dW`` (REFERENCES.md section 5; Borland,
+``dx = -gamma x dt + sqrt(a + b x^2) dW`` (docs/theory.md §6.3; Borland,
 PRE 57, 6634 (1998); Anteneodo & Tsallis, J. Math. Phys. 44, 5194 (2003)).
 ``t`` is the time of the SDE, ``gamma > 0`` the friction, ``a > 0`` and
 ``b >= 0`` the additive and multiplicative noise strengths.
@@ -50,7 +50,7 @@ def appendix_a_exponent(gamma, b, reading="ito"):
 def appendix_a_logpdf(x, gamma, a, b, reading="ito"):
     """Normalised log stationary density of ``dx = -gamma x dt + sqrt(a + b x^2) dW``.
 
-    Example (the test point of REFERENCES.md, ``(1 + x^2/2)^-3``)::
+    Example (the test point of docs/theory.md §6.3, ``(1 + x^2/2)^-3``)::
 
         >>> import math
         >>> c = math.gamma(3) / math.gamma(2.5) / math.sqrt(2 * math.pi)

@@ -2,7 +2,7 @@
 
 Conventions: ``v`` is a velocity in the same units as ``1/sqrt(beta)``
 (``H = v^2/2``); ``beta0`` is the mean inverse temperature of the chi-square
-law, seed Eq. (10). REFERENCES.md section 4.
+law, seed Eq. (10). docs/theory.md §5.2.
 
 Parameter conversions (tail exponent ``sigma`` of ``P ~ |v|^(-2 sigma)``):
 ``sigma = (n + 1)/2``, ``n = 2 sigma - 1``, Tsallis ``q = 1 + 2/(n + 1)`` and the
@@ -14,6 +14,9 @@ from __future__ import annotations
 import math
 
 import jax.numpy as jnp
+import numpy as np
+
+from superstat._validation import is_concrete
 
 from superstat.theory._checks import check_positive_all, check_range_all
 from superstat.theory._special import log_gamma_ratio_half, log_k0
@@ -61,7 +64,7 @@ def n_from_sigma(sigma):
 
 
 def tsallis_q(n):
-    """Tsallis entropic index ``q = 1 + 2/(n + 1)`` (REFERENCES.md section 4)."""
+    """Tsallis entropic index ``q = 1 + 2/(n + 1)`` (docs/theory.md §5.2)."""
     _check_n(n)
     return 1.0 + 2.0 / (jnp.asarray(n) + 1.0)
 
@@ -96,7 +99,10 @@ def beck_marginal_logpdf(v, n, beta0=1.0):
     a Student-t with ``n`` degrees of freedom and scale ``1/sqrt(beta0)``.
     ``n = 3, beta0 = 3`` is the inelastic Maxwell scaling state Eq. (2).
     Accurate for ``0 < n <= 1e300`` (``n -> inf`` is the Gaussian of variance
-    ``1/beta0``; no overflow) and ``|v|`` up to ``1e150``.
+    ``1/beta0``; no overflow) and ``|v|`` up to ``1e150``. In float32 (a float32
+    ``v``, or 64-bit mode off) ``n`` above the float32 range gives that Gaussian
+    limit, and ``n`` or ``beta0`` below 1.2e-38 (or ``beta0`` above 3.4e38)
+    raises ``ValueError``.
 
     Example::
 
@@ -106,11 +112,54 @@ def beck_marginal_logpdf(v, n, beta0=1.0):
     """
     _check_n(n)
     check_positive_all("beta0", beta0)
-    v = jnp.asarray(v, dtype=jnp.result_type(float, v))
-    n = jnp.asarray(n, dtype=v.dtype)
-    beta0 = jnp.asarray(beta0, dtype=v.dtype)
-    log_c = log_gamma_ratio_half(n / 2.0) + 0.5 * jnp.log(beta0 / (math.pi * n))
-    return log_c - 0.5 * (n + 1.0) * jnp.log1p(beta0 * v * v / n)
+    dtype = jnp.result_type(float, v)
+    _check_fits("n", n, dtype, overflow_ok=True)  # n beyond the dtype: the Gaussian limit
+    _check_fits("beta0", beta0, dtype)
+    v = jnp.asarray(v, dtype=dtype)
+    if is_concrete(n):
+        n64 = np.asarray(n, dtype=np.float64)
+        n = np.where(n64 > float(jnp.finfo(dtype).max), np.inf, n64)  # no overflow warning
+    n = jnp.asarray(n, dtype=dtype)
+    beta0 = jnp.asarray(beta0, dtype=dtype)
+    gauss_limit = jnp.isinf(n)  # only a concrete n > max of the dtype (checked above) gets here
+    n_ = jnp.where(gauss_limit, 1.0, n)
+    log_b = jnp.log(beta0)
+    log_c = log_gamma_ratio_half(n_ / 2.0) + 0.5 * (log_b - math.log(math.pi) - jnp.log(n_))
+    # log1p(beta0 v^2 / n), also where beta0 v^2 / n overflows (large |v|, tiny n):
+    # then it is log(beta0/n) + 2 log|v| + log1p(n / (beta0 v^2))
+    av = jnp.abs(v)
+    u_big = log_b - jnp.log(n_) + 2.0 * jnp.log(jnp.where(av > 0, av, 1.0))
+    big = u_big > 0.5 * math.log(float(jnp.finfo(dtype).max))
+    v_s = jnp.where(big, 0.0, v)
+    u_s = jnp.where(big, u_big, 0.0)
+    # (n + 1)/2 log1p(z) = (beta0 v^2 / 2)(1 + 1/n) log1p(z)/z: no underflow of z for huge n
+    bv2 = beta0 * v_s * v_s
+    z = bv2 / n_
+    small = z < 1e-4
+    z_l = jnp.where(small, 1.0, z)
+    ratio = jnp.where(small, 1.0 - z / 2.0 + z * z / 3.0 - z**3 / 4.0, jnp.log1p(z_l) / z_l)
+    direct = 0.5 * bv2 * (1.0 + 1.0 / n_) * ratio
+    asym = 0.5 * (n_ + 1.0) * (u_s + jnp.log1p(jnp.exp(-u_s)))
+    student = log_c - jnp.where(big, asym, direct)
+    gauss = 0.5 * (log_b - math.log(2.0 * math.pi)) - 0.5 * beta0 * v * v
+    return jnp.where(gauss_limit, gauss, student)
+
+
+def _check_fits(name, value, dtype, *, overflow_ok=False):
+    """A concrete positive ``value`` must not underflow (nor, unless allowed, overflow) ``dtype``."""
+    if not is_concrete(value):
+        return
+    x = np.asarray(value, dtype=np.float64)
+    fi = np.finfo(np.dtype(dtype))
+    low = np.any(x < float(fi.tiny))
+    high = (not overflow_ok) and np.any(x > float(fi.max))
+    if low or high:
+        bad = float(np.min(x)) if low else float(np.max(x))
+        rng = f">= {float(fi.tiny):g}" if overflow_ok else f"in [{float(fi.tiny):g}, {float(fi.max):g}]"
+        raise ValueError(
+            f"{name} must be {rng} in {np.dtype(dtype).name}, "
+            f"got {bad!r}; pass float64 values (superstat.enable_x64()) for a wider range"
+        )
 
 
 def beck_marginal_pdf(v, n, beta0=1.0):

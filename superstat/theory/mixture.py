@@ -1,4 +1,4 @@
-r"""Binary mixture of inelastic Maxwell particles in 1D (REFERENCES.md section 2; seed Eq. (1)).
+r"""Binary mixture of inelastic Maxwell particles in 1D (docs/theory.md §3; seed Eq. (1)).
 
 Species 1 (number fraction ``x1 = p``, mass ``m1``) and 2 (``x2 = 1 - p``, ``m2``);
 every particle collides at rate 1 with a partner picked regardless of species
@@ -116,7 +116,7 @@ def mixture_tail_exponent(m1, m2, p, r11, r22, r12, *, s_max=200.0):
     One species (equal masses and restitutions) gives ``s = 3`` exactly. Found by a
     scan of ``[2, s_max]`` for the first sign change followed by bisection;
     ``inf`` if none below ``s_max`` (elastic limit). Differentiable (implicit function).
-    Status: derived from the small-k expansion (REFERENCES.md); the exponent itself
+    Status: derived from the small-k expansion (docs/theory.md §3.3); the exponent itself
     has not yet been checked against a simulation.
     """
     _check(m1, m2, p, r11, r22, r12)

@@ -1,4 +1,4 @@
-"""The pure one-dimensional inelastic Maxwell gas: scaling state and cooling (REFERENCES.md section 1).
+"""The pure one-dimensional inelastic Maxwell gas: scaling state and cooling (docs/theory.md §2).
 
 Units: ``t`` counts collisions per particle (each particle collides at Poisson
 rate 1); ``T = <v^2>`` (unit mass, 1D); ``c = v / sqrt(T)`` is the scaled
@@ -55,7 +55,7 @@ def scaling_cf(k):
 
 
 def collision_weights(r):
-    """``(p, q) = ((1 - r)/2, (1 + r)/2)``: ``v_i' = p v_i + q v_j`` (REFERENCES.md section 1)."""
+    """``(p, q) = ((1 - r)/2, (1 + r)/2)``: ``v_i' = p v_i + q v_j`` (docs/theory.md §2.1)."""
     check_range_all("r", r, 0.0, 1.0)
     r = jnp.asarray(r, dtype=jnp.result_type(float, r))
     return (1.0 - r) / 2.0, (1.0 + r) / 2.0

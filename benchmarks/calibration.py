@@ -1,0 +1,200 @@
+"""Simulation-based calibration of the whole Beck-test pipeline on the pure gas.
+
+For each cell (restitution r, data size, scheme) the script runs ``R``
+independent replicas of exactly what ``examples/beck_n3.py`` does with the
+settings it leaves to the planner: plan (t from the theory), simulate ``E``
+fresh ensembles, infer n (velocities), sigma (tail), n (beta = 1/S), and
+records whether each 95% HDI, and that of ``n - (2 sigma - 1)``, covers the
+truth (exact scheme: 3, 2, 3, 0; batch scheme: its own stationary values).
+Coverage is reported with the central 99% binomial band for ``R`` draws at
+p = 0.95, and, as the second side of the check, the ratio of the mean
+posterior sd to the scatter of the posterior means over replicas (1 for a
+calibrated posterior; its 99% band from the chi-square law of a sample
+variance with ``R - 1`` degrees of freedom).
+
+Replicas of a cell are simulated together (one ``simulate`` call with
+``R E`` ensembles, split into ``R`` groups of ``E``; member results do not
+depend on the batch, see ``superstat.collisions.simulate``), which is the
+same work as ``R`` separate runs with less overhead. Results are cached per
+cell in ``--cache`` so the study can be extended or resumed.
+
+Run (writes the table between the markers of benchmarks/calibration.md)::
+
+    python benchmarks/calibration.py --replicas 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+QUANT = ("n_velocities", "n_beta", "sigma_tail", "difference")
+SIZES = {"8e4": (16, 5000), "6.4e5": (16, 40000)}
+
+
+def binomial_band(R: int, p: float = 0.95, level: float = 0.99) -> tuple[int, int]:
+    """Central ``level`` band of Binomial(R, p): (lo, hi) counts."""
+    from scipy import stats
+
+    a = (1.0 - level) / 2.0
+    return int(stats.binom.ppf(a, R, p)), int(stats.binom.isf(a, R, p))
+
+
+def sd_ratio_band(R: int, level: float = 0.99) -> tuple[float, float]:
+    """Band of (true sd / sample sd of R values) at ``level``: sqrt((R-1)/chi2)."""
+    from scipy import stats
+
+    a = (1.0 - level) / 2.0
+    lo = np.sqrt((R - 1) / stats.chi2.isf(a, R - 1))
+    hi = np.sqrt((R - 1) / stats.chi2.ppf(a, R - 1))
+    return float(lo), float(hi)
+
+
+def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True):
+    """R replicas of the main job on one cell; returns a list of per-replica dicts."""
+    import jax
+
+    from superstat.collisions import simulate
+    from superstat.inference import beck_analysis
+    from superstat.planning import plan_beck_run
+    from superstat.scenes import PureGas
+
+    E, N = SIZES[size]
+    plan = plan_beck_run(r, method=method, n_particles=N, n_ensembles=E)
+    keys = jax.random.split(jax.random.PRNGKey(seed0), R * E)
+    t0 = time.perf_counter()
+    run = simulate(keys, PureGas(r=r), n_particles=N, times=[plan.t], n_ensembles=R * E,
+                   method=method, fraction=plan.fraction, observe=("velocities", "S"))
+    t_sim = time.perf_counter() - t0
+    c_all = np.asarray(run.velocities)[:, -1, :]
+    b_all = 1.0 / np.asarray(run.S)[:, -1, :]
+    out = []
+    for j in range(R):
+        sl = slice(j * E, (j + 1) * E)
+        t1 = time.perf_counter()
+        res = beck_analysis(c_all[sl], b_all[sl], q=plan.q, num_samples=samples,
+                            num_warmup=warmup, seed=seed0 + j, on_fail="ignore")
+        rec = {"replica": j, "t": plan.t, "seconds_inference": time.perf_counter() - t1,
+               "seconds_simulation_share": t_sim / R, "ok": True, "problems": []}
+        for key, site in (("n_velocities", "n"), ("sigma_tail", "sigma"), ("n_beta", "n")):
+            f = res.fits[key]
+            s = f.summary[site]
+            rec[key] = {"mean": s.mean, "sd": s.sd, "hdi95": list(s.hdi95)}
+            rec["ok"] &= bool(f.ok)
+            rec["problems"] += list(f.problems)
+        d = res.beck_velocities.difference
+        rec["difference"] = {"mean": d["mean"], "sd": d["sd"], "hdi95": list(d["hdi95"])}
+        out.append(rec)
+        if not quiet:
+            print(f"  replica {j}: " + ", ".join(f"{k} {rec[k]['mean']:.3f}" for k in QUANT), flush=True)
+    return plan, out
+
+
+def summarise(plan, recs) -> dict:
+    R = len(recs)
+    lo, hi = binomial_band(R)
+    rlo, rhi = sd_ratio_band(R)
+    row = {"R": R, "t": plan.t, "band": [lo, hi], "sd_ratio_band": [rlo, rhi],
+           "failed_diagnostics": int(sum(not x["ok"] for x in recs))}
+    inside = True
+    for k in QUANT:
+        tv = plan.truth[k]
+        cov = sum(x[k]["hdi95"][0] <= tv <= x[k]["hdi95"][1] for x in recs)
+        means = np.array([x[k]["mean"] for x in recs])
+        sds = np.array([x[k]["sd"] for x in recs])
+        ratio = float(np.mean(sds) / np.std(means, ddof=1))
+        z = float((np.mean(means) - tv) / (np.std(means, ddof=1) / np.sqrt(R)))
+        row[k] = {"covered": int(cov), "sd_ratio": ratio, "mean": float(np.mean(means)),
+                  "truth": tv, "z_mean": z, "expected_bias": plan.bias[k]}
+        inside &= lo <= cov <= hi
+    row["inside_band"] = bool(inside)
+    return row
+
+
+def table(rows: dict) -> str:
+    lines = [
+        "| r | scheme | velocities | t (planned) | R | n (vel) | n (beta) | sigma | n - (2 sigma - 1) "
+        "| sd ratio (vel / beta / sigma / diff) | 99% band | inside |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key in sorted(rows):
+        row = rows[key]
+        r, size, method = key.split("|")
+        cov = " | ".join(f"{row[k]['covered']}/{row['R']}" for k in QUANT)
+        ratios = " / ".join(f"{row[k]['sd_ratio']:.2f}" for k in QUANT)
+        lines.append(
+            f"| {r} | {method} | {size} | {row['t']:.4g} | {row['R']} | {cov} | {ratios} "
+            f"| [{row['band'][0]}, {row['band'][1]}] | {'yes' if row['inside_band'] else 'NO'} |"
+        )
+    return "\n".join(lines)
+
+
+def write_markdown(path, rows, command, machine):
+    begin, end = "<!-- BEGIN calibration -->", "<!-- END calibration -->"
+    body = (
+        f"{begin}\nCommand: `{command}`  \nMachine: {machine}\n\n{table(rows)}\n\n"
+        "Coverage: replicas whose 95% HDI contains the truth; band: the central 99% band of "
+        "Binomial(R, 0.95). sd ratio: mean posterior sd over the standard deviation of the "
+        "posterior means across replicas (1 when calibrated; its 99% band for R replicas is "
+        f"given per row in the JSON).\n{end}"
+    )
+    text = open(path).read() if os.path.exists(path) else ""
+    if begin in text and end in text:
+        text = text[: text.index(begin)] + body + text[text.index(end) + len(end):]
+    else:
+        text = (text + "\n\n" if text else "") + body + "\n"
+    with open(path, "w") as fh:
+        fh.write(text)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--replicas", type=int, default=20)
+    p.add_argument("--r", type=float, nargs="+", default=[0.0, 0.5, 0.9])
+    p.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
+    p.add_argument("--methods", nargs="+", default=["exact", "batch"], choices=["exact", "batch"])
+    p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--cache", default=os.path.join(HERE, "calibration_results.json"))
+    p.add_argument("--out", default=os.path.join(HERE, "calibration.md"))
+    p.add_argument("--samples", type=int, default=1000)
+    p.add_argument("--warmup", type=int, default=400)
+    args = p.parse_args(argv)
+    import platform
+
+    import superstat
+
+    superstat.enable_x64()
+    cache = json.load(open(args.cache)) if os.path.exists(args.cache) else {}
+    for size in args.sizes:
+        for method in args.methods:
+            for r in args.r:
+                key = f"{r}|{size}|{method}"
+                if key in cache and cache[key]["R"] >= args.replicas:
+                    continue
+                t0 = time.perf_counter()
+                print(f"cell r={r} size={size} method={method}", flush=True)
+                seed = args.seed + int(1000 * r) + (0 if method == "exact" else 7) + 131 * list(SIZES).index(size)
+                plan, recs = run_cell(r, size, method, args.replicas, seed,
+                                      samples=args.samples, warmup=args.warmup, quiet=False)
+                row = summarise(plan, recs)
+                row["seconds"] = time.perf_counter() - t0
+                row["replicas"] = recs
+                cache[key] = row
+                with open(args.cache, "w") as fh:
+                    json.dump(cache, fh, indent=1)
+                print(f"  {row['seconds']:.0f} s; inside band: {row['inside_band']}", flush=True)
+    rows = {k: v for k, v in cache.items()}
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, jax {__import__('jax').__version__}, CPU"
+    cmd = "python benchmarks/calibration.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    write_markdown(args.out, rows, cmd.strip(), machine)
+    print(table(rows))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,277 @@
+"""Coverage of the time-series superstatistics interval for n (docs/theory.md §7.2-§7.4).
+
+For each n and each source of series, ``--replicas`` series with fresh seeds
+are analysed by :func:`superstat.inference.superstat_analysis` (the whole
+pipeline: kurtosis time scale, window sums, correlation handling, composite
+weight, NUTS fit of the chi-square window-sum model) and the fraction of 95%
+intervals (HDI) of n that cover the true n is recorded, with the binomial 99%
+band of that fraction if the intervals were exact. Sources:
+
+* ``iid``: :func:`superstat.inference.chi2_beta_series` (beta ~ chi-square(n),
+  mean beta0, renewed after geometric holding times of mean ``--hold``
+  samples; independent Gaussian samples given beta);
+* ``langevin``: :func:`superstat.simulate_langevin` with
+  ``BeckChiSquare(n, beta0, tau)`` (Eq. (7), exponential holding times of mean
+  ``--hold`` samples), gamma = 1 and sampling step dt = 0.5, so consecutive
+  samples are correlated (rho = exp(-gamma dt) = 0.61).
+
+Also written: the interval width against the spread of the point estimate
+over replicas, and (cheap, maximum likelihood only) the bias of n for the
+Langevin series with short windows under the three ways of handling the
+correlation of samples (``none``, ``thin``, ``acf``).
+
+Writes the tables between ``<!-- BEGIN timeseries -->`` and
+``<!-- END timeseries -->`` of ``benchmarks/calibration_timeseries.md``.
+
+The replicas are fitted with ``method="svi"`` by default (a full-rank
+Gaussian guide in the unconstrained space, adequate for this two-parameter,
+nearly Gaussian posterior; NUTS costs about 5 times more here, mostly its
+compilation per fit), and ``--nuts-check`` replicas per case are refitted with
+NUTS so that the two can be compared in the same table.
+
+Run: ``python benchmarks/calibration_timeseries.py`` (about 10-15 minutes on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import multiprocessing as mp
+import os
+import sys
+import time
+import warnings
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+BEGIN, END = "<!-- BEGIN timeseries -->", "<!-- END timeseries -->"
+BETA0 = 2.0
+GAMMA, DT = 1.0, 0.5
+
+
+def _setup():
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+
+
+def _series(source, n, replicas, blocks, hold, seed):
+    """``replicas`` series of ``blocks * hold`` samples with chi-square(n) beta."""
+    if source == "iid":
+        from superstat.inference.timeseries import chi2_beta_series
+
+        ss = np.random.SeedSequence([seed, int(n * 1000), 1])
+        return [
+            chi2_beta_series(np.random.default_rng(s), n=n, beta0=BETA0, n_windows=blocks,
+                             window=hold)[0]
+            for s in ss.spawn(replicas)
+        ]
+    import jax
+
+    import superstat
+    from superstat.langevin import BeckChiSquare
+
+    run = superstat.simulate_langevin(
+        jax.random.key(seed * 7919 + int(n * 1000)),
+        BeckChiSquare(n, BETA0, tau=hold * DT),
+        gamma=GAMMA, dt=DT, n_steps=blocks * hold, n_paths=replicas,
+    )
+    return [np.asarray(run.v[i]) for i in range(replicas)]
+
+
+def _analyse(job):
+    _setup()
+    from superstat.inference import DiagnosticsWarning, superstat_analysis
+
+    case, rep, u, n_true, fit_kw, nuts_check = job
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DiagnosticsWarning)
+        res = superstat_analysis(u, seed=rep, classes=("chi2",), **fit_kw)
+        nuts = None
+        if nuts_check:
+            kw = {k: v for k, v in fit_kw.items() if k != "method"}
+            nuts = superstat_analysis(u, seed=rep, classes=("chi2",), method="nuts", **kw)
+    s = res.n
+    f = res.fits["chi2"]
+    out = {}
+    if nuts is not None:
+        out = {"nuts_mean": nuts.n["mean"], "nuts_sd": nuts.n["sd"],
+               "nuts_ok": bool(nuts.fits["chi2"].ok)}
+    return out | {
+        "case": case, "rep": rep, "mean": s["mean"], "sd": s["sd"], "lo": s["hdi95"][0],
+        "hi": s["hdi95"][1], "covers": bool(s["hdi95"][0] <= n_true <= s["hdi95"][1]),
+        "ok": bool(f.ok), "problems": list(f.problems), "T": res.window, "k": res.dof,
+        "c": res.scale, "weight": res.weight["weight"], "n_mle": res.weight["n_mle"],
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def _band(N, p=0.95, level=0.99):
+    from scipy.stats import binom
+
+    a = (1 - level) / 2
+    return int(binom.ppf(a, N, p)), int(binom.isf(a, N, p))
+
+
+def _correlation_table(series, n_true, windows):
+    """ML estimate of n, Langevin series, short windows: none / thin / acf."""
+    from superstat.inference.timeseries import (
+        composite_weight,
+        effective_dof,
+        window_autocorrelation,
+        window_sums,
+    )
+
+    rows = []
+    for T in windows:
+        est = {"none": [], "thin": [], "acf": []}
+        for u in series:
+            rho = window_autocorrelation(u, T)
+            Q, k = window_sums(u, T)
+            est["none"].append(composite_weight(Q, k)["n_mle"])
+            k2, c2 = effective_dof(rho, T)
+            est["acf"].append(composite_weight(Q, k2, c2)["n_mle"])
+            m = int(math.ceil(1 + 2 * np.sum(rho[1:])))
+            Tt = max(4, round(T / m))
+            Qt, kt = window_sums(u[::m], Tt)
+            est["thin"].append(composite_weight(Qt, kt)["n_mle"])
+        rows.append((T, {k: (float(np.mean(v)), float(np.std(v, ddof=1) / math.sqrt(len(v))))
+                         for k, v in est.items()}))
+    return rows
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=float, nargs="+", default=[1.5, 3.0, 10.0])
+    ap.add_argument("--sources", nargs="+", default=["iid", "langevin"],
+                    choices=["iid", "langevin"])
+    ap.add_argument("--replicas", type=int, default=20)
+    ap.add_argument("--blocks", type=int, default=200, help="mean holding times per series")
+    ap.add_argument("--hold", type=int, default=2000, help="mean holding time of beta, samples")
+    ap.add_argument("--num-warmup", type=int, default=300)
+    ap.add_argument("--num-samples", type=int, default=600)
+    ap.add_argument("--method", default="svi", choices=["svi", "nuts"],
+                    help="fit method for the replicas (svi: full-rank Gaussian guide)")
+    ap.add_argument("--nuts-check", type=int, default=1,
+                    help="replicas per case also fitted with NUTS, to compare with --method")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=20240611)
+    ap.add_argument("--out", default=os.path.join(HERE, "calibration_timeseries.md"))
+    ap.add_argument("--no-write", action="store_true")
+    args = ap.parse_args(argv)
+    _setup()
+    t_start = time.perf_counter()
+    fit_kw = {"num_warmup": args.num_warmup, "num_samples": args.num_samples,
+              "method": args.method}
+    jobs, truth, lang = [], {}, {}
+    for source in args.sources:
+        for n in args.n:
+            case = f"{source} n={n:g}"
+            truth[case] = n
+            ser = _series(source, n, args.replicas, args.blocks, args.hold, args.seed)
+            if source == "langevin" and n == 3.0:
+                lang = {"n": n, "series": ser[: min(8, len(ser))]}
+            jobs += [(case, i, u, n, fit_kw, args.method != "nuts" and i < args.nuts_check)
+                     for i, u in enumerate(ser)]
+    print(f"{len(jobs)} analyses; series ready after {time.perf_counter() - t_start:.0f} s",
+          flush=True)
+    if args.workers > 1:
+        with mp.get_context("spawn").Pool(args.workers) as pool:
+            out = []
+            for r in pool.imap_unordered(_analyse, jobs):
+                out.append(r)
+                print(f"{r['case']:>16} #{r['rep']:<2} n = {r['mean']:.3f} "
+                      f"[{r['lo']:.3f}, {r['hi']:.3f}] {'covers' if r['covers'] else 'MISSES'} "
+                      f"({r['seconds']:.0f} s)", flush=True)
+    else:
+        out = [_analyse(j) for j in jobs]
+    corr = _correlation_table(lang["series"], lang["n"], (10, 25, 50)) if lang else []
+    wall = time.perf_counter() - t_start
+
+    lines = []
+    cmd = "python benchmarks/calibration_timeseries.py" + (
+        " " + " ".join(argv) if argv else (" " + " ".join(sys.argv[1:]) if sys.argv[1:] else ""))
+    lines.append(f"Command: `{cmd.strip()}` ({wall / 60:.1f} min wall on this machine, "
+                 f"{args.workers} worker(s)).")
+    lines.append("")
+    lines.append(f"Series: {args.blocks} mean holding times of {args.hold} samples each "
+                 f"({args.blocks * args.hold} samples), beta0 = {BETA0:g}; Langevin: gamma = "
+                 f"{GAMMA:g}, dt = {DT:g}. NUTS {args.num_warmup} warm-up + {args.num_samples} "
+                 "draws x 2 chains per NUTS fit; replicas fitted with method = "
+                 f"{args.method}. Interval: 95% HDI of n.")
+    lines.append("")
+    lines.append("| case | replicas | covered | coverage | 99% band (exact intervals) | in band "
+                 "| mean n (post.) | bias / sd | mean post. sd | sd of post. means | "
+                 "mean T | k/T | weight | failed diagnostics |")
+    lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for case in truth:
+        rs = [r for r in out if r["case"] == case]
+        N = len(rs)
+        cov = sum(r["covers"] for r in rs)
+        lo, hi = _band(N)
+        means = np.array([r["mean"] for r in rs])
+        sds = np.array([r["sd"] for r in rs])
+        bias = (means.mean() - truth[case]) / sds.mean()
+        lines.append(
+            f"| {case} | {N} | {cov} | {cov / N:.2f} | [{lo}, {hi}] | "
+            f"{'yes' if lo <= cov <= hi else 'NO'} | {means.mean():.3f} | {bias:+.2f} | "
+            f"{sds.mean():.3f} | {means.std(ddof=1):.3f} | "
+            f"{np.mean([r['T'] for r in rs]):.0f} | {np.mean([r['k'] / r['T'] for r in rs]):.2f} | "
+            f"{np.mean([r['weight'] for r in rs]):.3f} | {sum(not r['ok'] for r in rs)} |"
+        )
+    lines.append("")
+    lines.append("`k/T`: effective chi-square degrees of freedom per sample of a window "
+                 "(1 - 1/T for independent samples with the window mean removed). `weight`: "
+                 "the composite-likelihood weight; without it the intervals would be "
+                 "narrower by about sqrt(weight). `bias / sd`: (mean of posterior means - n) / "
+                 "mean posterior sd. A failed diagnostic is r_hat > 1.01, ESS < 400 or a "
+                 "divergence on n or beta0.")
+    checks = [r for r in out if "nuts_mean" in r]
+    if checks:
+        lines.append("")
+        lines.append(f"The same series refitted with NUTS ({args.nuts_check} replica(s) per case): "
+                     f"posterior of n by {args.method} against NUTS.")
+        lines.append("")
+        lines.append("| case | replica | mean (NUTS) | mean | (mean - NUTS) / sd | sd (NUTS) | sd "
+                     "| sd / sd (NUTS) | NUTS diagnostics |")
+        lines.append("|---|---|---|---|---|---|---|---|---|")
+        for r in sorted(checks, key=lambda r: (r["case"], r["rep"])):
+            lines.append(f"| {r['case']} | {r['rep']} | {r['nuts_mean']:.3f} | {r['mean']:.3f} | "
+                         f"{(r['mean'] - r['nuts_mean']) / r['nuts_sd']:+.2f} | "
+                         f"{r['nuts_sd']:.3f} | {r['sd']:.3f} | {r['sd'] / r['nuts_sd']:.3f} | "
+                         f"{'ok' if r['nuts_ok'] else 'FAILED'} |")
+    if corr:
+        lines.append("")
+        lines.append(f"Correlated samples (Langevin, n = {lang['n']:g}, "
+                     f"{len(lang['series'])} series, maximum-likelihood n, mean +- standard "
+                     "error), fixed short windows:")
+        lines.append("")
+        lines.append("| T | none (k = T - 1) | thin (every m-th sample) | acf (effective k, c) |")
+        lines.append("|---|---|---|---|")
+        for T, e in corr:
+            lines.append(f"| {T} | " + " | ".join(
+                f"{e[k][0]:.3f} +- {e[k][1]:.3f}" for k in ("none", "thin", "acf")) + " |")
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write:
+        _write(args.out, table)
+    return out
+
+
+def _write(path, table):
+    head = ("# Calibration of time-series superstatistics\n\n"
+            "Written by `benchmarks/calibration_timeseries.py`; theory in docs/theory.md "
+            "§7.2-§7.4.\n\n")
+    text = open(path).read() if os.path.exists(path) else head + f"{BEGIN}\n{END}\n"
+    if BEGIN not in text:
+        text += f"\n{BEGIN}\n{END}\n"
+    pre, rest = text.split(BEGIN, 1)
+    _, post = rest.split(END, 1)
+    with open(path, "w") as fh:
+        fh.write(pre + BEGIN + "\n" + table + "\n" + END + post)
+
+
+if __name__ == "__main__":
+    main()

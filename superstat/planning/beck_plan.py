@@ -1,0 +1,264 @@
+r"""Settings for the Beck test on the pure gas, chosen from the theory.
+
+A run of ``E`` ensembles of ``N`` particles to time ``t`` answers the Beck
+test well when the bias of each inferred quantity (its pseudo-true value at
+time ``t`` minus the answer of the scaling state, :mod:`superstat.planning.estimands`)
+is small against the width its posterior will have. This module predicts both
+and picks the cheapest settings that satisfy
+
+.. math:: |\mathrm{bias}_j(t)| \le \rho\, \mathrm{sd}_j(N E), \qquad j \in
+   \{n_{vel}, n_\beta, \sigma, n_{vel} - (2\sigma - 1)\},
+
+with ``rho = 0.2`` by default (a 95% interval then covers with probability
+above 94.5%). ``sd_j`` is the i.i.d. (Fisher) posterior sd at ``N E``
+points (:func:`superstat.planning.estimands.fisher_sd`); the real width is
+larger, since particles of one gas are correlated (docs/theory.md §8.3), so
+the rule is conservative.
+
+Truth. Exact scheme: the scaling state of Eq. (2), ``n = 3``, ``sigma = 2``
+for every ``r < 1``. Batch scheme with fraction ``f``: the scheme has its own
+stationary law (:func:`superstat.theory.batch_stationary_cf`); the truth is
+the pseudo-true value of each quantity under that law (for ``f = 0.02``
+within 0.03 of the exact values), and its tail exponent
+(:func:`superstat.theory.batch_velocity_tail_exponent`) is reported beside it.
+
+Cost: ``E N t / 2`` pair collisions at a nominal rate per scheme measured on
+the development machine (2 CPU cores), ``NOMINAL_RATE``; the budget is for
+the simulation only.
+
+Time ``t`` counts collisions per particle.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from superstat._validation import check_choice, check_int, check_positive, check_range
+from superstat.planning import estimands as es
+
+__all__ = ["BeckPlan", "plan_beck_run", "expected_bias", "truth", "NOMINAL_RATE", "QUANTITIES"]
+
+NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6}
+"""Pair collisions per second of ``simulate`` at ``N ~ 5000``, ``E = 16`` (float64, 2 cores)."""
+
+QUANTITIES = ("n_velocities", "n_beta", "sigma_tail", "difference")
+MIN_PARTICLES = 2000
+"""Fewest particles per ensemble the planner proposes: below it the per-ensemble
+estimates carry a finite-N bias (measured +0.1 in n at N = 1250, none
+detectable at N >= 5000; benchmarks/calibration.md)."""
+
+_T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 61))  # 10 .. 3.3e5
+
+
+class BeckPlan(NamedTuple):
+    """Settings of a Beck-test run and what they are expected to give.
+
+    ``bias`` and ``sd`` map each of ``QUANTITIES`` to its expected bias and
+    i.i.d. posterior sd; ``truth`` to the value the interval should cover;
+    ``ok`` is False when some ``|bias| > rho sd`` (``problems`` says which);
+    ``chosen`` lists the settings the planner picked (the others were given).
+    """
+
+    r: float
+    method: str
+    fraction: float | None
+    n_particles: int
+    n_ensembles: int
+    t: float
+    q: float
+    truth: dict
+    expected: dict
+    bias: dict
+    sd: dict
+    ok: bool
+    problems: list
+    chosen: tuple
+    predicted_seconds: float
+
+    def as_dict(self) -> dict:
+        d = self._asdict()
+        d["chosen"] = list(self.chosen)
+        return d
+
+
+def _values(e: es.Estimands) -> dict:
+    return {
+        "n_velocities": e.n_velocities,
+        "n_beta": e.n_beta,
+        "sigma_tail": e.sigma_tail,
+        "difference": e.n_velocities - (2.0 * e.sigma_tail - 1.0),
+    }
+
+
+def truth(r, *, method="exact", fraction=0.02, q=0.1) -> dict:
+    """The values a calibrated interval should cover (see module docstring)."""
+    if method == "exact":
+        return {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0, "difference": 0.0}
+    from superstat.theory import batch_stationary_cf
+
+    import jax
+
+    with jax.enable_x64(True):
+        k = es._K
+        G, _ = batch_stationary_cf(k, float(fraction), float(r))
+        G = np.asarray(G, dtype=float)
+    n_v, _ = es.pseudo_true_student_t(k, G)
+    sigma, _, _ = es.pseudo_true_tail(k, G, q=q)
+    return _values(es.Estimands(n_v, es.pseudo_true_chi2(k, G), sigma, q, 0.0, 0.0))
+
+
+def _sd(n_total: float, q: float) -> dict:
+    f = es.fisher_sd(q)
+    sv = f["n_velocities"] / math.sqrt(n_total)
+    ss = f["sigma_tail"] / math.sqrt(q * n_total)
+    return {
+        "n_velocities": sv,
+        "n_beta": f["n_beta"] / math.sqrt(n_total),
+        "sigma_tail": ss,
+        "difference": math.sqrt(sv * sv + 4.0 * ss * ss),
+    }
+
+
+def expected_bias(r, t, *, method="exact", fraction=0.02, q=0.1, truth_values=None) -> tuple[dict, dict]:
+    """``(expected, bias)``: pseudo-true values at ``t`` and their distance from the truth."""
+    e = es.pseudo_true(r, t, method=method, fraction=fraction, q=q)
+    exp = _values(e)
+    tv = truth_values or truth(r, method=method, fraction=fraction, q=q)
+    return exp, {k: exp[k] - tv[k] for k in QUANTITIES}
+
+
+def _meets(bias, sd, rho):
+    return [k for k in QUANTITIES if not abs(bias[k]) <= rho * sd[k]]
+
+
+def _t_needed(r, n_total, *, method, fraction, q, rho, tv, t_max):
+    """Shortest grid time meeting the rule at ``n_total`` points, or None below ``t_max``.
+
+    The bias falls with ``t`` once the transient is over, so the grid is walked
+    upwards in steps of ``2^(1/2)`` (the mean-field path is continued, not
+    recomputed), then one ``2^(1/4)`` step back is tried.
+    """
+    sd = _sd(n_total, q)
+
+    def ok(i):
+        _, b = expected_bias(r, _T_GRID[i], method=method, fraction=fraction, q=q, truth_values=tv)
+        return not _meets(b, sd, rho)
+
+    i = 0
+    while _T_GRID[i] <= t_max:
+        if ok(i):
+            if i > 0 and ok(i - 1):
+                return _T_GRID[i - 1]
+            return _T_GRID[i]
+        i += 2
+        if i >= len(_T_GRID):
+            break
+    return None
+
+
+def plan_beck_run(
+    r,
+    *,
+    method: str = "exact",
+    fraction: float | None = None,
+    n_particles: int | None = None,
+    n_ensembles: int | None = None,
+    t: float | None = None,
+    q: float = 0.1,
+    rho: float = 0.2,
+    budget_s: float = 40.0,
+    target_points: int = 80_000,
+) -> BeckPlan:
+    """Choose the settings the user did not give, and predict what they give.
+
+    Args:
+      r: restitution, ``0 <= r < 1``.
+      method: ``"exact"`` or ``"batch"`` (then ``fraction``, default 0.02).
+      n_particles, n_ensembles, t: fixed if given, chosen otherwise: ``E = 16``,
+        ``N`` the largest of ``target_points / E`` down to ``MIN_PARTICLES``
+        whose needed time fits ``budget_s``, ``t`` the shortest time on a
+        geometric grid (ratio ``2^(1/4)``) meeting the bias rule.
+      q: tail fraction of the speeds for ``sigma``.
+      rho: the bias rule's ratio.
+
+    Example::
+
+        >>> p = plan_beck_run(0.5)
+        >>> p.ok, p.n_ensembles
+        (True, 16)
+    """
+    r = check_range("r", r, 0.0, 1.0, hi_open=True)
+    check_choice("method", method, ("exact", "batch"))
+    if method == "batch":
+        fraction = 0.02 if fraction is None else check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
+    else:
+        fraction = None
+    if n_particles is not None:
+        check_int("n_particles", n_particles, 2)
+    if n_ensembles is not None:
+        check_int("n_ensembles", n_ensembles, 1)
+    if t is not None:
+        t = check_positive("t", t)
+    q = check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
+    rho = check_positive("rho", rho)
+    budget_s = check_positive("budget_s", budget_s)
+    f_eff = 0.02 if fraction is None else fraction
+    tv = truth(r, method=method, fraction=f_eff, q=q)
+    rate = NOMINAL_RATE[method]
+    chosen = []
+    E = n_ensembles
+    if E is None:
+        E = 16
+        chosen.append("n_ensembles")
+    if n_particles is None:
+        chosen.append("n_particles")
+        cands = [int(target_points // E)]
+        while cands[-1] > MIN_PARTICLES:
+            cands.append(max(MIN_PARTICLES, int(cands[-1] / 1.5)))
+        cands = [max(c, MIN_PARTICLES) for c in cands]
+    else:
+        cands = [int(n_particles)]
+    N = cands[-1]
+    tt = t
+    for cand in cands:
+        # the search stops where even this N would take 20x the budget
+        t_max = 20.0 * budget_s * rate * 2.0 / (cand * E)
+        if n_particles is not None:
+            t_max = max(t_max, 1e5)
+        need = t if t is not None else _t_needed(
+            r, cand * E, method=method, fraction=f_eff, q=q, rho=rho, tv=tv, t_max=t_max
+        )
+        if need is None:
+            need = min(t_max, _T_GRID[-1])
+        N, tt = cand, need
+        if cand * E * need / 2.0 / rate <= budget_s or n_particles is not None:
+            break
+    if t is None:
+        chosen.append("t")
+    exp, bias = expected_bias(r, tt, method=method, fraction=f_eff, q=q, truth_values=tv)
+    sd = _sd(N * E, q)
+    problems = [
+        f"{k}: expected bias {bias[k]:+.4f} is {abs(bias[k]) / sd[k]:.2f} posterior sd "
+        f"(rule: <= {rho})"
+        for k in _meets(bias, sd, rho)
+    ]
+    return BeckPlan(
+        r=float(r),
+        method=method,
+        fraction=fraction,
+        n_particles=int(N),
+        n_ensembles=int(E),
+        t=float(tt),
+        q=float(q),
+        truth=tv,
+        expected=exp,
+        bias=bias,
+        sd=sd,
+        ok=not problems,
+        problems=problems,
+        chosen=tuple(chosen),
+        predicted_seconds=N * E * tt / 2.0 / rate,
+    )

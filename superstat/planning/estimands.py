@@ -1,0 +1,373 @@
+r"""What each estimator converges to at finite time: the pseudo-true n and sigma.
+
+A fit of a model that does not hold exactly converges, as the data grow, to
+the parameter that minimises the Kullback-Leibler divergence from the true law
+(the *pseudo-true* value). For the pure gas started from Gaussian velocities,
+the true law at time ``t`` is known exactly in the mean-field limit through
+its characteristic function ``G(k, t)`` of the scaled velocity
+``c = v / sqrt(T(t))`` (:func:`mean_field_cf`), so the pseudo-true values of
+the three inferred quantities follow with no sampling (docs/theory.md §8):
+
+* **n from the velocities** (Student-t of Eq. (12), free scale). With
+  ``a = n s^2`` the expected log-likelihood per point is
+  ``lgamma((n+1)/2) - lgamma(n/2) - log(pi a)/2 - (n+1)/2 M(a)``,
+  ``M(a) = E log(1 + c^2/a)``. Writing ``log(1 + y) = int_0^inf e^-u (1 - e^-uy)/u du``
+  and ``c = sqrt(S) z`` (``c`` is Gaussian given its conditional variance S,
+  docs/theory.md §1.5),
+  ``M(a) = int_0^inf e^-u/u (1 - H(sqrt(2u/a))) du`` with
+  ``H(w) = E_z G(w |z|)``, z standard normal: smooth integrals of ``G`` only.
+* **n from beta = 1/S** (chi-square Eq. (10), free mean). The Gamma-shape
+  fit converges to ``alpha`` with ``log alpha - psi(alpha) = log E[beta] - E[log beta]``;
+  ``E[beta] = int_0^inf k G(k) dk`` and ``E[log S] = int_0^inf (e^{-k^2/2} - G(k)) 2/k dk``
+  (Frullani), both from ``G(k) = E exp(-k^2 S/2)``. ``n = 2 alpha``.
+* **sigma from the tail** (:func:`models.lorentzian_tail`: the speeds above
+  ``xmin`` follow ``(1 + x^2/b)^-sigma`` truncated at ``xmin``). The density
+  comes from ``G`` by a cosine transform on the grid (its aliasing error is the
+  density at ``2 pi / dk ~ 300``, about 1e-10), and ``(sigma, b)`` maximise
+  the expected truncated log-likelihood. For Eq. (2) this is ``sigma = 2``,
+  ``b = 1`` at every threshold, which a pure power law above ``xmin`` is not
+  (docs/theory.md §6.1: its bias is about ``-0.72 / xmin^2``).
+
+For Eq. (2) itself (``G = (1 + |k|) e^-|k|``) the three are exactly 3, 3 and 2;
+the tests check this, and the finite-time values against simulations.
+
+Time ``t`` counts collisions per particle; ``c`` has unit variance.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy import integrate, optimize, special
+
+from superstat._validation import check_choice, check_positive, check_range
+
+__all__ = [
+    "Estimands",
+    "mean_field_cf",
+    "scaling_cf_grid",
+    "pseudo_true_student_t",
+    "pseudo_true_chi2",
+    "pseudo_true_tail",
+    "tail_threshold",
+    "pseudo_true",
+    "fisher_sd",
+]
+
+_K_MAX = 40.0
+_NUM = 2001
+_K = np.linspace(0.0, _K_MAX, _NUM)
+_Z, _WZ = np.polynomial.legendre.leggauss(400)
+_Z = 6.0 * (_Z + 1.0)  # z in (0, 12): the Gaussian mass beyond 12 is 4e-33
+_WZ = 6.0 * _WZ * 2.0 * np.exp(-0.5 * _Z**2) / math.sqrt(2.0 * math.pi)
+_V, _WV = np.polynomial.legendre.leggauss(400)
+_V = 3.5 * (_V + 1.0)  # u = v^2 in (0, 49)
+_WV = 3.5 * _WV
+
+
+class Estimands(NamedTuple):
+    """Pseudo-true values of the inferred quantities (mean-field law at time t).
+
+    n_velocities: Student-t n of the velocities. n_beta: chi-square n of
+    beta = 1/S. sigma_tail: tail exponent of the truncated Lorentzian above the
+    threshold ``xmin`` (in units of the rms velocity) that leaves the fraction
+    ``q`` of the speeds above it. For the batch scheme the values of its
+    stationary law are also given (``*_stationary``): the scheme's own answer.
+    """
+
+    n_velocities: float
+    n_beta: float
+    sigma_tail: float
+    q: float
+    xmin: float
+    b_tail: float
+
+
+def scaling_cf_grid() -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (2)'s characteristic function ``(1 + k) e^-k`` on the planner's grid."""
+    return _K.copy(), (1.0 + _K) * np.exp(-_K)
+
+
+def _exact_h(r: float) -> float:
+    """Richardson step for the continuous-time limit.
+
+    The batch map's error per step is of order ``(f p)^2`` (``p = (1-r)/2`` is
+    the part of a velocity that a collision mixes), so the step may grow like
+    ``1/p`` as ``r -> 1`` at equal accuracy; the tests compare ``h`` and ``h/2``.
+    """
+    p = (1.0 - r) / 2.0
+    return float(min(0.01 * max(1.0, 0.25 / p), 0.1))
+
+
+@functools.lru_cache(maxsize=256)
+def mean_field_cf(r: float, t: float, method: str = "exact", fraction: float = 0.02):
+    """Mean-field cf ``G(k)`` of the scaled velocity at time ``t`` from a Gaussian start.
+
+    Batch scheme: ``round(t / f)`` steps of the scaled map
+    (:func:`superstat.theory.batch_cf_step`); exact scheme: Richardson's
+    ``f -> 0`` limit from ``f = 2h`` and ``f = h``. Returns ``(k, G)`` on the
+    uniform grid ``k in [0, 40]`` (2001 points). Cached.
+    """
+    from superstat.planning.predict import _batch_cf_grid
+
+    r = check_range("r", r, 0.0, 1.0, hi_open=True)
+    t = check_positive("t", t)
+    check_choice("method", method, ("batch", "exact"))
+    if method == "batch":
+        f = check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
+        return _K.copy(), _batch_cf_grid(r, f, max(1, int(round(t / f))))
+    h = _exact_h(r)
+    g1 = _batch_cf_grid(r, 2 * h, max(1, int(round(t / (2 * h)))))
+    g2 = _batch_cf_grid(r, h, max(1, int(round(t / h))))
+    return _K.copy(), 2.0 * g2 - g1
+
+
+def _one_minus_H(k, G, w):
+    """``E_z [1 - G(w |z|)]`` for each w (z standard normal), by Gauss-Legendre in z.
+
+    ``1 - G`` is evaluated as ``-expm1(-k^2/2) - k^2 E(k)`` with the excess
+    ``E = (G - exp(-k^2/2)) / k^2`` interpolated, so that ``1 - H(w)`` keeps its
+    relative accuracy as ``w -> 0`` (where it is ``w^2/2``).
+    """
+    w = np.asarray(w, dtype=float)
+    kk = np.where(k > 0, k, 1.0)
+    E = np.where(k > 0, (G - np.exp(-0.5 * k * k)) / (kk * kk), 0.0)
+    E[0] = E[1] if k.size > 1 else 0.0
+    arg = np.abs(w)[..., None] * _Z
+    one_minus_g = -np.expm1(-0.5 * arg * arg) - arg * arg * np.interp(arg, k, E, right=0.0)
+    one_minus_g = np.where(arg > k[-1], 1.0, one_minus_g)
+    return np.sum(one_minus_g * _WZ, axis=-1)
+
+
+_W = np.linspace(0.0, 60.0, 3001)
+
+
+def _ratio_table(k, G):
+    """``R(w) = (1 - H(w)) / w^2`` on ``w >= 0`` as a cubic spline (``R(0) = E[S]/2``).
+
+    ``1 - H`` has a ``|w|^3`` term (the ``S^(-3/2)`` tail of S), so ``R`` has a
+    kink at 0 as an even function but is smooth on ``w >= 0``, where the
+    spline lives.
+    """
+    from scipy.interpolate import CubicSpline
+
+    omh = _one_minus_H(k, G, _W[1:])
+    R = np.concatenate([[0.5 * _second_moment(k, G)], omh / (_W[1:] ** 2)])
+    return CubicSpline(_W, R)
+
+
+def _second_moment(k, G):
+    """``E[S] = E[c^2]`` from the excess ``E(k)``: ``1 - 2 E(0)`` (1 for unit variance)."""
+    E1 = (G[1] - math.exp(-0.5 * k[1] ** 2)) / (k[1] ** 2)
+    return 1.0 - 2.0 * E1
+
+
+def _M(k, G, a, R=None):
+    """``E log(1 + c^2 / a)`` (u = v^2 substitution: the integrand is smooth in v)."""
+    if R is None:
+        R = _ratio_table(k, G)
+    v = _V
+    w = v * math.sqrt(2.0 / a)
+    Rw = np.where(w <= _W[-1], R(np.minimum(w, _W[-1])), 1.0 / np.maximum(w, 1.0) ** 2)
+    integrand = 2.0 * np.exp(-v * v) * Rw * v * (2.0 / a)
+    return float(np.sum(integrand * _WV))
+
+
+def pseudo_true_student_t(k, G) -> tuple[float, float]:
+    """``(n, a)``: the Student-t fit's limit, ``a = n s^2`` (s the scale)."""
+    R = _ratio_table(k, G)
+
+    def negll(x):
+        n, a = math.exp(x[0]), math.exp(x[1])
+        return -(
+            special.gammaln(0.5 * (n + 1))
+            - special.gammaln(0.5 * n)
+            - 0.5 * math.log(math.pi * a)
+            - 0.5 * (n + 1) * _M(k, G, a, R)
+        )
+
+    res = optimize.minimize(negll, [math.log(3.0), 0.0], method="Nelder-Mead",
+                            options={"xatol": 1e-7, "fatol": 1e-13, "maxiter": 2000})
+    return float(math.exp(res.x[0])), float(math.exp(res.x[1]))
+
+
+def pseudo_true_chi2(k, G) -> float:
+    """n of the chi-square (Gamma, free mean) fit of beta = 1/S."""
+    kk = np.where(k > 0, k, 1.0)
+    e_beta = integrate.trapezoid(k * G, k)
+    e_log_s = integrate.trapezoid(np.where(k > 0, (np.exp(-0.5 * k * k) - G) * 2.0 / kk, 0.0), k)
+    rhs = math.log(e_beta) + e_log_s  # log E beta - E log beta
+    if not rhs > 0:
+        return math.inf
+    alpha = optimize.brentq(lambda a: math.log(a) - special.digamma(a) - rhs, 1e-6, 1e8)
+    return 2.0 * alpha
+
+
+_X = np.linspace(0.0, 120.0, 12001)
+
+
+@functools.lru_cache(maxsize=64)
+def _speed_law_cached(key):
+    k, G = _UNHASH[key]
+    return _speed_law(k, G)
+
+
+_UNHASH: dict = {}
+
+
+def _speed_law(k, G):
+    """Density of |c| on ``_X`` and its survival function."""
+    w = np.full(k.size, k[1] - k[0])
+    w[0] *= 0.5
+    w[-1] *= 0.5
+    dens = np.empty_like(_X)
+    for i in range(0, _X.size, 1000):
+        xs = _X[i : i + 1000]
+        dens[i : i + 1000] = (2.0 / math.pi) * (np.cos(np.outer(xs, k)) @ (w * G))
+    dens = np.maximum(dens, 0.0)
+    # survival: integrate from the far end; beyond 120 a c^-4 law is assumed
+    tail_end = dens[-1] * _X[-1] / 3.0
+    seg = 0.5 * (dens[1:] + dens[:-1]) * np.diff(_X)
+    surv = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]) + tail_end
+    return dens, surv
+
+
+def _law(k, G):
+    key = (float(G[1]), float(G[50]), float(G[200]), float(G[600]), G.size)
+    _UNHASH[key] = (k, G)
+    return _speed_law_cached(key)
+
+
+def tail_threshold(k, G, q: float) -> float:
+    """The speed ``xmin`` with ``P(|c| > xmin) = q`` (units of the rms velocity)."""
+    check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
+    _, surv = _law(k, G)
+    return float(np.interp(-q, -surv, _X))
+
+
+def lorentzian_tail_log_norm(sigma: float, b: float, xmin: float) -> float:
+    """``log int_xmin^inf (1 + x^2/b)^-sigma dx`` (for sigma > 1/2), by scipy's 2F1.
+
+    ``= log[ xmin^(1-2 sigma) b^sigma / (2 sigma - 1) 2F1(sigma, sigma - 1/2; sigma + 1/2; -b/xmin^2) ]``.
+    """
+    z = -b / (xmin * xmin)
+    f = special.hyp2f1(sigma, sigma - 0.5, sigma + 0.5, z)
+    return (1 - 2 * sigma) * math.log(xmin) + sigma * math.log(b) - math.log(2 * sigma - 1) + math.log(f)
+
+
+_TW, _TWW = np.polynomial.legendre.leggauss(240)
+_TW = 0.5 * (_TW + 1.0)  # w = xmin / x in (0, 1)
+_TWW = 0.5 * _TWW
+
+
+def _tail_moments(k, G, xmin: float, *, x_end: float = 100.0):
+    """Nodes ``x`` above ``xmin`` and weights ``density * dx`` (Gauss-Legendre in ``w = xmin/x``).
+
+    The density of ``|c|`` is the cosine transform of ``G`` on the grid up to
+    ``x_end``; beyond it (where the grid's period ``2 pi / dk`` would alias) it
+    is continued as ``A x^-4`` (Eq. (2)'s tail; a finite-time law falls
+    faster, so this over-counts a mass below 1e-6 of the tail).
+    """
+    x = xmin / _TW
+    kw = np.full(k.size, k[1] - k[0])
+    kw[0] *= 0.5
+    kw[-1] *= 0.5
+    near = x <= x_end
+    dens = np.empty_like(x)
+    dens[near] = (2.0 / math.pi) * (np.cos(np.outer(x[near], k)) @ (kw * G))
+    d_end = (2.0 / math.pi) * float(np.cos(x_end * k) @ (kw * G))
+    dens[~near] = max(d_end, 0.0) * (x_end / x[~near]) ** 4
+    dens = np.maximum(dens, 0.0)
+    return x, dens * xmin / (_TW * _TW) * _TWW
+
+
+def pseudo_true_tail(k, G, *, q: float) -> tuple[float, float, float]:
+    """``(sigma, b, xmin)`` of the truncated-Lorentzian tail fit above the q-quantile."""
+    xmin = tail_threshold(k, G, q)
+    x, wd = _tail_moments(k, G, xmin)
+    mass = float(np.sum(wd))
+
+    def expected_log(b):
+        return float(np.sum(wd * np.log1p(x * x / b))) / mass
+
+    def negll(p):
+        sigma, b = 0.5 + math.exp(p[0]), math.exp(p[1])
+        return sigma * expected_log(b) + lorentzian_tail_log_norm(sigma, b, xmin)
+
+    res = optimize.minimize(negll, [math.log(1.5), 0.0], method="Nelder-Mead",
+                            options={"xatol": 1e-9, "fatol": 1e-15, "maxiter": 4000})
+    return 0.5 + math.exp(res.x[0]), math.exp(res.x[1]), xmin
+
+
+def pseudo_true(r, t, *, method="exact", fraction=0.02, q=0.1) -> Estimands:
+    """Pseudo-true ``n`` (velocities), ``n`` (beta) and ``sigma`` of a pure-gas run.
+
+    Example::
+
+        >>> e = pseudo_true(0.5, 80.0)
+        >>> abs(e.n_beta - 3.0) < 0.1
+        True
+    """
+    k, G = mean_field_cf(float(r), float(t), method, float(fraction))
+    n_v, _ = pseudo_true_student_t(k, G)
+    n_b = pseudo_true_chi2(k, G)
+    sigma, b, xmin = pseudo_true_tail(k, G, q=q)
+    return Estimands(n_v, n_b, sigma, float(q), xmin, b)
+
+
+@functools.lru_cache(maxsize=16)
+def fisher_sd(q: float = 0.1) -> dict:
+    """Standard deviation per point (times sqrt(number of points)) of each estimate.
+
+    Under Eq. (2), from the inverse Fisher information of each model with its
+    nuisance parameters free: Student-t ``n`` (scale free), chi-square ``n``
+    (mean free, closed form ``2 sqrt(alpha / (alpha psi'(alpha) - 1))``,
+    ``alpha = 3/2``), and the tail ``sigma`` (``b`` free; per tail point, so
+    divide by ``sqrt(q N)``), by a numerical Hessian of the expected
+    log-likelihood. Returns a dict with keys ``n_velocities``, ``n_beta``,
+    ``sigma_tail`` (per tail point) and ``cov_n_sigma`` (0: the tail fit and the
+    whole-range fit are treated as independent for the difference).
+    """
+    from scipy import stats
+
+    a = 1.5
+    sd_b = 2.0 * math.sqrt(a / (a * special.polygamma(1, a) - 1.0))
+    # Student-t with n = 3, scale s = 1/sqrt(3): Fisher information by quadrature
+    n0, s0 = 3.0, 1.0 / math.sqrt(3.0)
+    eps = 1e-4
+
+    def score(c):
+        ln = lambda n, s: stats.t.logpdf(c, n, scale=s)  # noqa: E731
+        dn = (ln(n0 + eps, s0) - ln(n0 - eps, s0)) / (2 * eps)
+        ds = (ln(n0, s0 * (1 + eps)) - ln(n0, s0 * (1 - eps))) / (2 * eps)
+        return dn, ds
+
+    def info(i, j):
+        f = lambda c: score(c)[i] * score(c)[j] * stats.t.pdf(c, n0, scale=s0)  # noqa: E731
+        return 2 * integrate.quad(f, 0, np.inf, limit=400)[0]
+
+    fi = np.array([[info(0, 0), info(0, 1)], [info(1, 0), info(1, 1)]])
+    sd_v = math.sqrt(np.linalg.inv(fi)[0, 0])
+    # tail: truncated Lorentzian sigma = 2, b = 1 above the q-quantile of Eq. (2)
+    k, G = scaling_cf_grid()
+    dens, surv = _law(k, G)
+    xmin = tail_threshold(k, G, q)
+    m = _X > xmin
+    x = _X[m]
+    w = dens[m] / float(np.interp(xmin, _X, surv))
+
+    def logp(sig, b):
+        return -sig * np.log1p(x * x / b) - lorentzian_tail_log_norm(sig, b, xmin)
+
+    h = 1e-4
+    gs = (logp(2 + h, 1.0) - logp(2 - h, 1.0)) / (2 * h)
+    gb = (logp(2.0, 1 + h) - logp(2.0, 1 - h)) / (2 * h)
+    ft = np.array(
+        [[integrate.trapezoid(w * gs * gs, x), integrate.trapezoid(w * gs * gb, x)],
+         [integrate.trapezoid(w * gb * gs, x), integrate.trapezoid(w * gb * gb, x)]]
+    )
+    sd_t = math.sqrt(np.linalg.inv(ft)[0, 0])
+    return {"n_velocities": sd_v, "n_beta": sd_b, "sigma_tail": sd_t, "xmin": xmin}

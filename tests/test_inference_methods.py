@@ -1,0 +1,209 @@
+"""``fit(method="binned" | "svi" | "subsample")`` against full NUTS on the same data.
+
+Each approximate method is compared with ``method="nuts"`` (exact likelihood)
+on one fixed data set, for every headline parameter:
+
+* posterior mean: ``|mean_m - mean_nuts| < Z sqrt(mcse_m^2 + mcse_nuts^2 + s^2) + a``
+  where ``s`` (a standard deviation) and ``a`` (a deterministic allowance) are
+  the method's own, known deviation from the exact posterior (below), and
+  Z = 3.89 (two-sided false alarm 1e-4 per comparison);
+* posterior sd: the ratio ``sd_m / sd_nuts`` within a stated band, widened by
+  Z times the Monte Carlo error of the ratio.
+
+Monte Carlo standard errors come from the draws themselves: ``mcse(mean) =
+sd / sqrt(ESS_mean)`` and ``mcse(sd) = sd((x - mean)^2) / sqrt(ESS) / (2 sd)``
+(arviz ESS; SVI's draws are iid from the guide).
+
+Known deviations:
+
+* binned: the histogram likelihood is the exact likelihood of coarsened data.
+  By the law of total variance, ``E[theta | bins] = E[E[theta | x] | bins]``,
+  so ``mean_nuts - mean_binned`` has mean zero and variance ``Var(theta | bins)
+  - E[Var(theta | x) | bins]`` (the information the bins lose). That
+  variance is computed here deterministically, from the Laplace (Hessian)
+  covariances of both log posteriors at their modes (its absolute value: at one
+  data set the observed-information difference may come out negative); the
+  same Laplace ratio predicts ``sd_binned / sd_nuts``, which is tested to
+  within Z times its MCSE.
+* svi: the guide is the last Adam iterate, which keeps moving by about
+  ``svi_lr`` per step in the unconstrained coordinate (log n, log scale,
+  log beta0): its location has a spread ``s = svi_lr |d theta / d u|``. Over-width: the guide's sd against the exact
+  posterior sd is measured (printed with ``-s``) and bounded: within
+  [0.8, 1.5] at these sizes (benchmarks/inference.md measured 1.4x and 3.7x at
+  N = 10^4 and 10^5, where svi_lr is comparable to the posterior sd in the
+  unconstrained coordinate).
+* subsample (HMCECS, perturbed approach with a Taylor control variate): the
+  chain targets a perturbed posterior whose deviation from the exact one falls
+  with the variance of the log-likelihood estimator; required: ``a = 0.1
+  sd_nuts`` and sd ratio within [0.9, 1.2] (measured 1.06 here).
+
+Data sizes are kept small (N = 2000): compilation dominates each fit
+(about 15-20 s on the development machine, 2 shared cores).
+"""
+
+from __future__ import annotations
+
+import arviz as az
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from numpyro.infer.util import log_density
+from scipy import optimize
+
+from models import beck_marginal, chi2_beta, make_binned
+from superstat.inference import fit
+
+Z = 3.89  # two-sided normal quantile for a false-alarm rate of 1e-4 per comparison
+N = 2000
+SUBSAMPLE = 200
+
+
+def _mc(draws):
+    """(mean, sd, mcse(mean), mcse(sd)) of (chain, draw) draws."""
+    d = np.asarray(draws, np.float64)
+    m, s = d.mean(), d.std()
+    y = (d - m) ** 2
+    e_mean = float(np.asarray(az.ess(d, method="mean")))
+    e_sq = float(np.asarray(az.ess(y, method="mean")))
+    return m, s, s / np.sqrt(e_mean), y.std() / np.sqrt(e_sq) / (2 * s)
+
+
+# the models' latent sites and the headline quantities as functions of them
+LATENT = {beck_marginal: ("n", "log_scale"), chi2_beta: ("n", "beta0")}
+HEADLINE = {
+    beck_marginal: {"n": lambda p: p[0], "beta0": lambda p: jnp.exp(-2.0 * p[1])},
+    chi2_beta: {"n": lambda p: p[0], "beta0": lambda p: p[1]},
+}
+# d theta / d u for the unconstrained coordinate u of each latent site (log n, log_scale, log beta0)
+DTHETA_DU = {
+    beck_marginal: {"n": lambda m: m, "beta0": lambda m: 2.0 * m},
+    chi2_beta: {"n": lambda m: m, "beta0": lambda m: m},
+}
+
+
+def _laplace_var(model, obs, start):
+    """Laplace variances of the headline quantities: Hessian of -log p(latent | obs) at its mode.
+
+    One compiled function per likelihood form; the mode by BFGS and the Hessian
+    by central differences (step 1e-4 relative: truncation error ~1e-8, round-off
+    ~1e-16 |f| / h^2 ~ 1e-5 relative for |f| ~ 1e3; both far below the sizes tested).
+    """
+    names = LATENT[model]
+    f = jax.jit(lambda p: -log_density(model, (obs,), {}, dict(zip(names, p, strict=True)))[0])
+
+    def fn(p):
+        return float(f(jnp.asarray(p, jnp.float64)))
+
+    res = optimize.minimize(fn, np.asarray(start, float), method="Nelder-Mead",
+                            options={"xatol": 1e-9, "fatol": 1e-10, "maxiter": 4000})
+    p0 = res.x
+    h = 1e-4 * np.maximum(np.abs(p0), 1.0)
+    d = len(p0)
+    hess = np.empty((d, d))
+    for i in range(d):
+        for j in range(d):
+            ei, ej = np.eye(d)[i] * h[i], np.eye(d)[j] * h[j]
+            hess[i, j] = (fn(p0 + ei + ej) - fn(p0 + ei - ej) - fn(p0 - ei + ej)
+                          + fn(p0 - ei - ej)) / (4 * h[i] * h[j])
+    cov = np.linalg.inv(hess)
+    out = {}
+    for k, hk in HEADLINE[model].items():
+        grad = np.asarray(jax.grad(hk)(jnp.asarray(p0)))
+        out[k] = float(grad @ cov @ grad)
+    return out
+
+
+def _data(model):
+    rng = np.random.default_rng(2)
+    if model is beck_marginal:
+        return rng.standard_t(3.0, N) / np.sqrt(3.0)  # n = 3, beta0 = 3 (Eq. (2))
+    return rng.gamma(1.5, 2.0, N)  # chi-square superstatistics, n = 3, beta0 = 3
+
+
+_CACHE = {}
+
+
+def _fit(model, method, **kw):
+    key = (model.__name__, method)
+    if key not in _CACHE:
+        r = fit(model, _data(model), method=method, seed=1, on_fail="ignore", **kw)
+        assert r.ok, (method, r.problems)  # diagnostics counted: every fit here must pass
+        _CACHE[key] = r
+    return _CACHE[key]
+
+
+def _compare(model, method, band, spread=None, allowance=None, **kw):
+    ref, r = _fit(model, "nuts"), _fit(model, method, **kw)
+    for k in HEADLINE[model]:
+        m0, s0, e0, es0 = _mc(ref.draws(k))
+        m1, s1, e1, es1 = _mc(r.draws(k))
+        sp = spread(k, m0, s0) if spread else 0.0
+        al = allowance(k, m0, s0) if allowance else 0.0
+        tol = Z * np.sqrt(e0**2 + e1**2 + sp**2) + al
+        ratio = s1 / s0
+        se_ratio = ratio * np.hypot(es0 / s0, es1 / s1)
+        lo, hi = band(k) if callable(band) else band
+        print(f"{model.__name__} {method} {k}: mean {m1:.4f} vs {m0:.4f} (tol {tol:.4f}), "
+              f"sd ratio {ratio:.3f} +- {se_ratio:.3f} (band {lo:.3f}..{hi:.3f})")
+        assert abs(m1 - m0) < tol, (k, m1, m0, tol)
+        assert lo - Z * se_ratio < ratio < hi + Z * se_ratio, (k, ratio, se_ratio, lo, hi)
+
+
+def _binned_check(model):
+    x = _data(model)
+    ref = _fit(model, "nuts")
+    start = [float(np.mean(ref.draws(n))) for n in LATENT[model]]
+    v_exact = _laplace_var(model, jnp.asarray(x), start)
+    v_binned = _laplace_var(model, make_binned(x, n_bins=200, support=model.support), start)
+    # at one data set the observed-information difference estimates the lost variance with
+    # an error of its own order (it can come out negative), so its absolute value is used
+    lost = {k: abs(v_binned[k] - v_exact[k]) for k in v_exact}
+    ratio = {k: np.sqrt(v_binned[k] / v_exact[k]) for k in v_exact}
+    print("binned Laplace sd ratio", ratio, "lost variance", lost)
+    _compare(
+        model,
+        "binned",
+        spread=lambda k, m, s: np.sqrt(lost[k]),
+        band=lambda k: (ratio[k], ratio[k]),
+        n_bins=200,
+    )
+
+
+def _svi_spread(model, lr=0.01):
+    return lambda k, m, s: lr * DTHETA_DU[model][k](m)
+
+
+def test_binned_matches_nuts_student_t():
+    """Binned (200 bins) vs NUTS, Beck's marginal on Student-t(3) data, N = 2000."""
+    _binned_check(beck_marginal)
+
+
+def test_svi_matches_nuts_student_t_and_its_over_width_is_bounded():
+    """SVI (multivariate-normal guide) vs NUTS, Beck's marginal, N = 2000."""
+    _compare(beck_marginal, "svi", band=(0.8, 1.5), spread=_svi_spread(beck_marginal))
+
+
+@pytest.mark.slow
+def test_subsample_matches_nuts_student_t():
+    """HMCECS with 200 of 2000 points per step vs NUTS, Beck's marginal."""
+    _compare(
+        beck_marginal,
+        "subsample",
+        band=(0.9, 1.2),
+        allowance=lambda k, m, s: 0.1 * s,
+        subsample_size=SUBSAMPLE,
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["binned", "svi", "subsample"])
+def test_methods_match_nuts_chi2_beta(method):
+    """The same comparisons for the chi-square model of beta (positive support), N = 2000."""
+    if method == "binned":
+        _binned_check(chi2_beta)
+    elif method == "svi":
+        _compare(chi2_beta, "svi", band=(0.8, 1.5), spread=_svi_spread(chi2_beta))
+    else:
+        _compare(chi2_beta, "subsample", band=(0.9, 1.2), allowance=lambda k, m, s: 0.1 * s,
+                 subsample_size=SUBSAMPLE)
