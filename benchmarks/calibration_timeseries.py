@@ -193,8 +193,9 @@ def main(argv=None):
     lines = []
     cmd = "python benchmarks/calibration_timeseries.py" + (
         " " + " ".join(argv) if argv else (" " + " ".join(sys.argv[1:]) if sys.argv[1:] else ""))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     lines.append(f"Command: `{cmd.strip()}` ({wall / 60:.1f} min wall on this machine, "
-                 f"{args.workers} worker(s)).")
+                 f"{args.workers} worker(s), load average {load:.1f} at the end).")
     lines.append("")
     lines.append(f"Series: {args.blocks} mean holding times of {args.hold} samples each "
                  f"({args.blocks * args.hold} samples), beta0 = {BETA0:g}; Langevin: gamma = "

@@ -249,7 +249,7 @@ def main(argv=None) -> dict:
         "snapshots": "one per ensemble (last time)",
         "n_velocities": int(c.size),
         "inference": fv.info["method"],
-        "model": "hierarchical (scale and shape per ensemble)" if res.hierarchical else "pooled",
+        "model": "two-stage hierarchical (scale and shape per ensemble)" if res.hierarchical else "pooled",
         "num_samples": args.samples,
         "num_warmup": args.warmup,
         "num_chains": args.chains,

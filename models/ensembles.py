@@ -45,7 +45,13 @@ from models._obs import observe_ensembles
 from models.priors import n_prior
 from models.tail import LorentzianTail
 
-__all__ = ["beck_marginal_ensembles", "chi2_beta_ensembles", "lorentzian_tail_ensembles", "TAU0"]
+__all__ = [
+    "beck_marginal_ensembles",
+    "chi2_beta_ensembles",
+    "lorentzian_tail_ensembles",
+    "random_effects",
+    "TAU0",
+]
 
 TAU0 = 0.1
 
@@ -111,3 +117,33 @@ def lorentzian_tail_ensembles(x, *, xmin: float):
 lorentzian_tail_ensembles.support = "tail"
 lorentzian_tail_ensembles.headline = ("sigma", "tau")
 lorentzian_tail_ensembles.grouped = True
+
+
+def random_effects(y, se, *, prior: str = "gamma", prior_kwargs=None, site: str = "n", offset: float = 0.0):
+    r"""Second stage of the two-stage hierarchical model: population value from per-ensemble estimates.
+
+    ``y_e = log(theta_e - offset)`` are the per-ensemble maximum-likelihood
+    estimates (on the log scale) with standard errors ``se_e`` (from the
+    observed information: the Laplace approximation of each ensemble's
+    likelihood), and
+
+    .. math:: y_e \sim \mathcal N(\log(\theta - \mathrm{offset}), \sqrt{se_e^2 + \tau^2}),
+       \quad \tau \sim \mathrm{HalfNormal}(\tau_0)
+
+    (the random effect ``log theta_e - log theta`` integrated out). Sites:
+    ``site`` (``theta``; prior :func:`models.priors.n_prior` for ``"n"``, and
+    for ``"sigma"`` the tail models' ``2 sigma - 1 ~ Gamma(2, 0.1)``) and ``tau``.
+    """
+    if site == "n":
+        theta = numpyro.sample("n", n_prior(prior, **(prior_kwargs or {})))
+    else:
+        m = numpyro.sample("m", dist.Gamma(2.0, 0.1))
+        theta = numpyro.deterministic(site, 0.5 * (m + 1.0))
+    tau = numpyro.sample("tau", dist.HalfNormal(TAU0))
+    sd = jnp.sqrt(se * se + tau * tau)
+    with numpyro.plate("ensembles", y.shape[0]):
+        numpyro.sample("y", dist.Normal(jnp.log(theta - offset), sd), obs=y)
+
+
+random_effects.support = "real"
+random_effects.headline = ("tau",)

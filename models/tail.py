@@ -95,7 +95,7 @@ class LorentzianTail(dist.Distribution):
 
     The tail of the seed's ansatz Eq. (4), (14) with its own scale ``b`` (the
     square of ``v0``): exact for Eq. (2) with ``sigma = 2``, ``b = 1``, at any
-    threshold, unlike a pure power law above ``xmin`` (docs/theory.md §6.1).
+    threshold, unlike a pure power law above ``xmin`` (docs/theory.md §7.1).
     """
 
     arg_constraints = {"sigma": dist.constraints.greater_than(0.5), "b": dist.constraints.positive}

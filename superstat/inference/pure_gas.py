@@ -3,11 +3,13 @@ r"""The Beck test on ensembles of a simulated gas: n, sigma and n from beta.
 Input: scaled velocities ``c`` and per-particle ``beta = 1/S`` of ``E``
 independent ensembles (arrays of shape ``(E, N)``, one snapshot each).
 Three posteriors, each treating the ensembles as the independent units
-(docs/theory.md §8.3):
+(docs/theory.md §8.3), by the two-stage hierarchical fit of
+:mod:`superstat.inference.ensemble_fit` (per-ensemble maximum likelihood with
+its own nuisance scale, then a random-effects posterior of the population
+value, exact on a grid):
 
-1. ``n`` from the velocities: the Student-t marginal of Eq. (12), with a scale
-   and a shape ``n_e`` per ensemble around the population ``n``
-   (:func:`models.beck_marginal_ensembles`);
+1. ``n`` from the velocities: the Student-t marginal of Eq. (12), scale and
+   shape ``n_e`` per ensemble around the population ``n``;
 2. ``sigma`` from the tail: each ensemble's speeds divided by its own median
    speed, the common threshold ``xmin`` leaving the fraction ``q`` of all
    speeds above it, and the truncated Lorentzian ``(1 + x^2/b)^-sigma`` above
@@ -108,14 +110,8 @@ def beck_analysis(
         >>> res = beck_analysis(c, q=0.1)        # doctest: +SKIP
         >>> res.summary("n_velocities").hdi95    # doctest: +SKIP
     """
-    from models import (
-        beck_marginal,
-        beck_marginal_ensembles,
-        chi2_beta,
-        chi2_beta_ensembles,
-        lorentzian_tail,
-        lorentzian_tail_ensembles,
-    )
+    from models import beck_marginal, chi2_beta, lorentzian_tail
+    from superstat.inference.ensemble_fit import fit_ensembles
     from models.priors import n_prior
     from superstat.inference.beck_test import beck_test
     from superstat.inference.fit import fit
@@ -136,9 +132,10 @@ def beck_analysis(
     common = dict(num_warmup=num_warmup, num_samples=num_samples, num_chains=num_chains,
                   seed=seed, on_fail=on_fail, method=method)
     x, xmin = ensemble_tail(c, q)
+    two = dict(num_samples=num_samples, num_chains=num_chains, seed=seed, on_fail=on_fail)
     if hier:
-        fv = fit(beck_marginal_ensembles, c, model_kwargs={"prior": prior}, **common)
-        ft = fit(lorentzian_tail_ensembles, x, model_kwargs={"xmin": xmin}, **common)
+        fv = fit_ensembles("student_t", c, prior=prior, **two)
+        ft = fit_ensembles("tail", x, xmin=xmin, **two)
     else:
         fv = fit(beck_marginal, c.ravel(), model_kwargs={"prior": prior}, **common)
         xt = x[np.isfinite(x)]
@@ -154,7 +151,7 @@ def beck_analysis(
             raise ValueError(f"beta must have the shape of c {c.shape}, got {b.shape}")
         kw = {"prior": prior, "beta_guess": float(np.mean(b))}
         if hier:
-            fb = fit(chi2_beta_ensembles, b, model_kwargs=kw, **common)
+            fb = fit_ensembles("chi2", b, prior=prior, **two)
         else:
             fb = fit(chi2_beta, b.ravel(), model_kwargs=kw, **common)
         fits["n_beta"] = fb

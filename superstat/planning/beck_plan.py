@@ -31,6 +31,7 @@ Time ``t`` counts collisions per particle.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -93,6 +94,11 @@ def _values(e: es.Estimands) -> dict:
     }
 
 
+@functools.lru_cache(maxsize=64)
+def _truth_cached(r, method, fraction, q):
+    return truth(r, method=method, fraction=fraction, q=q)
+
+
 def truth(r, *, method="exact", fraction=0.02, q=0.1) -> dict:
     """The values a calibrated interval should cover (see module docstring)."""
     if method == "exact":
@@ -122,9 +128,14 @@ def _sd(n_total: float, q: float) -> dict:
     }
 
 
+@functools.lru_cache(maxsize=512)
+def _pseudo_true_cached(r, t, method, fraction, q):
+    return es.pseudo_true(r, t, method=method, fraction=fraction, q=q)
+
+
 def expected_bias(r, t, *, method="exact", fraction=0.02, q=0.1, truth_values=None) -> tuple[dict, dict]:
     """``(expected, bias)``: pseudo-true values at ``t`` and their distance from the truth."""
-    e = es.pseudo_true(r, t, method=method, fraction=fraction, q=q)
+    e = _pseudo_true_cached(float(r), float(t), method, float(fraction), float(q))
     exp = _values(e)
     tv = truth_values or truth(r, method=method, fraction=fraction, q=q)
     return exp, {k: exp[k] - tv[k] for k in QUANTITIES}
@@ -137,26 +148,33 @@ def _meets(bias, sd, rho):
 def _t_needed(r, n_total, *, method, fraction, q, rho, tv, t_max):
     """Shortest grid time meeting the rule at ``n_total`` points, or None below ``t_max``.
 
-    The bias falls with ``t`` once the transient is over, so the grid is walked
-    upwards in steps of ``2^(1/2)`` (the mean-field path is continued, not
-    recomputed), then one ``2^(1/4)`` step back is tried.
+    Once the transient is over the biases fall like ``1/t`` (docs/theory.md
+    §8.2), so from a failing time ``t`` the search jumps to
+    ``t * max_j |bias_j| / (rho sd_j)`` (at least one grid step, at most 4x),
+    then walks back down the grid (ratio ``2^(1/4)``) while the rule holds.
+    Every evaluation continues the cached mean-field path.
     """
     sd = _sd(n_total, q)
+    grid = np.asarray(_T_GRID)
 
-    def ok(i):
-        _, b = expected_bias(r, _T_GRID[i], method=method, fraction=fraction, q=q, truth_values=tv)
-        return not _meets(b, sd, rho)
+    def worst(i):
+        _, b = expected_bias(r, float(grid[i]), method=method, fraction=fraction, q=q, truth_values=tv)
+        return max(abs(b[k]) / (rho * sd[k]) for k in QUANTITIES)
 
     i = 0
-    while _T_GRID[i] <= t_max:
-        if ok(i):
-            if i > 0 and ok(i - 1):
-                return _T_GRID[i - 1]
-            return _T_GRID[i]
-        i += 2
-        if i >= len(_T_GRID):
-            break
-    return None
+    w = worst(i)
+    while w > 1.0:
+        target = grid[i] * min(max(w, 2.0 ** 0.25), 4.0)
+        j = int(np.searchsorted(grid, target))
+        if j <= i:
+            j = i + 1
+        if j >= grid.size or grid[j] > t_max:
+            return None
+        i = j
+        w = worst(i)
+    while i > 0 and worst(i - 1) <= 1.0:
+        i -= 1
+    return float(grid[i])
 
 
 def plan_beck_run(
@@ -206,7 +224,7 @@ def plan_beck_run(
     rho = check_positive("rho", rho)
     budget_s = check_positive("budget_s", budget_s)
     f_eff = 0.02 if fraction is None else fraction
-    tv = truth(r, method=method, fraction=f_eff, q=q)
+    tv = dict(_truth_cached(float(r), method, float(f_eff), float(q)))
     rate = NOMINAL_RATE[method]
     chosen = []
     E = n_ensembles

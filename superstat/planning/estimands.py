@@ -13,7 +13,7 @@ the three inferred quantities follow with no sampling (docs/theory.md §8):
   ``lgamma((n+1)/2) - lgamma(n/2) - log(pi a)/2 - (n+1)/2 M(a)``,
   ``M(a) = E log(1 + c^2/a)``. Writing ``log(1 + y) = int_0^inf e^-u (1 - e^-uy)/u du``
   and ``c = sqrt(S) z`` (``c`` is Gaussian given its conditional variance S,
-  docs/theory.md §1.5),
+  docs/theory.md §2.7),
   ``M(a) = int_0^inf e^-u/u (1 - H(sqrt(2u/a))) du`` with
   ``H(w) = E_z G(w |z|)``, z standard normal: smooth integrals of ``G`` only.
 * **n from beta = 1/S** (chi-square Eq. (10), free mean). The Gamma-shape
@@ -26,7 +26,7 @@ the three inferred quantities follow with no sampling (docs/theory.md §8):
   density at ``2 pi / dk ~ 300``, about 1e-10), and ``(sigma, b)`` maximise
   the expected truncated log-likelihood. For Eq. (2) this is ``sigma = 2``,
   ``b = 1`` at every threshold, which a pure power law above ``xmin`` is not
-  (docs/theory.md §6.1: its bias is about ``-0.72 / xmin^2``).
+  (docs/theory.md §7.1: its bias is about ``-0.72 / xmin^2``).
 
 For Eq. (2) itself (``G = (1 + |k|) e^-|k|``) the three are exactly 3, 3 and 2;
 the tests check this, and the finite-time values against simulations.
@@ -92,14 +92,15 @@ def scaling_cf_grid() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _exact_h(r: float) -> float:
-    """Richardson step for the continuous-time limit.
+    """Richardson step for the continuous-time limit: ``f = 0.02`` and ``0.01``.
 
-    The batch map's error per step is of order ``(f p)^2`` (``p = (1-r)/2`` is
-    the part of a velocity that a collision mixes), so the step may grow like
-    ``1/p`` as ``r -> 1`` at equal accuracy; the tests compare ``h`` and ``h/2``.
+    The batch map with fraction ``f`` has its own stationary law, ``O(f)``
+    away from the continuous-time one at every ``r``; Richardson's
+    combination leaves ``O(f^2)``. (A step growing like ``1/(1 - r)`` was
+    tried and left a bias of 0.009 in n at r = 0.9: the stationary error
+    does not shrink with the mixing rate.)
     """
-    p = (1.0 - r) / 2.0
-    return float(min(0.01 * max(1.0, 0.25 / p), 0.1))
+    return 0.01
 
 
 @functools.lru_cache(maxsize=256)
@@ -206,49 +207,27 @@ def pseudo_true_chi2(k, G) -> float:
     return 2.0 * alpha
 
 
-_X = np.linspace(0.0, 120.0, 12001)
-
-
-@functools.lru_cache(maxsize=64)
-def _speed_law_cached(key):
-    k, G = _UNHASH[key]
-    return _speed_law(k, G)
-
-
-_UNHASH: dict = {}
-
-
-def _speed_law(k, G):
-    """Density of |c| on ``_X`` and its survival function."""
-    w = np.full(k.size, k[1] - k[0])
-    w[0] *= 0.5
-    w[-1] *= 0.5
-    dens = np.empty_like(_X)
-    for i in range(0, _X.size, 1000):
-        xs = _X[i : i + 1000]
-        dens[i : i + 1000] = (2.0 / math.pi) * (np.cos(np.outer(xs, k)) @ (w * G))
-    dens = np.maximum(dens, 0.0)
-    # survival: integrate from the far end; beyond 120 a c^-4 law is assumed
-    tail_end = dens[-1] * _X[-1] / 3.0
-    seg = 0.5 * (dens[1:] + dens[:-1]) * np.diff(_X)
-    surv = np.concatenate([np.cumsum(seg[::-1])[::-1], [0.0]]) + tail_end
-    return dens, surv
-
-
-def _law(k, G):
-    key = (float(G[1]), float(G[50]), float(G[200]), float(G[600]), G.size)
-    _UNHASH[key] = (k, G)
-    return _speed_law_cached(key)
-
-
 def tail_threshold(k, G, q: float) -> float:
-    """The speed ``xmin`` with ``P(|c| > xmin) = q`` (units of the rms velocity)."""
+    """The speed ``xmin`` with ``P(|c| > xmin) = q`` (units of the rms velocity).
+
+    Root of the tail mass of :func:`_tail_moments` (Brent's method).
+    """
     check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
-    _, surv = _law(k, G)
-    return float(np.interp(-q, -surv, _X))
+
+    def excess(x):
+        return float(np.sum(_tail_moments(k, G, x)[1])) - q
+
+    # bracket around the quantile of Eq. (2), S(x) ~ 4/(3 pi) x^-3 far out
+    guess = max((4.0 / (3.0 * math.pi * q)) ** (1.0 / 3.0), 0.05)
+    lo, hi = 0.3 * guess, 3.0 * guess
+    while excess(lo) < 0 and lo > 1e-4:
+        lo *= 0.3
+    while excess(hi) > 0 and hi < 1e4:
+        hi *= 3.0
+    return float(optimize.brentq(excess, lo, hi, xtol=1e-10, rtol=1e-10))
 
 
-def lorentzian_tail_log_norm(sigma: float, b: float, xmin: float) -> float:
+def _log_norm(sigma: float, b: float, xmin: float) -> float:
     """``log int_xmin^inf (1 + x^2/b)^-sigma dx`` (for sigma > 1/2), by scipy's 2F1.
 
     ``= log[ xmin^(1-2 sigma) b^sigma / (2 sigma - 1) 2F1(sigma, sigma - 1/2; sigma + 1/2; -b/xmin^2) ]``.
@@ -295,7 +274,7 @@ def pseudo_true_tail(k, G, *, q: float) -> tuple[float, float, float]:
 
     def negll(p):
         sigma, b = 0.5 + math.exp(p[0]), math.exp(p[1])
-        return sigma * expected_log(b) + lorentzian_tail_log_norm(sigma, b, xmin)
+        return sigma * expected_log(b) + _log_norm(sigma, b, xmin)
 
     res = optimize.minimize(negll, [math.log(1.5), 0.0], method="Nelder-Mead",
                             options={"xatol": 1e-9, "fatol": 1e-15, "maxiter": 4000})
@@ -353,21 +332,18 @@ def fisher_sd(q: float = 0.1) -> dict:
     sd_v = math.sqrt(np.linalg.inv(fi)[0, 0])
     # tail: truncated Lorentzian sigma = 2, b = 1 above the q-quantile of Eq. (2)
     k, G = scaling_cf_grid()
-    dens, surv = _law(k, G)
     xmin = tail_threshold(k, G, q)
-    m = _X > xmin
-    x = _X[m]
-    w = dens[m] / float(np.interp(xmin, _X, surv))
+    x, wd = _tail_moments(k, G, xmin)
+    w = wd / float(np.sum(wd))
 
     def logp(sig, b):
-        return -sig * np.log1p(x * x / b) - lorentzian_tail_log_norm(sig, b, xmin)
+        return -sig * np.log1p(x * x / b) - _log_norm(sig, b, xmin)
 
     h = 1e-4
     gs = (logp(2 + h, 1.0) - logp(2 - h, 1.0)) / (2 * h)
     gb = (logp(2.0, 1 + h) - logp(2.0, 1 - h)) / (2 * h)
     ft = np.array(
-        [[integrate.trapezoid(w * gs * gs, x), integrate.trapezoid(w * gs * gb, x)],
-         [integrate.trapezoid(w * gb * gs, x), integrate.trapezoid(w * gb * gb, x)]]
+        [[np.sum(w * gs * gs), np.sum(w * gs * gb)], [np.sum(w * gb * gs), np.sum(w * gb * gb)]]
     )
     sd_t = math.sqrt(np.linalg.inv(ft)[0, 0])
     return {"n_velocities": sd_v, "n_beta": sd_b, "sigma_tail": sd_t, "xmin": xmin}

@@ -1,0 +1,126 @@
+"""Pseudo-true n and sigma from a characteristic function, against exact answers.
+
+Deterministic quadrature: each tolerance is the measured numerical accuracy
+of the method (stated per test), far below the posterior widths it is used
+against (0.01-0.05).
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate, stats
+
+from superstat.planning import estimands as es
+
+
+def _student_t_cf(nu):
+    """cf on the planner's grid of the unit-variance Student-t with nu dof,
+    as the chi-square mixture it is: S = 1/beta, beta ~ Gamma(nu/2, rate (nu-2)/2)."""
+    k = es._K
+    a, rate = nu / 2.0, (nu - 2.0) / 2.0
+    G = np.empty_like(k)
+    for i, kk in enumerate(k):
+        f = lambda b, kk=kk: stats.gamma.pdf(b, a, scale=1.0 / rate) * math.exp(-kk * kk / (2 * b))  # noqa: E731
+        G[i] = integrate.quad(f, 0, np.inf, limit=200)[0]
+    return k, G
+
+
+def test_scaling_state_gives_beck_values():
+    """Eq. (2): Student-t n = 3 with a = n s^2 = 1, chi-square n = 3, and the
+    truncated Lorentzian sigma = 2, b = 1 at every threshold. Measured
+    accuracy of the quadratures: 2e-4 in n, 1e-4 in sigma, 5e-3 in b."""
+    k, G = es.scaling_cf_grid()
+    n, a = es.pseudo_true_student_t(k, G)
+    assert n == pytest.approx(3.0, abs=1e-3)
+    assert a == pytest.approx(1.0, abs=1e-3)
+    assert es.pseudo_true_chi2(k, G) == pytest.approx(3.0, abs=1e-3)
+    for q in (0.2, 0.1, 0.05):
+        sigma, b, xmin = es.pseudo_true_tail(k, G, q=q)
+        assert sigma == pytest.approx(2.0, abs=1e-3), q
+        assert b == pytest.approx(1.0, abs=1e-2), q
+        # the threshold is the q-quantile of |c| under Eq. (2)
+        surv = 1.0 - (2.0 / math.pi) * (math.atan(xmin) + xmin / (1.0 + xmin**2))
+        assert surv == pytest.approx(q, rel=1e-3)
+
+
+@pytest.mark.parametrize("nu", [5.0, 12.0])
+def test_student_t_law_is_its_own_projection(nu):
+    """A unit-variance Student-t with nu dof: the Student-t fit gives nu, the
+    chi-square fit of beta gives nu, and the tail fit gives sigma = (nu+1)/2
+    (its density is (1 + x^2/(nu - 2))^-(nu+1)/2). Accuracy as above, relative."""
+    k, G = _student_t_cf(nu)
+    n, a = es.pseudo_true_student_t(k, G)
+    assert n == pytest.approx(nu, rel=2e-3)
+    assert a == pytest.approx(nu - 2.0, rel=2e-3)
+    assert es.pseudo_true_chi2(k, G) == pytest.approx(nu, rel=1e-3)
+    sigma, b, _ = es.pseudo_true_tail(k, G, q=0.1)
+    assert sigma == pytest.approx((nu + 1) / 2, rel=2e-3)
+
+
+def test_pure_power_law_tail_bias_matches_theory():
+    """The reason for the Lorentzian tail model: a pure Pareto fit above xmin
+    under Eq. (2) converges to sigma = 2 - 0.72/xmin^2 + O(xmin^-4)
+    (docs/theory.md §6.1). Computed here from the same tail moments: the
+    Pareto MLE limit is a = 1/E[log(x/xmin)], sigma = (a+1)/2."""
+    k, G = es.scaling_cf_grid()
+    for q in (0.01, 0.002):
+        xmin = es.tail_threshold(k, G, q)
+        x, wd = es._tail_moments(k, G, xmin)
+        a = float(np.sum(wd)) / float(np.sum(wd * np.log(x / xmin)))
+        sigma = 0.5 * (a + 1.0)
+        lead = 2.0 - 0.72 / xmin**2
+        assert abs(sigma - lead) < 3.0 / xmin**4, (q, xmin, sigma, lead)
+        assert sigma < 2.0 - 0.3 / xmin**2
+
+
+def test_finite_time_values_approach_the_scaling_state():
+    """From a Gaussian start the pseudo-true values move towards 3, 3, 2 with
+    time at r = 0.5 (exact scheme), and the relaxation is slower at r = 0.9
+    (the mixing per collision is p = (1 - r)/2)."""
+    early = es.pseudo_true(0.5, 20.0)
+    late = es.pseudo_true(0.5, 160.0)
+    for f in ("n_velocities", "n_beta"):
+        assert abs(getattr(late, f) - 3.0) < abs(getattr(early, f) - 3.0)
+    assert abs(late.sigma_tail - 2.0) < abs(early.sigma_tail - 2.0)
+    slow = es.pseudo_true(0.9, 160.0)
+    assert abs(slow.n_beta - 3.0) > abs(late.n_beta - 3.0)
+
+
+def test_fisher_sd_matches_chi2_closed_form_and_iid_scatter():
+    """The chi-square n sd per point is 2 sqrt(alpha/(alpha psi'(alpha) - 1)) at
+    alpha = 3/2 (closed form, 3.862); the Student-t one matches the inverse
+    Fisher information computed independently by quadrature of the score."""
+    from scipy import special
+
+    f = es.fisher_sd(0.1)
+    a = 1.5
+    assert f["n_beta"] == pytest.approx(2 * math.sqrt(a / (a * special.polygamma(1, a) - 1)), rel=1e-12)
+    assert 9.0 < f["n_velocities"] < 11.0  # 10.02 by quadrature; the sd of the iid MLE
+    assert f["sigma_tail"] > 0
+
+
+@pytest.mark.slow
+def test_pseudo_true_against_simulation():
+    """r = 0.5, t = 20, exact scheme: far from the scaling state (theory: n
+    3.22, n_beta 3.15, sigma 2.24). The mean over 16 ensembles of 20000
+    particles of the per-ensemble maximum-likelihood estimates matches the
+    theory within 3.9 standard errors of that mean (two-sided false-alarm
+    rate 1e-4), the standard error from the between-ensemble scatter; the
+    i.i.d. small-sample bias of the estimator (below 0.003 at N = 20000) and
+    the finite-N bias are included in that error budget."""
+    import jax
+
+    from superstat.collisions import simulate
+    from superstat.scenes import PureGas
+
+    e = es.pseudo_true(0.5, 20.0)
+    run = simulate(jax.random.PRNGKey(11), PureGas(r=0.5), n_particles=20000, times=[20.0],
+                   n_ensembles=16, method="exact", observe=("velocities", "S"))
+    c = np.asarray(run.velocities)[:, -1, :]
+    beta = 1.0 / np.asarray(run.S)[:, -1, :]
+    nv = np.array([stats.t.fit(row, floc=0.0)[0] for row in c])
+    nb = np.array([2.0 * stats.gamma.fit(row, floc=0.0)[0] for row in beta])
+    for est, th in ((nv, e.n_velocities), (nb, e.n_beta)):
+        se = est.std(ddof=1) / math.sqrt(est.size)
+        assert abs(est.mean() - th) < 3.9 * se + 0.003, (est.mean(), th, se)
