@@ -78,8 +78,15 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
     for j in range(R):
         sl = slice(j * E, (j + 1) * E)
         t1 = time.perf_counter()
-        res = beck_analysis(c_all[sl], b_all[sl], q=plan.q, num_samples=samples,
-                            num_warmup=warmup, seed=seed0 + j, on_fail="ignore")
+        try:
+            res = beck_analysis(c_all[sl], b_all[sl], q=plan.q, num_samples=samples,
+                                num_warmup=warmup, seed=seed0 + j, on_fail="ignore")
+        except RuntimeError as err:  # a replica whose fit failed counts as not covering
+            nan = {"mean": float("nan"), "sd": float("nan"), "hdi95": [float("nan")] * 2}
+            out.append({"replica": j, "t": plan.t, "ok": False, "problems": [str(err)],
+                        **{k: dict(nan) for k in QUANT}})
+            print(f"  replica {j}: FAILED ({err})", flush=True)
+            continue
         rec = {"replica": j, "t": plan.t, "seconds_inference": time.perf_counter() - t1,
                "seconds_simulation_share": t_sim / R, "ok": True, "problems": []}
         for key, site in (("n_velocities", "n"), ("sigma_tail", "sigma"), ("n_beta", "n")):
@@ -106,10 +113,10 @@ def summarise(plan, recs) -> dict:
     for k in QUANT:
         tv = plan.truth[k]
         cov = sum(x[k]["hdi95"][0] <= tv <= x[k]["hdi95"][1] for x in recs)
-        means = np.array([x[k]["mean"] for x in recs])
-        sds = np.array([x[k]["sd"] for x in recs])
+        means = np.array([x[k]["mean"] for x in recs if np.isfinite(x[k]["mean"])])
+        sds = np.array([x[k]["sd"] for x in recs if np.isfinite(x[k]["sd"])])
         ratio = float(np.mean(sds) / np.std(means, ddof=1))
-        z = float((np.mean(means) - tv) / (np.std(means, ddof=1) / np.sqrt(R)))
+        z = float((np.mean(means) - tv) / (np.std(means, ddof=1) / np.sqrt(means.size)))
         row[k] = {"covered": int(cov), "sd_ratio": ratio, "mean": float(np.mean(means)),
                   "truth": tv, "z_mean": z, "expected_bias": plan.bias[k]}
         inside &= lo <= cov <= hi

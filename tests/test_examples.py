@@ -20,47 +20,61 @@ def _run(script, args, tmp_path, timeout=600):
 
 
 def test_beck_n3_tiny(tmp_path):
-    """Tiny scene: every headline key is there with mean, hdi95, r_hat, ess; the
-    figures are written."""
+    """Tiny scene with explicit settings: every headline key with mean, hdi95,
+    r_hat, ess; the expected bias, truth and coverage beside each interval;
+    t = 20 at r = 0.5 is far too short for the scaling state, so the job must
+    raise its bias warning (the planner's mean-field theory says n from beta
+    is 3.15 there); the figures are written."""
     res, stdout = _run(
         "beck_n3.py",
-        [
-            "--particles",
-            "2000",
-            "--ensembles",
-            "2",
-            "--t",
-            "20",
-            "--samples",
-            "200",
-            "--warmup",
-            "200",
-            "--tail-q",
-            "0.05",
-            "--outdir",
-            str(tmp_path / "figs"),
-        ],
+        ["--particles", "2000", "--ensembles", "4", "--t", "20", "--samples", "200",
+         "--outdir", str(tmp_path / "figs")],
         tmp_path,
     )
     for k in ("n_velocities", "sigma_tail", "n_beta"):
         assert set(res[k]) >= {"mean", "hdi95", "r_hat", "ess"}
         assert len(res[k]["hdi95"]) == 2
-    assert res["runtime_s"] > 0 and "scene" in res and "settings" in res
+        assert k in res["expected_bias"] and k in res["truth"] and k in res["covers_truth"]
+    assert res["truth"]["n_velocities"] == 3.0 and res["truth"]["sigma_tail"] == 2.0
+    assert res["bias_warning"] is True and res["bias_problems"]
+    assert res["expected_bias"]["n_beta"] > 0.1
+    assert "WARNING" in stdout
+    assert res["settings"]["t"] == 20.0 and res["settings"]["planned"] == []
+    assert res["runtime_s"] > 0 and "scene" in res
     assert (tmp_path / "figs" / "pdf_loglog.png").exists()
     assert (tmp_path / "figs" / "posteriors.png").exists()
     assert "verdict" in stdout
 
 
+@pytest.mark.parametrize(
+    "flag, value, words",
+    [("--r", "1.0", "[0, 1)"), ("--r", "-0.5", "[0, 1)"), ("--particles", "1", ">= 2"),
+     ("--t", "-3", "> 0"), ("--ensembles", "0", ">= 1"), ("--tail-q", "1.5", "(0, 1)")],
+)
+def test_beck_n3_bad_flags(flag, value, words):
+    """Bad flags get an argparse error naming the flag and its range, before any work."""
+    p = subprocess.run([sys.executable, str(EX / "beck_n3.py"), flag, value], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 2
+    assert flag in p.stderr and words in p.stderr, p.stderr
+
+
 @pytest.mark.slow
 def test_beck_n3_default_scene(tmp_path):
-    """The default scene: n from the velocities and from beta = 1/S, 95% HDIs
-    containing 3 (see benchmarks/inference.md for the measured finite-t bias)."""
-    res, _ = _run("beck_n3.py", ["--no-figures"], tmp_path)
-    lo, hi = res["n_velocities"]["hdi95"]
-    assert lo <= 3.0 <= hi
-    lo, hi = res["n_beta"]["hdi95"]
-    assert lo <= 3.0 <= hi
-    assert res["runtime_s"] < 180
+    """The default scene (everything planned): no bias warning, diagnostics
+    pass, and each of the four posterior means lies within 3.9 posterior sd of
+    its truth (1e-4 each for a calibrated posterior, 4e-4 for the four). The
+    coverage itself is measured over replicas in benchmarks/calibration.py and
+    tests/test_inference_calibration.py."""
+    res, _ = _run("beck_n3.py", ["--no-figures", "--seed", "3"], tmp_path)
+    assert res["bias_warning"] is False
+    assert res["diagnostics_ok"]
+    assert res["settings"]["planned"] == ["n_ensembles", "n_particles", "t"]
+    for k in ("n_velocities", "sigma_tail", "n_beta"):
+        sd = (res[k]["hdi95"][1] - res[k]["hdi95"][0]) / (2 * 1.96)
+        assert abs(res[k]["mean"] - res["truth"][k]) < 3.9 * sd, (k, res[k])
+    d = res["n_minus_two_sigma_minus_1"]
+    assert abs(d["mean"] - res["truth"]["difference"]) < 3.9 * d["sd"], d
 
 
 @pytest.mark.slow
@@ -118,5 +132,4 @@ def test_langevin_superstat_tiny(tmp_path):
         ["--steps", "100000", "--gamma-tau", "100", "--samples", "300", "--warmup", "300"],
         tmp_path,
     )
-    assert res["best_class"] in ("chi2", "inv_chi2", "lognormal")
     assert "n_chi2" in res

@@ -28,6 +28,7 @@ where the Laplace approximation is most accurate.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -47,7 +48,8 @@ class EnsembleEstimates(NamedTuple):
     converged: np.ndarray
 
 
-def _loglik_fn(kind, xmin):
+def _neg_loglik(kind, coord):
+    """Negative log-likelihood of one ensemble, ``f(theta, *data)``."""
     import jax.numpy as jnp
     import numpyro.distributions as dist
 
@@ -56,16 +58,16 @@ def _loglik_fn(kind, xmin):
 
     if kind == "tail":
 
-        def ll(th, x):
+        def f(th, x, xmin):
             sigma = 0.5 + jnp.exp(th[0])
             b = xmin * xmin / (1.0 + jnp.exp(-th[1]))
             ok = jnp.isfinite(x)
             lp = LorentzianTail(sigma, b, xmin).log_prob(jnp.where(ok, x, 2.0 * xmin))
-            return jnp.sum(jnp.where(ok, lp, 0.0))
+            return -jnp.sum(jnp.where(ok, lp, 0.0))
 
-        return ll
+        return f
 
-    def ll(th, edges, counts, scale, coord):
+    def f(th, edges, counts, scale):
         b = EnsembleBinned(edges, counts[None, :], scale[None], coord)
         n = jnp.exp(th[0])
         if kind == "student_t":
@@ -73,17 +75,57 @@ def _loglik_fn(kind, xmin):
         else:
             d = dist.Gamma(0.5 * n, 0.5 * n / jnp.exp(th[1]))
         lp = _ensemble_bin_log_probs(d, b)[0]
-        return jnp.sum(jnp.where(counts > 0, counts * lp, 0.0))
+        return -jnp.sum(jnp.where(counts > 0, counts * lp, 0.0))
 
-    return ll
+    return f
+
+
+_SOLVERS: dict = {}
+
+
+def _solver(kind, coord):
+    """A jitted, vmapped damped-Newton solver for ``kind`` (compiled once per shape)."""
+    key = (kind, coord)
+    if key in _SOLVERS:
+        return _SOLVERS[key]
+    import jax
+    import jax.numpy as jnp
+
+    f = _neg_loglik(kind, coord)
+
+    def solve(th0, *d):
+        g = lambda th: f(th, *d)  # noqa: E731
+
+        def newton(_, th):
+            gr = jax.grad(g)(th)
+            H = jax.hessian(g)(th)
+            lam = jnp.maximum(0.0, -jnp.min(jnp.linalg.eigvalsh(H))) * 1.01 + 1e-9 * jnp.abs(jnp.trace(H))
+            step = jnp.linalg.solve(H + lam * jnp.eye(th.size), gr)
+            # damped: no step longer than 1 in the log coordinates
+            step = step * jnp.minimum(1.0, 1.0 / jnp.max(jnp.abs(step)))
+            return th - step
+
+        th = jax.lax.fori_loop(0, 60, newton, th0)
+        return th, jax.hessian(g)(th), jax.grad(g)(th)
+
+    if kind == "tail":
+        axes = (None, 0, None)
+    else:
+        axes = (None, None, 0, 0)
+    _SOLVERS[key] = jax.jit(jax.vmap(solve, in_axes=axes))
+    return _SOLVERS[key]
 
 
 def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int = 200) -> EnsembleEstimates:
     """Stage 1: per-ensemble MLE and standard error of the shape (see module docstring).
 
     ``data``: ``(E, N)``; for ``kind="tail"`` the speeds above ``xmin`` padded with nan.
+    An ensemble counts as converged when the score of the shape coordinate
+    vanishes and its curvature is positive (the nuisance coordinate of the tail
+    model may sit at its bound ``b -> 0`` or ``b -> xmin^2`` for a small tail);
+    its standard error is then from the full inverse information where that
+    is positive definite, else from the shape's own curvature.
     """
-    import jax
     import jax.numpy as jnp
 
     from models._obs import make_binned_ensembles
@@ -93,79 +135,73 @@ def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int 
     a = np.asarray(data, dtype=np.float64)
     if a.ndim != 2:
         raise ValueError(f"data must have shape (ensembles, points), got {a.shape}")
-    ll = _loglik_fn(kind, xmin)
     if kind == "tail":
         if xmin is None or not xmin > 0:
             raise ValueError("kind='tail' needs xmin > 0")
-        th0 = jnp.array([np.log(1.5), 0.0])
-        args = (jnp.asarray(a),)
-        axes = (0,)
-        f = lambda th, x: -ll(th, x)  # noqa: E731
+        b0 = min(1.0, 0.5 * xmin * xmin)
+        th0 = jnp.array([np.log(1.5), np.log(b0 / (xmin * xmin - b0))])
+        # pad the tail to a multiple of 512 columns: one compilation serves many sizes
+        width = int(512 * math.ceil(a.shape[1] / 512))
+        a = np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=np.nan)
+        theta, H, gr = _solver("tail", None)(th0, jnp.asarray(a), float(xmin))
     else:
         support = "real" if kind == "student_t" else "positive"
         b = make_binned_ensembles(a, n_bins=n_bins, support=support)
         if kind == "student_t":
-            med = np.nanmedian(np.abs(a))
-            th0 = jnp.array([np.log(4.0), np.log(med / 0.74)])
+            th0 = jnp.array([np.log(4.0), np.log(np.nanmedian(np.abs(a)) / 0.74)])
         else:
             th0 = jnp.array([np.log(3.0), np.log(np.nanmean(a))])
-        coord = b.coord
-        args = (b.counts, b.scale)
-        axes = (0, 0)
-        f = lambda th, counts, scale: -ll(th, b.edges, counts, scale, coord)  # noqa: E731
-
-    def solve(*d):
-        g = lambda th: f(th, *d)  # noqa: E731
-        def newton(_, th):
-            gr = jax.grad(g)(th)
-            H = jax.hessian(g)(th)
-            lam = jnp.maximum(0.0, -jnp.min(jnp.linalg.eigvalsh(H))) * 1.01 + 1e-12
-            step = jnp.linalg.solve(H + lam * jnp.eye(th.size), gr)
-            # damped: no step longer than 1 in the log coordinates
-            step = step * jnp.minimum(1.0, 1.0 / jnp.max(jnp.abs(step)))
-            return th - step
-
-        th = jax.lax.fori_loop(0, 30, newton, th0)
-        H = jax.hessian(g)(th)
-        gr = jax.grad(g)(th)
-        # converged: the Newton decrement is negligible and H is positive definite
-        dec = gr @ jnp.linalg.solve(H, gr)
-        ok = (dec < 1e-8) & (jnp.min(jnp.linalg.eigvalsh(H)) > 0)
-        return th, H, ok
-
-    theta, H, ok = jax.jit(jax.vmap(solve, in_axes=axes))(*args)
-    theta, H, ok = np.asarray(theta), np.asarray(H), np.asarray(ok)
-    cov = np.linalg.inv(H)
-    se = np.sqrt(np.maximum(cov[:, 0, 0], 0.0))
-    good = ok & np.isfinite(se) & (se > 0) & np.all(np.isfinite(theta), axis=1)
+        theta, H, gr = _solver(kind, b.coord)(th0, b.edges, b.counts, b.scale)
+    theta, H, gr = np.asarray(theta), np.asarray(H), np.asarray(gr)
+    se = np.empty(theta.shape[0])
+    for e in range(theta.shape[0]):
+        w = np.linalg.eigvalsh(H[e])
+        if np.all(w > 0):
+            se[e] = math.sqrt(max(np.linalg.inv(H[e])[0, 0], 0.0))
+        else:
+            se[e] = 1.0 / math.sqrt(H[e][0, 0]) if H[e][0, 0] > 0 else np.nan
+    score_ok = np.abs(gr[:, 0]) * se < 1e-4
+    good = score_ok & np.isfinite(se) & (se > 0) & np.all(np.isfinite(theta), axis=1)
     return EnsembleEstimates(kind, theta[:, 0], se, theta, good)
 
 
-def _grid_posterior(model, y, kw, *, num_draws, seed, offset):
-    """Exact posterior of the 2-parameter stage-2 model on a grid; iid draws from it."""
-    import jax
-    import jax.numpy as jnp
-    from numpyro.infer.util import log_density
+def stage2_log_density(mu, tau, y, se, *, site="n", prior="gamma", offset=0.0):
+    """Log posterior density (unnormalised) of :func:`models.ensembles.random_effects`.
 
-    site = kw["site"]
-    se = np.asarray(kw["se"])
+    In the coordinates ``(mu, tau)``, ``mu = log(theta - offset)``: the model's
+    own priors (``n_prior(prior)`` for ``n``; ``2 sigma - 1 ~ Gamma(2, 0.1)`` for
+    ``sigma``), ``tau ~ HalfNormal(TAU0)``, the Gaussian likelihood of the
+    per-ensemble estimates, and the Jacobian of ``theta = exp(mu) + offset``.
+    Evaluated eagerly on arrays (no compilation); the tests compare it with
+    ``numpyro.infer.util.log_density`` of the model.
+    """
+    import numpyro.distributions as dist
+
+    from models.ensembles import TAU0
+    from models.priors import n_prior
+
+    mu = np.asarray(mu, dtype=np.float64)
+    tau = np.asarray(tau, dtype=np.float64)
+    theta = np.exp(mu) + offset
+    if site == "n":
+        lp = np.asarray(n_prior(prior).log_prob(theta))
+    else:
+        lp = np.asarray(dist.Gamma(2.0, 0.1).log_prob(2.0 * theta - 1.0)) + math.log(2.0)
+    lp = lp + mu + np.asarray(dist.HalfNormal(TAU0).log_prob(tau))
+    var = se[None, :] ** 2 + tau.reshape(-1)[:, None] ** 2
+    r = y[None, :] - mu.reshape(-1)[:, None]
+    ll = -0.5 * np.sum(r * r / var + np.log(2 * math.pi * var), axis=1)
+    return lp + ll.reshape(mu.shape)
+
+
+def _grid_posterior(y, se, *, site, prior, offset, num_draws, seed):
+    """Exact posterior of the 2-parameter stage-2 model on a grid; iid draws from it."""
     spread = max(float(np.std(y, ddof=1)), float(np.max(se)))
     mu = np.linspace(float(np.mean(y)) - 12 * spread, float(np.mean(y)) + 12 * spread, 241)
     tau = np.linspace(0.0, 8.0 * max(spread, 0.1 / 8), 121)[1:]
     M, Tg = np.meshgrid(mu, tau, indexing="ij")
-    theta = np.exp(M) + offset
-    if site == "n":
-        params = {"n": jnp.asarray(theta.ravel()), "tau": jnp.asarray(Tg.ravel())}
-    else:
-        params = {"m": jnp.asarray(2.0 * theta.ravel() - 1.0), "tau": jnp.asarray(Tg.ravel())}
-    yj = jnp.asarray(y)
-
-    def one(p):
-        return log_density(model, (yj,), kw, p)[0]
-
-    lp = np.asarray(jax.jit(jax.vmap(one))(params)).reshape(M.shape)
-    # density in (log theta - offset, tau): the Jacobian of theta = exp(mu) + offset
-    lp = lp + M + (np.log(2.0) if site != "n" else 0.0)
+    lp = stage2_log_density(M, Tg, y, se, site=site, prior=prior, offset=offset)
+    lp = np.where(np.isfinite(lp), lp, -np.inf)
     lp -= lp.max()
     w = np.exp(lp)
     w /= w.sum()
@@ -190,7 +226,6 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
     """
     import time
 
-    from models.ensembles import random_effects
     from superstat.inference._arviz import to_idata
     from superstat.inference.diagnostics import check_diagnostics, summarize
     from superstat.inference.fit import Fit
@@ -207,8 +242,8 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
     kw = {"se": est.se, "site": site, "offset": offset}
     if site == "n":
         kw["prior"] = prior
-    draws, tau, edge = _grid_posterior(random_effects, est.y, kw, num_draws=num_samples * num_chains,
-                                       seed=seed, offset=offset)
+    draws, tau, edge = _grid_posterior(est.y, est.se, site=site, prior=prior, offset=offset,
+                                       num_draws=num_samples * num_chains, seed=seed)
     samples = {site: draws.reshape(num_chains, num_samples), "tau": tau.reshape(num_chains, num_samples)}
     summary = summarize(samples)
     problems = check_diagnostics(summary, (site,), mcmc=False, on_fail=on_fail)

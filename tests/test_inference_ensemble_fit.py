@@ -1,0 +1,105 @@
+"""Two-stage hierarchical fits over ensembles, and the truncated Lorentzian tail."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate, stats
+
+from superstat.inference.ensemble_fit import fit_ensembles, per_ensemble_mle
+from superstat.inference.pure_gas import ensemble_tail
+
+
+@pytest.mark.parametrize("sigma, b, xmin", [(2.0, 1.0, 1.36), (0.7, 3.0, 2.0), (8.0, 0.5, 3.0), (2.0, 9.0, 3.0)])
+def test_lorentzian_tail_norm_matches_quadrature(sigma, b, xmin):
+    """The 64-term Pfaff series of the normaliser against adaptive quadrature
+    (deterministic; the series error is below 2^-64 for b <= xmin^2)."""
+    from models.tail import lorentzian_tail_log_norm
+
+    ref = math.log(integrate.quad(lambda x: (1 + x * x / b) ** -sigma, xmin, np.inf)[0])
+    assert float(lorentzian_tail_log_norm(sigma, b, xmin)) == pytest.approx(ref, abs=1e-10)
+
+
+def test_per_ensemble_mle_matches_scipy():
+    """Stage 1 on full-range data uses the binned likelihood (200 bins): its
+    estimate of n per ensemble equals scipy's full-data MLE within 0.1 of the
+    estimate's own standard error (binning loses little information there)."""
+    rng = np.random.default_rng(4)
+    v = rng.standard_t(3.0, (3, 4000)) * 0.6
+    est = per_ensemble_mle("student_t", v)
+    assert est.converged.all()
+    for e in range(3):
+        n_sc = stats.t.fit(v[e], floc=0.0)[0]
+        se_n = est.se[e] * math.exp(est.y[e])
+        assert abs(math.exp(est.y[e]) - n_sc) < 0.1 * se_n
+
+
+def test_two_stage_is_calibrated_on_iid_ensembles():
+    """i.i.d. Student-t(3) ensembles with a random scale each: 40 replicas of
+    8 x 2000 points. Coverage of the 95% interval of n: at least 31 of 40
+    (P(Bin(40, 0.95) <= 30) = 2.1e-5, the false-alarm rate), and the mean
+    posterior sd within [0.68, 1.70] of the scatter of the posterior means
+    (the 1e-4 two-sided band of sqrt(39 / chi2_39))."""
+    cover, means, sds = 0, [], []
+    for rep in range(40):
+        rng = np.random.default_rng(100 + rep)
+        v = rng.standard_t(3.0, (8, 2000)) * np.exp(rng.normal(0, 0.2, (8, 1)))
+        f = fit_ensembles("student_t", v, seed=rep, num_samples=500)
+        s = f.summary["n"]
+        cover += s.hdi95[0] <= 3.0 <= s.hdi95[1]
+        means.append(s.mean)
+        sds.append(s.sd)
+    assert stats.binom.cdf(30, 40, 0.95) < 1e-4
+    assert cover >= 31, cover
+    ratio = np.mean(sds) / np.std(means, ddof=1)
+    assert 0.68 < ratio < 1.70, ratio
+
+
+def test_tail_fit_recovers_eq2_exponent():
+    """Speeds of Eq. (2) (the unit-variance t_3) above the 0.9 quantile: the
+    two-stage truncated-Lorentzian fit of 16 x 5000 points covers sigma = 2
+    within 3.9 posterior sd (false-alarm rate 1e-4); a pure power law above the
+    same threshold would sit 0.72/xmin^2 = 0.39 below it."""
+    rng = np.random.default_rng(9)
+    c = rng.standard_t(3.0, (16, 5000)) / math.sqrt(3.0)
+    x, xmin = ensemble_tail(c, 0.1)
+    f = fit_ensembles("tail", x, xmin=xmin, seed=2)
+    s = f.summary["sigma"]
+    assert abs(s.mean - 2.0) < 3.9 * s.sd, s
+    assert 0.72 / xmin**2 > 5 * s.sd
+
+
+def test_bad_kind_and_shape():
+    with pytest.raises(ValueError, match="kind"):
+        per_ensemble_mle("gauss", np.ones((2, 10)))
+    with pytest.raises(ValueError, match="shape"):
+        per_ensemble_mle("student_t", np.ones(10))
+    with pytest.raises(ValueError, match="xmin"):
+        per_ensemble_mle("tail", np.ones((2, 10)))
+
+
+@pytest.mark.parametrize("site, offset", [("n", 0.0), ("sigma", 0.5)])
+def test_stage2_density_is_the_numpyro_model(site, offset):
+    """The grid posterior evaluates the model's density without compiling it;
+    it must equal numpyro's log density of models.ensembles.random_effects
+    (plus the Jacobian of the grid coordinates), up to a constant."""
+    import jax.numpy as jnp
+    from numpyro.infer.util import log_density
+
+    from models.ensembles import random_effects
+    from superstat.inference.ensemble_fit import stage2_log_density
+
+    y = np.log(np.array([3.1, 2.9, 3.0, 3.2]) - offset)
+    se = np.array([0.05, 0.06, 0.05, 0.04])
+    kw = {"se": jnp.asarray(se), "site": site, "offset": offset}
+    pts = [(1.0, 0.01), (1.1, 0.05), (0.9, 0.2)]
+    ours, theirs = [], []
+    for mu, tau in pts:
+        th = math.exp(mu) + offset
+        params = {"n": th, "tau": tau} if site == "n" else {"m": 2 * th - 1, "tau": tau}
+        lp = float(log_density(random_effects, (jnp.asarray(y),), kw, params)[0])
+        jac = mu + (math.log(2.0) if site != "n" else 0.0)
+        theirs.append(lp + jac)
+        ours.append(float(stage2_log_density(np.array(mu), np.array(tau), y, se, site=site, offset=offset)))
+    d = np.array(ours) - np.array(theirs)
+    assert np.ptp(d) < 1e-10, d
