@@ -35,7 +35,7 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 QUANT = ("n_velocities", "n_beta", "sigma_tail", "difference")
-SIZES = {"8e4": (16, 5000), "6.4e5": (16, 40000)}
+SIZES = {"8e4": (8, 10000), "6.4e5": (16, 40000)}
 
 
 def binomial_band(R: int, p: float = 0.95, level: float = 0.99) -> tuple[int, int]:

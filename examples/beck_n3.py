@@ -86,7 +86,7 @@ def _parse(argv):
     p.add_argument("--particles", type=_int_at_least(2), default=None,
                    help="particles per ensemble (default: planned)")
     p.add_argument("--ensembles", type=_int_at_least(1), default=None,
-                   help="independent ensembles (default: planned, 16)")
+                   help="independent ensembles (default: planned, 8)")
     p.add_argument("--t", type=_positive, default=None,
                    help="time in collisions per particle (default: planned from the theory)")
     p.add_argument("--method", default="exact", choices=["exact", "batch"],
@@ -196,6 +196,8 @@ def main(argv=None) -> dict:
             print("!! DIAGNOSTICS FAILED:", "; ".join(f.problems))
     for note in res.notes:
         print("!! NOTE:", note)
+    for note in plan.finite_n_notes:
+        print("note (finite N):", note)
     if not plan.ok:
         print("!! WARNING: the expected bias is not small against the interval width; the "
               "intervals may exclude the truth for that reason alone:")
@@ -215,6 +217,9 @@ def main(argv=None) -> dict:
     out["truth"] = plan.truth
     out["expected"] = plan.expected
     out["expected_bias"] = plan.bias
+    out["expected_bias_time"] = plan.bias_time
+    out["expected_bias_finite_n"] = plan.bias_finite_n
+    out["finite_n_notes"] = plan.finite_n_notes
     out["expected_sd_iid"] = plan.sd
     out["bias_warning"] = not plan.ok
     out["bias_problems"] = plan.problems

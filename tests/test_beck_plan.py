@@ -12,9 +12,10 @@ def test_default_plan_meets_its_rule():
     p = plan_beck_run(0.5)
     assert p.ok, p.problems
     assert set(p.chosen) == {"n_ensembles", "n_particles", "t"}
-    assert p.n_ensembles == 16 and p.n_particles >= MIN_PARTICLES
+    assert p.n_ensembles == 8 and p.n_particles >= MIN_PARTICLES
     for k in QUANTITIES:
-        assert abs(p.bias[k]) <= 0.2 * p.sd[k]
+        assert abs(p.bias_time[k]) <= 0.2 * p.sd[k]
+        assert p.bias[k] == pytest.approx(p.bias_time[k] + p.bias_finite_n[k])
     assert p.truth == {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0, "difference": 0.0}
 
 
@@ -24,7 +25,7 @@ def test_given_short_time_is_flagged():
     p = plan_beck_run(0.5, t=10.0, n_particles=5000, n_ensembles=16)
     assert not p.ok and p.problems
     assert p.t == 10.0 and p.chosen == ()
-    assert p.bias["n_beta"] > 0.2 * p.sd["n_beta"]
+    assert p.bias_time["n_beta"] > 0.2 * p.sd["n_beta"]
 
 
 def test_more_data_needs_more_time():

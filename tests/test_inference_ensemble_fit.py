@@ -103,3 +103,26 @@ def test_stage2_density_is_the_numpyro_model(site, offset):
         ours.append(float(stage2_log_density(np.array(mu), np.array(tau), y, se, site=site, offset=offset)))
     d = np.array(ours) - np.array(theirs)
     assert np.ptp(d) < 1e-10, d
+
+
+@pytest.mark.slow
+def test_two_stage_matches_full_hierarchical_nuts():
+    """The two-stage fit against full NUTS on the one-stage hierarchical model
+    (models.beck_marginal_ensembles: every ensemble's binned likelihood, shape
+    and scale per ensemble, non-centred random effect) on the same data,
+    16 x 5000 Student-t(3) points with a random scale per ensemble. The two
+    posteriors of n agree: means within 0.25 posterior sd plus 3.9 Monte Carlo
+    standard errors of the NUTS mean (1e-4), sds within 25% (the Laplace
+    approximation of each ensemble's likelihood and the HalfNormal tau prior
+    on log n in both)."""
+    from models import beck_marginal_ensembles
+    from superstat.inference import fit
+
+    rng = np.random.default_rng(21)
+    v = rng.standard_t(3.0, (16, 5000)) / math.sqrt(3.0) * np.exp(rng.normal(0, 0.1, (16, 1)))
+    two = fit_ensembles("student_t", v, seed=1).summary["n"]
+    full = fit(beck_marginal_ensembles, v, method="binned", seed=1, num_warmup=500, num_samples=1000)
+    s = full.summary["n"]
+    mcse = s.sd / math.sqrt(s.ess)
+    assert abs(two.mean - s.mean) < 0.25 * s.sd + 3.9 * mcse, (two, s)
+    assert 0.75 < two.sd / s.sd < 1.25, (two, s)

@@ -51,15 +51,34 @@ MIN_PARTICLES = 2000
 estimates carry a finite-N bias (measured +0.1 in n at N = 1250, none
 detectable at N >= 5000; benchmarks/calibration.md)."""
 
+FINITE_N_BIAS = {"n_velocities": 0.037, "n_beta": 0.0, "sigma_tail": 0.050}
+"""Finite-N bias of each per-ensemble estimate at N = 5000, scaling as ``(5000/N)^(2/3)``.
+
+Measured (``python benchmarks/finite_n.py``, table in benchmarks/finite_n.md;
+exact scheme, r = 0.5, t = 200, N from 2500 to 20000, 64-128 ensembles
+each, and the 320 ensembles of the 8e4 calibration cells at r = 0 and 0.5):
+the one-particle law of a finite gas has a lighter tail than the mean-field
+Eq. (2), by +0.064, +0.037, +0.024, +0.010 in n (velocities) and +0.075,
++0.050, +0.024, +0.019 in sigma at N = 2500, 5000, 10000, 20000 (standard
+errors 0.007-0.024), while n from beta = 1/S shows none (|bias| < 0.01). The
+``N^(-2/3)`` law fits all four within their errors; its amplitude is known to
+about 25%. It is not removed from the estimates: the planner reports it."""
+FINITE_N_EXPONENT = 2.0 / 3.0
+
 _T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 61))  # 10 .. 3.3e5
 
 
 class BeckPlan(NamedTuple):
     """Settings of a Beck-test run and what they are expected to give.
 
-    ``bias`` and ``sd`` map each of ``QUANTITIES`` to its expected bias and
-    i.i.d. posterior sd; ``truth`` to the value the interval should cover;
-    ``ok`` is False when some ``|bias| > rho sd`` (``problems`` says which);
+    ``bias`` and ``sd`` map each of ``QUANTITIES`` to its expected bias (the
+    sum of ``bias_time``, finite time and time step from the mean-field
+    theory, and ``bias_finite_n``, the measured finite-N law) and i.i.d.
+    posterior sd; ``truth`` to the value the interval should cover (the
+    ``N -> inf`` answer); ``ok`` is False when some ``|bias_time| > rho sd``
+    (``problems`` says which; the planner's choice of t meets it), and
+    ``finite_n_notes`` lists the quantities whose finite-N bias exceeds half
+    a posterior sd;
     ``chosen`` lists the settings the planner picked (the others were given).
     """
 
@@ -73,9 +92,12 @@ class BeckPlan(NamedTuple):
     truth: dict
     expected: dict
     bias: dict
+    bias_time: dict
+    bias_finite_n: dict
     sd: dict
     ok: bool
     problems: list
+    finite_n_notes: list
     chosen: tuple
     predicted_seconds: float
 
@@ -141,6 +163,14 @@ def expected_bias(r, t, *, method="exact", fraction=0.02, q=0.1, truth_values=No
     return exp, {k: exp[k] - tv[k] for k in QUANTITIES}
 
 
+def finite_n_bias(n_particles: int) -> dict:
+    """Expected finite-N bias of each quantity for ensembles of ``n_particles`` (see ``FINITE_N_BIAS``)."""
+    f = (5000.0 / float(n_particles)) ** FINITE_N_EXPONENT
+    b = {k: v * f for k, v in FINITE_N_BIAS.items()}
+    b["difference"] = b["n_velocities"] - 2.0 * b["sigma_tail"]
+    return b
+
+
 def _meets(bias, sd, rho):
     return [k for k in QUANTITIES if not abs(bias[k]) <= rho * sd[k]]
 
@@ -195,7 +225,8 @@ def plan_beck_run(
     Args:
       r: restitution, ``0 <= r < 1``.
       method: ``"exact"`` or ``"batch"`` (then ``fraction``, default 0.02).
-      n_particles, n_ensembles, t: fixed if given, chosen otherwise: ``E = 16``,
+      n_particles, n_ensembles, t: fixed if given, chosen otherwise: ``E = 8``
+        (fewer, larger ensembles: the finite-N bias falls like ``N^(-2/3)``),
         ``N`` the largest of ``target_points / E`` down to ``MIN_PARTICLES``
         whose needed time fits ``budget_s``, ``t`` the shortest time on a
         geometric grid (ratio ``2^(1/4)``) meeting the bias rule.
@@ -206,7 +237,7 @@ def plan_beck_run(
 
         >>> p = plan_beck_run(0.5)
         >>> p.ok, p.n_ensembles
-        (True, 16)
+        (True, 8)
     """
     r = check_range("r", r, 0.0, 1.0, hi_open=True)
     check_choice("method", method, ("exact", "batch"))
@@ -229,7 +260,7 @@ def plan_beck_run(
     chosen = []
     E = n_ensembles
     if E is None:
-        E = 16
+        E = 8
         chosen.append("n_ensembles")
     if n_particles is None:
         chosen.append("n_particles")
@@ -256,12 +287,20 @@ def plan_beck_run(
             break
     if t is None:
         chosen.append("t")
-    exp, bias = expected_bias(r, tt, method=method, fraction=f_eff, q=q, truth_values=tv)
+    exp, bias_t = expected_bias(r, tt, method=method, fraction=f_eff, q=q, truth_values=tv)
     sd = _sd(N * E, q)
     problems = [
-        f"{k}: expected bias {bias[k]:+.4f} is {abs(bias[k]) / sd[k]:.2f} posterior sd "
-        f"(rule: <= {rho})"
-        for k in _meets(bias, sd, rho)
+        f"{k}: expected finite-time bias {bias_t[k]:+.4f} is {abs(bias_t[k]) / sd[k]:.2f} "
+        f"posterior sd (rule: <= {rho})"
+        for k in _meets(bias_t, sd, rho)
+    ]
+    bn = finite_n_bias(N)
+    bias = {k: bias_t[k] + bn[k] for k in QUANTITIES}
+    finite_n_notes = [
+        f"{k}: expected finite-N bias {bn[k]:+.4f} (N = {N} per ensemble) is "
+        f"{abs(bn[k]) / sd[k]:.2f} posterior sd; fewer, larger ensembles reduce it"
+        for k in QUANTITIES
+        if abs(bn[k]) > 0.5 * sd[k]
     ]
     return BeckPlan(
         r=float(r),
@@ -274,9 +313,12 @@ def plan_beck_run(
         truth=tv,
         expected=exp,
         bias=bias,
+        bias_time=bias_t,
+        bias_finite_n=bn,
         sd=sd,
         ok=not problems,
         problems=problems,
+        finite_n_notes=finite_n_notes,
         chosen=tuple(chosen),
         predicted_seconds=N * E * tt / 2.0 / rate,
     )

@@ -1,0 +1,87 @@
+"""Finite-N bias of the per-ensemble estimates of n and sigma on the pure gas.
+
+The one-particle law of a finite gas of N particles is not the mean-field
+law: for each N the script simulates E ensembles (exact scheme, r = 0.5,
+t = 200, long enough that the mean-field finite-time bias is below 0.003,
+see ``superstat.planning.pseudo_true``), estimates n (velocities, Student-t),
+n (beta = 1/S, chi-square) and sigma (truncated Lorentzian tail, q = 0.1)
+per ensemble by maximum likelihood (stage 1 of
+``superstat.inference.ensemble_fit``), and reports the mean excess over the
+scaling-state values 3, 3, 2 with its standard error (scatter over
+ensembles). The planner's ``FINITE_N_BIAS`` law ``C (5000/N)^(2/3)`` comes
+from this table.
+
+Run (writes the table between the markers of benchmarks/finite_n.md)::
+
+    python benchmarks/finite_n.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--r", type=float, default=0.5)
+    p.add_argument("--t", type=float, default=200.0)
+    p.add_argument("--sizes", type=int, nargs="+", default=[2500, 5000, 10000, 20000])
+    p.add_argument("--ensembles", type=int, nargs="+", default=[128, 96, 64, 64])
+    p.add_argument("--out", default=os.path.join(HERE, "finite_n.md"))
+    args = p.parse_args(argv)
+    import jax
+
+    import superstat
+    from superstat.collisions import simulate
+    from superstat.inference.ensemble_fit import per_ensemble_mle
+    from superstat.inference.pure_gas import ensemble_tail
+    from superstat.planning.beck_plan import finite_n_bias
+    from superstat.scenes import PureGas
+
+    superstat.enable_x64()
+    rows = []
+    for N, E in zip(args.sizes, args.ensembles, strict=True):
+        t0 = time.perf_counter()
+        run = simulate(jax.random.PRNGKey(N), PureGas(r=args.r), n_particles=N, times=[args.t],
+                       n_ensembles=E, method="exact", observe=("velocities", "S"))
+        c = np.asarray(run.velocities)[:, -1, :]
+        beta = 1.0 / np.asarray(run.S)[:, -1, :]
+        x, xmin = ensemble_tail(c, 0.1)
+        cells = []
+        for kind, d, off, truth, kw in (("student_t", c, 0.0, 3.0, {}), ("chi2", beta, 0.0, 3.0, {}),
+                                         ("tail", x, 0.5, 2.0, {"xmin": xmin})):
+            est = np.exp(per_ensemble_mle(kind, d, **kw).y) + off
+            cells.append((est.mean() - truth, est.std(ddof=1) / np.sqrt(E)))
+        law = finite_n_bias(N)
+        rows.append((N, E, cells, law, time.perf_counter() - t0))
+        print(N, E, cells, f"{rows[-1][-1]:.0f} s", flush=True)
+    lines = [
+        "| N | ensembles | n (velocities) - 3 | n (beta) - 3 | sigma - 2 | law: n, sigma | seconds |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for N, E, cells, law, sec in rows:
+        c = " | ".join(f"{m:+.4f} ± {s:.4f}" for m, s in cells)
+        lines.append(f"| {N} | {E} | {c} | {law['n_velocities']:+.4f}, {law['sigma_tail']:+.4f} | {sec:.0f} |")
+    begin, end = "<!-- BEGIN finite_n -->", "<!-- END finite_n -->"
+    cmd = "python benchmarks/finite_n.py" + ("" if argv is None else " " + " ".join(argv))
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, CPU"
+    body = (f"{begin}\nCommand: `{cmd}`; exact scheme, r = {args.r}, t = {args.t}.  \n"
+            f"Machine: {machine}\n\n" + "\n".join(lines) + f"\n{end}")
+    head = ("# Finite-N bias of the Beck-test estimates\n\n"
+            "Mean excess of the per-ensemble maximum-likelihood estimates over the scaling-state "
+            "values, ± its standard error over ensembles, against the planner's law "
+            "`C (5000/N)^(2/3)` (`superstat.planning.beck_plan.FINITE_N_BIAS`).\n\n")
+    with open(args.out, "w") as fh:
+        fh.write(head + body + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
