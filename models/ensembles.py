@@ -107,7 +107,7 @@ def lorentzian_tail_ensembles(x, *, xmin: float):
     """
     E = _n_groups(x)
     m = numpyro.sample("m", dist.Gamma(2.0, 0.1))  # m = 2 sigma - 1 > 0
-    sigma = numpyro.deterministic("sigma", 0.5 * (m + 1.0))
+    numpyro.deterministic("sigma", 0.5 * (m + 1.0))
     theta = numpyro.sample("theta", dist.Uniform(0.0, 1.0))
     b = numpyro.deterministic("b", theta * xmin * xmin)
     m_e = _random_effect("m", m, E)
