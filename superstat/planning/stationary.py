@@ -1,0 +1,150 @@
+r"""Stationary values of the inferred quantities under the batch map, and the exact scheme's floor.
+
+The planner evaluates the pseudo-true ``n`` and ``sigma``
+(:mod:`superstat.planning.estimands`) on the mean-field path of the batch map
+``G -> (1 - f) G(k/lambda) + f G(pk/lambda) G(qk/lambda)`` started from a
+Gaussian. Two limits of that path matter:
+
+* **Batch scheme** (fraction ``f``): the path converges to the scheme's own
+  stationary law, whose pseudo-true values are the truth a calibrated interval
+  of a batch run covers.
+* **Exact scheme**: the planner takes Richardson's ``f -> 0`` combination
+  ``2 G_h - G_{2h}`` (``h = 0.01``). Its ``t -> inf`` limit is Eq. (2) up to
+  an ``O(h^2)`` remainder, the *floor*: at ``r = 0.9`` it is ``-0.0026`` in
+  ``n`` (velocities) and ``+0.0014`` in ``sigma``. The finite-time bias is
+  measured from that limit, ``v_R(t) - v_R(inf)``, so the floor (a property
+  of the numerics, not of the gas) cancels; otherwise a run with a small
+  posterior width would be told no time is long enough.
+
+Convergence. From a Gaussian start the path settles at a rate that falls
+with ``1 - r^2`` (measured, ``f = 0.01``: ``n`` (velocities) within 1e-5 of
+its limit by ``t = 400`` at ``r = 0.5`` and by ``t = 6400`` at ``r = 0.9``).
+:func:`path_limit` doubles ``t`` from ``t0 = 200 / (1 - r^2)`` until every
+value changes by less than ``tol`` over a doubling. At the default tail
+fraction ``q = 0.1`` and ``f`` in ``{0.02, 0.01}`` the limits for
+``r <= 0.95`` are read from a table computed that way (``_stationary_table``,
+written by ``python -m superstat.planning.stationary``; a slow test recomputes
+entries off the table's nodes); other settings are computed on demand (tens
+of seconds as ``r`` nears 1).
+
+Time ``t`` counts collisions per particle.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from superstat.planning import estimands as es
+
+__all__ = ["path_values", "path_limit", "stationary_values", "TABLE_F", "TABLE_Q", "TABLE_R_MAX"]
+
+TABLE_F = (0.02, 0.01)
+TABLE_Q = 0.1
+TABLE_R_MAX = 0.95
+_KEYS = ("n_velocities", "n_beta", "sigma_tail")
+
+
+def path_values(r: float, f: float, t: float, q: float) -> dict:
+    """Pseudo-true values on the batch map's path at time ``t`` (Gaussian start)."""
+    from superstat.planning.predict import _batch_cf_grid
+
+    G = _batch_cf_grid(float(r), float(f), max(1, int(round(t / f))))
+    return _values_of(G, q)
+
+
+def _values_of(G, q) -> dict:
+    k = es._K
+    n_v, _ = es.pseudo_true_student_t(k, G)
+    sigma, _, _ = es.pseudo_true_tail(k, G, q=q)
+    return {"n_velocities": n_v, "n_beta": es.pseudo_true_chi2(k, G), "sigma_tail": sigma}
+
+
+@functools.lru_cache(maxsize=64)
+def path_limit(r: float, f: float, q: float, tol: float = 1e-5, t_cap: float = 1.0e6) -> tuple:
+    """``(values, t)``: the ``t -> inf`` limit of :func:`path_values` and where it was reached.
+
+    Doubles ``t`` from ``200 / (1 - r^2)`` until each value moves by less than
+    ``tol`` over one doubling; raises ``RuntimeError`` past ``t_cap``.
+    """
+    t = 200.0 / (1.0 - r * r)
+    prev = path_values(r, f, t, q)
+    while True:
+        t *= 2.0
+        if t > t_cap:
+            raise RuntimeError(f"batch map at r={r}, f={f} not stationary by t={t_cap:g}")
+        cur = path_values(r, f, t, q)
+        if max(abs(cur[k] - prev[k]) for k in _KEYS) < tol:
+            return cur, t
+        prev = cur
+
+
+@functools.lru_cache(maxsize=1)
+def _table():
+    from superstat.planning import _stationary_table as tab
+
+    return np.asarray(tab.R), {f: np.asarray(tab.VALUES[f]) for f in TABLE_F}
+
+
+def _from_table(r: float, f: float):
+    from scipy.interpolate import CubicSpline
+
+    rs, vals = _table()
+    v = vals[f]
+    return {k: float(CubicSpline(rs, v[:, j])(r)) for j, k in enumerate(_KEYS)}
+
+
+def stationary_values(r, f, q=0.1) -> dict:
+    """Limit of the batch map's pseudo-true values (table where available, else :func:`path_limit`)."""
+    r, f, q = float(r), float(f), float(q)
+    if q == TABLE_Q and f in TABLE_F and r <= TABLE_R_MAX:
+        return _from_table(r, f)
+    return dict(path_limit(r, f, q)[0])
+
+
+def exact_floor(r, q=0.1) -> dict:
+    """Richardson limit ``2 v_h - v_{2h}`` at ``t -> inf`` minus Eq. (2)'s ``(3, 3, 2)``."""
+    a = stationary_values(r, 0.02, q)
+    b = stationary_values(r, 0.01, q)
+    exact = {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0}
+    return {k: 2.0 * b[k] - a[k] - exact[k] for k in _KEYS}
+
+
+def _write_table(path: str, rs) -> None:
+    import jax
+
+    rows = {f: [] for f in TABLE_F}
+    with jax.enable_x64(True):
+        for r in rs:
+            for f in TABLE_F:
+                v, t = path_limit(float(r), f, TABLE_Q)
+                rows[f].append([v[k] for k in _KEYS])
+                print(f"r = {r:.2f}, f = {f}: {[round(v[k], 6) for k in _KEYS]} (stationary by t = {t:g})",
+                      flush=True)
+    lines = [
+        '"""Stationary pseudo-true values of the batch map (see superstat.planning.stationary).',
+        "",
+        "Written by ``python -m superstat.planning.stationary``; do not edit. Rows: r;",
+        "columns: n (velocities), n (beta), sigma (tail, q = 0.1), from a Gaussian start",
+        "iterated until each value moved by less than 1e-5 over a doubling of t.",
+        '"""',
+        "",
+        f"R = {[round(float(r), 6) for r in rs]!r}",
+        "VALUES = {",
+    ]
+    for f in TABLE_F:
+        lines.append(f"    {f!r}: [")
+        lines += [f"        [{', '.join(f'{x:.8f}' for x in row)}]," for row in rows[f]]
+        lines.append("    ],")
+    lines.append("}")
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":  # pragma: no cover - table writer
+    import os
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    grid = [round(0.05 * i, 2) for i in range(19)] + [0.925, 0.95]
+    _write_table(os.path.join(here, "_stationary_table.py"), grid)
