@@ -103,25 +103,39 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
     return plan, out
 
 
-def summarise(plan, recs) -> dict:
+def summarise(recs, *, truth, t, expected_bias) -> dict:
+    """Coverage, sd ratio and mean excess of each quantity over ``truth`` (dicts by quantity)."""
     R = len(recs)
     lo, hi = binomial_band(R)
     rlo, rhi = sd_ratio_band(R)
-    row = {"R": R, "t": plan.t, "band": [lo, hi], "sd_ratio_band": [rlo, rhi],
+    row = {"R": R, "t": t, "band": [lo, hi], "sd_ratio_band": [rlo, rhi],
            "failed_diagnostics": int(sum(not x["ok"] for x in recs))}
     inside = True
     for k in QUANT:
-        tv = plan.truth[k]
+        tv = truth[k]
         cov = sum(x[k]["hdi95"][0] <= tv <= x[k]["hdi95"][1] for x in recs)
         means = np.array([x[k]["mean"] for x in recs if np.isfinite(x[k]["mean"])])
         sds = np.array([x[k]["sd"] for x in recs if np.isfinite(x[k]["sd"])])
         ratio = float(np.mean(sds) / np.std(means, ddof=1))
         z = float((np.mean(means) - tv) / (np.std(means, ddof=1) / np.sqrt(means.size)))
         row[k] = {"covered": int(cov), "sd_ratio": ratio, "mean": float(np.mean(means)),
-                  "truth": tv, "z_mean": z, "expected_bias": plan.bias[k]}
+                  "truth": tv, "z_mean": z, "expected_bias": expected_bias[k]}
         inside &= lo <= cov <= hi
     row["inside_band"] = bool(inside)
     return row
+
+
+def _resummarise(key, row):
+    """Recompute a cached cell's summary against the current truth (kept replicas, same plan)."""
+    from superstat.planning.beck_plan import QUANTITIES, finite_n_bias, truth
+
+    r, size, method = key.split("|")
+    E, N = SIZES[size]
+    tv = truth(float(r), method=method, fraction=0.02)
+    old = {k: row[k]["expected_bias"] for k in QUANTITIES}
+    new = summarise(row["replicas"], truth=tv, t=row["t"], expected_bias=old)
+    new["finite_n_law"] = finite_n_bias(N, float(r))
+    return {**row, **new}
 
 
 def table(rows: dict) -> str:
@@ -130,7 +144,11 @@ def table(rows: dict) -> str:
         "| sd ratio (vel / beta / sigma / diff) | 99% band | inside |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for key in sorted(rows):
+    def order(key):
+        r, size, method = key.split("|")
+        return (float(r), list(SIZES).index(size), method)
+
+    for key in sorted(rows, key=order):
         row = rows[key]
         r, size, method = key.split("|")
         cov = " | ".join(f"{row[k]['covered']}/{row['R']}" for k in QUANT)
@@ -144,8 +162,12 @@ def table(rows: dict) -> str:
 
 def write_markdown(path, rows, command, machine):
     begin, end = "<!-- BEGIN calibration -->", "<!-- END calibration -->"
+    cmds = sorted({v.get("command", "python benchmarks/calibration.py") for v in rows.values()})
+    cmd_lines = "  \n".join(f"`{c}`" for c in cmds)
     body = (
-        f"{begin}\nCommand: `{command}`  \nMachine: {machine}\n\n{table(rows)}\n\n"
+        f"{begin}\nCommands (each cell is cached in calibration_results.json with the command that "
+        f"ran it; this table was written by `{command}`):  \n{cmd_lines}  \nMachine: {machine}\n\n"
+        f"{table(rows)}\n\n"
         "Coverage: replicas whose 95% HDI contains the truth; band: the central 99% band of "
         "Binomial(R, 0.95). sd ratio: mean posterior sd over the standard deviation of the "
         "posterior means across replicas (1 when calibrated; its 99% band for R replicas is "
@@ -178,6 +200,7 @@ def main(argv=None):
 
     superstat.enable_x64()
     cache = json.load(open(args.cache)) if os.path.exists(args.cache) else {}
+    cmd = ("python benchmarks/calibration.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
     for size in args.sizes:
         for method in args.methods:
             for r in args.r:
@@ -189,17 +212,17 @@ def main(argv=None):
                 seed = args.seed + int(1000 * r) + (0 if method == "exact" else 7) + 131 * list(SIZES).index(size)
                 plan, recs = run_cell(r, size, method, args.replicas, seed,
                                       samples=args.samples, warmup=args.warmup, quiet=False)
-                row = summarise(plan, recs)
+                row = summarise(recs, truth=plan.truth, t=plan.t, expected_bias=plan.bias)
                 row["seconds"] = time.perf_counter() - t0
                 row["replicas"] = recs
+                row["command"] = cmd
                 cache[key] = row
                 with open(args.cache, "w") as fh:
                     json.dump(cache, fh, indent=1)
                 print(f"  {row['seconds']:.0f} s; inside band: {row['inside_band']}", flush=True)
-    rows = {k: v for k, v in cache.items()}
+    rows = {k: _resummarise(k, v) for k, v in cache.items()}
     machine = f"{platform.machine()}, {os.cpu_count()} cores, jax {__import__('jax').__version__}, CPU"
-    cmd = "python benchmarks/calibration.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    write_markdown(args.out, rows, cmd.strip(), machine)
+    write_markdown(args.out, rows, cmd, machine)
     print(table(rows))
 
 

@@ -8,12 +8,16 @@ n (beta = 1/S, chi-square) and sigma (truncated Lorentzian tail, q = 0.1)
 per ensemble by maximum likelihood (stage 1 of
 ``superstat.inference.ensemble_fit``), and reports the mean excess over the
 scaling-state values 3, 3, 2 with its standard error (scatter over
-ensembles). The planner's ``FINITE_N_BIAS`` law ``C (5000/N)^(2/3)`` comes
-from this table.
+ensembles), after removing the mean-field finite-time bias at ``t``
+(``superstat.planning.expected_bias``, shown in its own column). The
+planner's ``FINITE_N_BIAS`` law ``C(r) (5000/N)^(2/3)`` comes from these
+tables, one per ``r``.
 
-Run (writes the table between the markers of benchmarks/finite_n.md)::
+Run (each ``r`` writes its own table between its markers in benchmarks/finite_n.md)::
 
     python benchmarks/finite_n.py
+    python benchmarks/finite_n.py --r 0 --t 120 --sizes 5000 10000 --ensembles 128 96
+    python benchmarks/finite_n.py --r 0.9 --t 2000 --sizes 5000 --ensembles 96
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import re
+import sys
 import time
 
 import numpy as np
@@ -42,10 +48,11 @@ def main(argv=None):
     from superstat.collisions import simulate
     from superstat.inference.ensemble_fit import per_ensemble_mle
     from superstat.inference.pure_gas import ensemble_tail
-    from superstat.planning.beck_plan import finite_n_bias
+    from superstat.planning.beck_plan import expected_bias, finite_n_bias
     from superstat.scenes import PureGas
 
     superstat.enable_x64()
+    _, mf = expected_bias(args.r, args.t, method="exact")
     rows = []
     for N, E in zip(args.sizes, args.ensembles, strict=True):
         t0 = time.perf_counter()
@@ -55,31 +62,42 @@ def main(argv=None):
         beta = 1.0 / np.asarray(run.S)[:, -1, :]
         x, xmin = ensemble_tail(c, 0.1)
         cells = []
-        for kind, d, off, truth, kw in (("student_t", c, 0.0, 3.0, {}), ("chi2", beta, 0.0, 3.0, {}),
-                                         ("tail", x, 0.5, 2.0, {"xmin": xmin})):
+        for kind, d, off, truth, kw in (
+            ("student_t", c, 0.0, 3.0 + mf["n_velocities"], {}),
+            ("chi2", beta, 0.0, 3.0 + mf["n_beta"], {}),
+            ("tail", x, 0.5, 2.0 + mf["sigma_tail"], {"xmin": xmin}),
+        ):
             est = np.exp(per_ensemble_mle(kind, d, **kw).y) + off
             cells.append((est.mean() - truth, est.std(ddof=1) / np.sqrt(E)))
-        law = finite_n_bias(N)
+        law = finite_n_bias(N, args.r)
         rows.append((N, E, cells, law, time.perf_counter() - t0))
         print(N, E, cells, f"{rows[-1][-1]:.0f} s", flush=True)
     lines = [
+        f"Mean-field finite-time bias at t = {args.t:g} (removed below): n (velocities) "
+        f"{mf['n_velocities']:+.4f}, n (beta) {mf['n_beta']:+.4f}, sigma {mf['sigma_tail']:+.4f}.",
+        "",
         "| N | ensembles | n (velocities) - 3 | n (beta) - 3 | sigma - 2 | law: n, sigma | seconds |",
         "|---|---|---|---|---|---|---|",
     ]
     for N, E, cells, law, sec in rows:
         c = " | ".join(f"{m:+.4f} ± {s:.4f}" for m, s in cells)
         lines.append(f"| {N} | {E} | {c} | {law['n_velocities']:+.4f}, {law['sigma_tail']:+.4f} | {sec:.0f} |")
-    begin, end = "<!-- BEGIN finite_n -->", "<!-- END finite_n -->"
-    cmd = "python benchmarks/finite_n.py" + ("" if argv is None else " " + " ".join(argv))
+    tag = f"r={args.r:g}"
+    begin, end = f"<!-- BEGIN finite_n {tag} -->", f"<!-- END finite_n {tag} -->"
+    cmd = "python benchmarks/finite_n.py" + "".join(" " + a for a in (sys.argv[1:] if argv is None else argv))
     machine = f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, CPU"
-    body = (f"{begin}\nCommand: `{cmd}`; exact scheme, r = {args.r}, t = {args.t}.  \n"
+    body = (f"{begin}\nCommand: `{cmd}`; exact scheme, r = {args.r:g}, t = {args.t:g}.  \n"
             f"Machine: {machine}\n\n" + "\n".join(lines) + f"\n{end}")
     head = ("# Finite-N bias of the Beck-test estimates\n\n"
-            "Mean excess of the per-ensemble maximum-likelihood estimates over the scaling-state "
-            "values, ± its standard error over ensembles, against the planner's law "
-            "`C (5000/N)^(2/3)` (`superstat.planning.beck_plan.FINITE_N_BIAS`).\n\n")
+            "Mean excess of the per-ensemble maximum-likelihood estimates over the mean-field "
+            "values at the run's time, ± its standard error over ensembles, against the planner's "
+            "law `C(r) (5000/N)^(2/3)` (`superstat.planning.beck_plan.FINITE_N_BIAS`). "
+            "One table per restitution r.\n\n")
+    text = open(args.out).read() if os.path.exists(args.out) else head
+    pat = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.S)
+    text = pat.sub(lambda _m: body, text) if pat.search(text) else text.rstrip("\n") + "\n\n" + body + "\n"
     with open(args.out, "w") as fh:
-        fh.write(head + body + "\n")
+        fh.write(text)
     print("\n".join(lines))
 
 

@@ -17,10 +17,13 @@ the rule is conservative.
 
 Truth. Exact scheme: the scaling state of Eq. (2), ``n = 3``, ``sigma = 2``
 for every ``r < 1``. Batch scheme with fraction ``f``: the scheme has its own
-stationary law (:func:`superstat.theory.batch_stationary_cf`); the truth is
-the pseudo-true value of each quantity under that law (for ``f = 0.02``
-within 0.03 of the exact values), and its tail exponent
-(:func:`superstat.theory.batch_velocity_tail_exponent`) is reported beside it.
+stationary law, the limit of its mean-field path; the truth is the
+pseudo-true value of each quantity under that law (for ``f = 0.02`` within
+0.04 of the exact values, :mod:`superstat.planning.stationary`), and its tail
+exponent (:func:`superstat.theory.batch_velocity_tail_exponent`) is reported
+beside it. Exact scheme: the finite-time bias is measured from the ``t -> inf``
+limit of the planner's own Richardson combination, so its ``O(h^2)`` floor
+cancels.
 
 Cost: ``E N t / 2`` pair collisions at a nominal rate per scheme measured on
 the development machine (2 CPU cores), ``NOMINAL_RATE``; the budget is for
@@ -39,6 +42,7 @@ import numpy as np
 
 from superstat._validation import check_choice, check_int, check_positive, check_range
 from superstat.planning import estimands as es
+from superstat.planning import stationary as st
 
 __all__ = ["BeckPlan", "plan_beck_run", "expected_bias", "truth", "NOMINAL_RATE", "QUANTITIES"]
 
@@ -51,8 +55,8 @@ MIN_PARTICLES = 2000
 estimates carry a finite-N bias (measured +0.1 in n at N = 1250, none
 detectable at N >= 5000; benchmarks/calibration.md)."""
 
-FINITE_N_BIAS = {"n_velocities": 0.037, "n_beta": 0.0, "sigma_tail": 0.050}
-"""Finite-N bias of each per-ensemble estimate at N = 5000, scaling as ``(5000/N)^(2/3)``.
+FINITE_N_BIAS = {0.5: {"n_velocities": 0.037, "n_beta": 0.0, "sigma_tail": 0.050}}
+"""Finite-N bias of each per-ensemble estimate at N = 5000, by restitution r, scaling as ``(5000/N)^(2/3)``.
 
 Measured (``python benchmarks/finite_n.py``, table in benchmarks/finite_n.md;
 exact scheme, r = 0.5, t = 200, N from 2500 to 20000, 64-128 ensembles
@@ -122,20 +126,24 @@ def _truth_cached(r, method, fraction, q):
 
 
 def truth(r, *, method="exact", fraction=0.02, q=0.1) -> dict:
-    """The values a calibrated interval should cover (see module docstring)."""
+    """The values a calibrated interval should cover (see module docstring).
+
+    Batch scheme: the pseudo-true values of its stationary law, the limit of
+    the mean-field path (:func:`superstat.planning.stationary.stationary_values`).
+    """
     if method == "exact":
         return {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0, "difference": 0.0}
-    from superstat.theory import batch_stationary_cf
-
     import jax
 
     with jax.enable_x64(True):
-        k = es._K
-        G, _ = batch_stationary_cf(k, float(fraction), float(r))
-        G = np.asarray(G, dtype=float)
-    n_v, _ = es.pseudo_true_student_t(k, G)
-    sigma, _, _ = es.pseudo_true_tail(k, G, q=q)
-    return _values(es.Estimands(n_v, es.pseudo_true_chi2(k, G), sigma, q, 0.0, 0.0))
+        v = st.stationary_values(float(r), float(fraction), float(q))
+    return _with_difference(v)
+
+
+def _with_difference(v: dict) -> dict:
+    out = {k: float(v[k]) for k in ("n_velocities", "n_beta", "sigma_tail")}
+    out["difference"] = out["n_velocities"] - (2.0 * out["sigma_tail"] - 1.0)
+    return out
 
 
 def _sd(n_total: float, q: float) -> dict:
@@ -156,17 +164,43 @@ def _pseudo_true_cached(r, t, method, fraction, q):
 
 
 def expected_bias(r, t, *, method="exact", fraction=0.02, q=0.1, truth_values=None) -> tuple[dict, dict]:
-    """``(expected, bias)``: pseudo-true values at ``t`` and their distance from the truth."""
+    """``(expected, bias)``: pseudo-true values at ``t`` and their distance from the truth.
+
+    Exact scheme: the bias is measured from the ``t -> inf`` limit of the same
+    Richardson combination, so its ``O(h^2)`` floor cancels
+    (:func:`superstat.planning.stationary.exact_floor`); ``expected`` is the
+    truth plus that bias.
+    """
     e = _pseudo_true_cached(float(r), float(t), method, float(fraction), float(q))
-    exp = _values(e)
+    raw = _values(e)
     tv = truth_values or truth(r, method=method, fraction=fraction, q=q)
-    return exp, {k: exp[k] - tv[k] for k in QUANTITIES}
+    if method == "exact":
+        floor = dict(_floor_cached(float(r), float(q)))
+        floor["difference"] = floor["n_velocities"] - 2.0 * floor["sigma_tail"]
+    else:
+        floor = dict.fromkeys(QUANTITIES, 0.0)
+    bias = {k: raw[k] - tv[k] - floor[k] for k in QUANTITIES}
+    return {k: tv[k] + bias[k] for k in QUANTITIES}, bias
 
 
-def finite_n_bias(n_particles: int) -> dict:
-    """Expected finite-N bias of each quantity for ensembles of ``n_particles`` (see ``FINITE_N_BIAS``)."""
+@functools.lru_cache(maxsize=64)
+def _floor_cached(r, q):
+    import jax
+
+    with jax.enable_x64(True):
+        return st.exact_floor(r, q)
+
+
+def finite_n_bias(n_particles: int, r: float = 0.5) -> dict:
+    """Expected finite-N bias of each quantity for ensembles of ``n_particles`` at restitution ``r``.
+
+    ``C(r) (5000/N)^(2/3)`` with ``C`` interpolated linearly in ``r`` between
+    the restitutions of ``FINITE_N_BIAS`` (constant beyond them).
+    """
     f = (5000.0 / float(n_particles)) ** FINITE_N_EXPONENT
-    b = {k: v * f for k, v in FINITE_N_BIAS.items()}
+    rs = sorted(FINITE_N_BIAS)
+    b = {k: float(np.interp(float(r), rs, [FINITE_N_BIAS[x][k] for x in rs])) * f
+         for k in ("n_velocities", "n_beta", "sigma_tail")}
     b["difference"] = b["n_velocities"] - 2.0 * b["sigma_tail"]
     return b
 
@@ -294,7 +328,7 @@ def plan_beck_run(
         f"posterior sd (rule: <= {rho})"
         for k in _meets(bias_t, sd, rho)
     ]
-    bn = finite_n_bias(N)
+    bn = finite_n_bias(N, r)
     bias = {k: bias_t[k] + bn[k] for k in QUANTITIES}
     finite_n_notes = [
         f"{k}: expected finite-N bias {bn[k]:+.4f} (N = {N} per ensemble) is "

@@ -10,8 +10,8 @@ Gaussian. Two limits of that path matter:
   of a batch run covers.
 * **Exact scheme**: the planner takes Richardson's ``f -> 0`` combination
   ``2 G_h - G_{2h}`` (``h = 0.01``). Its ``t -> inf`` limit is Eq. (2) up to
-  an ``O(h^2)`` remainder, the *floor*: at ``r = 0.9`` it is ``-0.0026`` in
-  ``n`` (velocities) and ``+0.0014`` in ``sigma``. The finite-time bias is
+  an ``O(h^2)`` remainder, the *floor* (:func:`exact_floor`, of order 1e-3
+  in ``n`` and ``sigma``, largest near ``r = 1``). The finite-time bias is
   measured from that limit, ``v_R(t) - v_R(inf)``, so the floor (a property
   of the numerics, not of the gas) cancels; otherwise a run with a small
   posterior width would be told no time is long enough.
@@ -40,17 +40,25 @@ from superstat.planning import estimands as es
 
 __all__ = ["path_values", "path_limit", "stationary_values", "TABLE_F", "TABLE_Q", "TABLE_R_MAX"]
 
-TABLE_F = (0.02, 0.01)
+TABLE_F = (0.02, 0.01, "exact")
 TABLE_Q = 0.1
 TABLE_R_MAX = 0.95
 _KEYS = ("n_velocities", "n_beta", "sigma_tail")
 
 
-def path_values(r: float, f: float, t: float, q: float) -> dict:
-    """Pseudo-true values on the batch map's path at time ``t`` (Gaussian start)."""
+def path_values(r: float, f, t: float, q: float) -> dict:
+    """Pseudo-true values on the mean-field path at time ``t`` (Gaussian start).
+
+    ``f`` a fraction: the batch map's path; ``f = "exact"``: the values of
+    Richardson's combined cf (:func:`superstat.planning.estimands.mean_field_cf`,
+    the functionals are nonlinear, so this is not the combination of values).
+    """
     from superstat.planning.predict import _batch_cf_grid
 
-    G = _batch_cf_grid(float(r), float(f), max(1, int(round(t / f))))
+    if f == "exact":
+        _, G = es.mean_field_cf(float(r), float(t), "exact")
+    else:
+        G = _batch_cf_grid(float(r), float(f), max(1, int(round(t / f))))
     return _values_of(G, q)
 
 
@@ -96,19 +104,27 @@ def _from_table(r: float, f: float):
 
 
 def stationary_values(r, f, q=0.1) -> dict:
-    """Limit of the batch map's pseudo-true values (table where available, else :func:`path_limit`)."""
-    r, f, q = float(r), float(f), float(q)
+    """Limit of the pseudo-true values on the path (table where available, else :func:`path_limit`).
+
+    ``f``: the batch fraction, or ``"exact"`` for the planner's Richardson cf.
+    """
+    r, q = float(r), float(q)
+    f = f if f == "exact" else float(f)
     if q == TABLE_Q and f in TABLE_F and r <= TABLE_R_MAX:
         return _from_table(r, f)
     return dict(path_limit(r, f, q)[0])
 
 
 def exact_floor(r, q=0.1) -> dict:
-    """Richardson limit ``2 v_h - v_{2h}`` at ``t -> inf`` minus Eq. (2)'s ``(3, 3, 2)``."""
-    a = stationary_values(r, 0.02, q)
-    b = stationary_values(r, 0.01, q)
+    """Values of the Richardson cf at ``t -> inf`` minus Eq. (2)'s ``(3, 3, 2)``.
+
+    Beyond ``TABLE_R_MAX`` the table's last entry is used (the floor varies
+    slowly with ``r``, within 2e-3 over the table; computing it there would
+    take minutes, the path settling only by ``t ~ 3e4 / (1 - r^2)`` collisions).
+    """
+    a = stationary_values(min(float(r), TABLE_R_MAX), "exact", q)
     exact = {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0}
-    return {k: 2.0 * b[k] - a[k] - exact[k] for k in _KEYS}
+    return {k: a[k] - exact[k] for k in _KEYS}
 
 
 def _write_table(path: str, rs) -> None:
@@ -127,7 +143,8 @@ def _write_table(path: str, rs) -> None:
         "",
         "Written by ``python -m superstat.planning.stationary``; do not edit. Rows: r;",
         "columns: n (velocities), n (beta), sigma (tail, q = 0.1), from a Gaussian start",
-        "iterated until each value moved by less than 1e-5 over a doubling of t.",
+        "iterated until each value moved by less than 1e-5 over a doubling of t; keys: the",
+        "batch fraction, or 'exact' (Richardson's cf from f = 0.02 and 0.01).",
         '"""',
         "",
         f"R = {[round(float(r), 6) for r in rs]!r}",
