@@ -5,28 +5,44 @@ them per unit t) for the pure gas at r = 0.5, velocities and S tracked:
 
 * superstat, method="batch" at several f, and method="exact" (the driver
   ``superstat.collisions.driver.advance`` that ``simulate`` runs, on states from
-  ``superstat.collisions.init``);
+  ``superstat.collisions.init``); the exact scheme also with 0.6 sqrt(N)
+  candidates per step instead of the default 1.2 sqrt(N) (another random
+  stream, the same law), and with ``backend="numba"``
+  (``superstat.collisions.numba_exact.advance_host``, what ``simulate`` runs
+  for that backend) for one member and for two members (one per core);
 * a dedicated one-species JAX kernel (the same batch step with no driver, no
   species code, no renormalisation) -- the pure-gas scene must run as fast;
-* (a) plain NumPy batch scheme, (b) numba sequential exact loop (one core).
+* peers: (a) plain NumPy batch scheme, (b) numba sequential exact loop (one
+  core, benchmarks/peers/numba_exact.py).
 
 Every entry is timed on the same work, ``--work`` collisions (default and
 minimum 2e7; rounded to whole steps of K pairs), from an initial state drawn
 before the clock starts (the draw is excluded for every entry, as is
-compilation: each configuration runs once first). Each entry is repeated
-``--repeats`` times (at least 3); the table gives the median ns per collision
-and the range [min, max] of the repeats. The table and the memory table are
-written between ``<!-- BEGIN bench_collisions -->`` and
+compilation: each configuration runs once first). The repeats are
+interleaved (repeat 1 of every entry, then repeat 2, ...) so that a change in
+the machine's load falls on all entries alike; the table gives the median ns
+per collision and the range [min, max] of ``--repeats`` (at least 3). The
+tables are written between ``<!-- BEGIN bench_collisions -->`` and
 ``<!-- END bench_collisions -->`` in benchmarks/collisions.md (``--out``), with
 the command and machine load inside the block.
 
+``--gpu``: float32 and float64, N = 2^20 .. 2^26, batch (f = 0.02) and exact
+(JAX backend), on JAX's default accelerator, written to the block
+``bench_collisions_gpu`` of benchmarks/collisions_gpu.md. Without an
+accelerator it says so and times nothing; with ``--quick`` it then runs the
+same code on the CPU at N = 2^10, 2^12 (a smoke test of the script, not
+figures to report).
+
     python benchmarks/bench_collisions.py            # N = 2^16, 2^20, 2^22
     python benchmarks/bench_collisions.py --quick    # N = 2^12, 2^16 (work 2e6: a smoke run)
+    python benchmarks/bench_collisions.py --gpu      # on an accelerator
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import os
 import platform
 import statistics
@@ -34,7 +50,49 @@ import sys
 import time
 
 BEGIN, END = "<!-- BEGIN bench_collisions -->", "<!-- END bench_collisions -->"
+GPU_BEGIN, GPU_END = "<!-- BEGIN bench_collisions_gpu -->", "<!-- END bench_collisions_gpu -->"
 MIN_WORK = 2e7
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def write_block(path, begin, end, text):
+    """Replace the text between the markers in ``path`` (append the block if absent)."""
+    block = begin + "\n" + "\n".join(text) + "\n" + end
+    old = open(path).read() if os.path.exists(path) else ""
+    if begin in old and end in old:
+        new = old[: old.index(begin)] + block + old[old.index(end) + len(end) :]
+    else:
+        new = old + "\n" + block + "\n"
+    with open(path, "w") as fh:
+        fh.write(new)
+
+
+def cell(v):
+    if not v or any(x != x for x in v):
+        return "n/a"
+    return f"{statistics.median(v):.1f} [{min(v):.1f}, {max(v):.1f}]"
+
+
+def table(rows):
+    cols = list(rows[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for row in rows:
+        lines.append("| " + " | ".join([row["N"]] + [cell(row[c]) for c in cols[1:]]) + " |")
+    return lines
+
+
+def interleaved(entries, repeats):
+    """``{name: [ns per collision] * repeats}``; ``entries``: name -> once() ->
+    (collisions, seconds). Repeat r of every entry runs before repeat r + 1."""
+    out = {name: [] for name in entries}
+    for _ in range(repeats):
+        for name, once in entries.items():
+            if once is None:
+                out[name].append(float("nan"))
+                continue
+            nc, dt = once()
+            out[name].append(dt / nc * 1e9)
+    return out
 
 
 def main(argv=None):
@@ -42,16 +100,16 @@ def main(argv=None):
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--quick", action="store_true", help="small sizes only")
+    ap.add_argument("--gpu", action="store_true", help="accelerator table (float32/64, 2^20..2^26)")
     ap.add_argument("--sizes", type=int, nargs="*", help="log2 N values")
     ap.add_argument("--devices", type=int, default=1, help="host devices (ensemble sharding)")
     ap.add_argument("--ensembles", type=int, default=1)
-    ap.add_argument("--work", type=float, default=MIN_WORK, help="collisions per timed run (>= 2e7)")
+    ap.add_argument("--work", type=float, default=MIN_WORK,
+                    help="collisions per timed run (>= 2e7)")
     ap.add_argument("--repeats", type=int, default=3, help="timed repeats per entry (>= 3)")
-    ap.add_argument(
-        "--out",
-        default=os.path.join(os.path.dirname(__file__), "collisions.md"),
-        help="markdown file; the tables replace the text between the BEGIN/END markers",
-    )
+    ap.add_argument("--out", default=None,
+                    help="markdown file (default benchmarks/collisions.md, or collisions_gpu.md "
+                    "with --gpu); the tables replace the text between the BEGIN/END markers")
     args = ap.parse_args(argv)
     if args.quick and args.work == MIN_WORK:
         args.work = 2e6
@@ -61,54 +119,88 @@ def main(argv=None):
         ap.error("--repeats must be >= 3")
     if args.devices > 1:
         os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={args.devices}"
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    sys.path.insert(0, os.path.dirname(HERE))
 
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    if args.gpu:
+        return main_gpu(args, argv)
+    return main_cpu(args, argv)
+
+
+def ns_driver(scene, n, method, f, e, work, dtype="float64", n_candidates=None):
+    """once() -> (collisions, seconds) of ``advance`` on pre-drawn states (compiled first)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
 
-    jax.config.update("jax_enable_x64", True)
-    from benchmarks.peers import numba_exact, numpy_batch
     from superstat.collisions import init, make_config
     from superstat.collisions.driver import advance
+
+    cfg = make_config(scene, n_particles=n, method=method, fraction=f, observe=("S",),
+                      dtype=dtype)
+    if n_candidates is not None:
+        cfg = dataclasses.replace(cfg, n_candidates=n_candidates)
+    scene_j = jax.tree_util.tree_map(lambda v: jnp.asarray(v, cfg.dtype), scene)
+    keys = jax.random.split(jax.random.key(1), e)
+    states = jax.block_until_ready(jax.vmap(lambda k: init(k, scene_j, cfg))(keys))
+    per_coll = cfg.n_pairs if method == "batch" else 1  # collisions per unit of the counter
+    units = max(1, round(work / e / per_coll))
+    big = cfg.units_per_block
+
+    def go(u):
+        out = advance(states, keys, scene_j, np.int32(u // big), np.int32(u % big), cfg=cfg)
+        jax.block_until_ready(out)
+
+    go(min(units, big + 1))  # compile
+
+    def once():
+        t0 = time.perf_counter()
+        go(units)
+        return e * units * per_coll, time.perf_counter() - t0
+
+    return once
+
+
+def main_cpu(args, argv):
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from benchmarks.peers import numba_exact, numpy_batch
+    from superstat.collisions import init, make_config
+    from superstat.collisions import numba_exact as host_exact
     from superstat.collisions.feistel import feistel_indices
     from superstat.scenes import PureGas
 
+    out = args.out or os.path.join(HERE, "collisions.md")
     sizes = args.sizes or ([12, 16] if args.quick else [16, 20, 22])
     scene = PureGas(r=0.5)
     e = args.ensembles
     load_before = os.getloadavg()
     rows = []
 
-    def repeat(run_once):
-        """ns per collision of ``args.repeats`` timed calls of ``run_once() -> collisions``."""
-        out = []
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            nc = run_once()
-            out.append((time.perf_counter() - t0) / nc * 1e9)
-        return out
-
-    def ns_driver(n, method, f):
-        cfg = make_config(scene, n_particles=n, method=method, fraction=f, observe=("S",))
-        scene_j = jax.tree_util.tree_map(lambda v: jnp.asarray(v, cfg.dtype), scene)
-        keys = jax.random.split(jax.random.key(1), e)
-        states = jax.block_until_ready(jax.vmap(lambda k: init(k, scene_j, cfg))(keys))
-        per_coll = cfg.n_pairs if method == "batch" else 1  # collisions per unit of the counter
-        units = max(1, round(args.work / e / per_coll))
-        big = cfg.units_per_block
-
-        def go(u):
-            out = advance(states, keys, scene_j, np.int32(u // big), np.int32(u % big), cfg=cfg)
-            jax.block_until_ready(out)
-
-        go(min(units, big + 1))  # compile
+    def ns_host(n, members):
+        """superstat's numba backend: advance_host on states from init."""
+        if not host_exact.available():
+            return None
+        cfg = make_config(scene, n_particles=n, method="exact", observe=("S",))
+        keys = jax.random.split(jax.random.key(1), members)
+        st0 = jax.vmap(lambda k: init(k, scene, cfg))(keys)
+        st0 = jax.tree_util.tree_map(lambda a: np.array(a, order="C"), st0)
+        seeds = host_exact.member_seeds(jax.random.key_data(keys))
+        tabs = host_exact.coefficient_tables(scene, cfg, members)
+        units = max(1, round(args.work / members))
+        host_exact.advance_host(jax.tree_util.tree_map(np.copy, st0), seeds, tabs, 100, cfg)
 
         def once():
-            go(units)
-            return e * units * per_coll
+            st = jax.tree_util.tree_map(np.copy, st0)
+            t0 = time.perf_counter()
+            host_exact.advance_host(st, seeds, tabs, units, cfg)
+            return members * units, time.perf_counter() - t0
 
-        return repeat(once)
+        return once
 
     def ns_dedicated(n, f):
         cfg = make_config(scene, n_particles=n, fraction=f, observe=("S",))
@@ -137,10 +229,11 @@ def main(argv=None):
         loop(x, jax.random.key(1), 2).block_until_ready()  # compile
 
         def once():
+            t0 = time.perf_counter()
             loop(x, jax.random.key(2), steps).block_until_ready()
-            return steps * k
+            return steps * k, time.perf_counter() - t0
 
-        return repeat(once)
+        return once
 
     def ns_numpy(n, f):
         k = int(f * n / 2)
@@ -149,14 +242,16 @@ def main(argv=None):
         c0, s0 = rng.standard_normal(n), np.ones(n)
 
         def once():
-            c, s = c0.copy(), s0.copy()  # O(N) copy, negligible against 2e7 collisions
+            c, s = c0.copy(), s0.copy()  # O(N) copy, outside the clock
             t0 = time.perf_counter()
             *_, nc = numpy_batch.loop_numpy_batch(c, s, 0.5, k, steps, rng)
             return nc, time.perf_counter() - t0
 
-        return repeat_inner(once)
+        return once
 
     def ns_numba(n):
+        if numba_exact.numba is None:
+            return None
         numba_exact.warm_up()
         n_coll = round(args.work)
         rng = np.random.default_rng(0)
@@ -168,27 +263,24 @@ def main(argv=None):
             numba_exact.loop_numba_exact(c, s, 0.5, n_coll)
             return n_coll, time.perf_counter() - t0
 
-        return repeat_inner(once)
-
-    def repeat_inner(once):
-        out = []
-        for _ in range(args.repeats):
-            nc, dt = once()
-            out.append(dt / nc * 1e9)
-        return out
+        return once
 
     for lg in sizes:
         n = 2**lg
-        row = {"N": f"2^{lg}"}
+        entries = {}
         for f in (0.02, 0.1, 0.5):
-            row[f"batch f={f}"] = ns_driver(n, "batch", f)
-        row["dedicated kernel f=0.02"] = ns_dedicated(n, 0.02)
-        row["exact"] = ns_driver(n, "exact", None)
-        row["numpy batch f=0.02"] = ns_numpy(n, 0.02)
-        try:
-            row["numba exact (1 core)"] = ns_numba(n)
-        except RuntimeError:
-            row["numba exact (1 core)"] = [float("nan")] * args.repeats
+            entries[f"batch f={f}"] = ns_driver(scene, n, "batch", f, e, args.work)
+        entries["dedicated kernel f=0.02"] = ns_dedicated(n, 0.02)
+        entries["exact"] = ns_driver(scene, n, "exact", None, e, args.work)
+        kc = max(4, math.ceil(0.6 * math.sqrt(n)))
+        entries["exact, 0.6 sqrt(N) candidates"] = ns_driver(
+            scene, n, "exact", None, e, args.work, n_candidates=kc
+        )
+        entries["exact backend=numba"] = ns_host(n, e)
+        entries["exact backend=numba, 2 members"] = ns_host(n, 2 * e)
+        entries["numpy batch f=0.02"] = ns_numpy(n, 0.02)
+        entries["numba exact loop (peer, 1 core)"] = ns_numba(n)
+        row = {"N": f"2^{lg}", **interleaved(entries, args.repeats)}
         rows.append(row)
         print({k: v if k == "N" else [round(x, 1) for x in v] for k, v in row.items()}, flush=True)
     load_after = os.getloadavg()
@@ -202,15 +294,16 @@ def main(argv=None):
             b = sum(a.nbytes for a in jax.tree_util.tree_leaves(st)) / 2**16
             mem.append((dtype, method, b, int(2**30 / b)))
 
-    def cell(v):
-        if any(x != x for x in v):
-            return "n/a"
-        return f"{statistics.median(v):.1f} [{min(v):.1f}, {max(v):.1f}]"
-
-    cols = list(rows[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    peer = "numba exact loop (peer, 1 core)"
+    ratio_cols = ["batch f=0.02", "exact", "exact backend=numba", "exact backend=numba, 2 members"]
+    ratio_lines = ["| N | " + " | ".join(ratio_cols) + " |", "|" + "---|" * (len(ratio_cols) + 1)]
     for row in rows:
-        lines.append("| " + " | ".join([row["N"]] + [cell(row[c]) for c in cols[1:]]) + " |")
+        ref = statistics.median(row[peer])
+        vals = [ref / statistics.median(row[c]) for c in ratio_cols]
+        ratio_lines.append(
+            "| " + row["N"] + " | " + " | ".join("n/a" if v != v else f"{v:.2f}x" for v in vals)
+            + " |"
+        )
     cmd = "python benchmarks/bench_collisions.py " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
@@ -221,27 +314,89 @@ def main(argv=None):
         f"{load_after[0]:.1f} after: the cores were shared with other jobs unless both are "
         "below 1, which slows every column alike.",
         "",
-        f"ns per pair collision, median [min, max] of {args.repeats} repeats, each on "
-        f"{args.work:.2g} collisions (pure gas, r = 0.5, c and S; initial draw and "
-        "compilation excluded):",
+        f"ns per pair collision, median [min, max] of {args.repeats} interleaved repeats, each "
+        f"on {args.work:.2g} collisions (pure gas, r = 0.5, c and S; initial draw and "
+        "compilation excluded; \"2 members\": the same total work split over two members, "
+        "one per core):",
         "",
-        *lines,
+        *table(rows),
+        "",
+        "Speed relative to the numba loop (its median time over each entry's; > 1 is faster):",
+        "",
+        *ratio_lines,
         "",
         "| dtype | method | state bytes / particle | particles per GiB |",
         "|---|---|---|---|",
         *[f"| {d} | {m} | {b:.1f} | {p:,} |" for d, m, b, p in mem],
         "",
     ]
-    block = BEGIN + "\n" + "\n".join(text) + "\n" + END
-    old = open(args.out).read() if os.path.exists(args.out) else ""
-    if BEGIN in old and END in old:
-        new = old[: old.index(BEGIN)] + block + old[old.index(END) + len(END) :]
-    else:
-        new = old + "\n" + block + "\n"
-    with open(args.out, "w") as fh:
-        fh.write(new)
+    write_block(out, BEGIN, END, text)
     print("\n".join(text))
 
 
+def main_gpu(args, argv):
+    import jax
+
+    from superstat.scenes import PureGas
+
+    out = args.out or os.path.join(HERE, "collisions_gpu.md")
+    backend = jax.default_backend()
+    present = backend != "cpu"
+    if not present:
+        print(f"No accelerator present: JAX's default backend is {backend!r} "
+              f"({jax.devices()[0].device_kind}); nothing timed.", flush=True)
+        if not args.quick:
+            return 0
+        print("--quick: running the same code on the CPU at N = 2^10, 2^12 (a smoke test, "
+              "not accelerator figures).", flush=True)
+    sizes = args.sizes or ([10, 12] if not present else [20, 22, 24, 26])
+    scene = PureGas(r=0.5)
+    load_before = os.getloadavg()
+    rows = []
+    for lg in sizes:
+        n = 2**lg
+        work = max(args.work, 4.0 * n)  # at least 8 units of t: the loop, not the fixed costs
+        entries = {}
+        for dtype in ("float32", "float64"):
+            entries[f"batch f=0.02 {dtype}"] = ns_driver(scene, n, "batch", 0.02, 1, work, dtype)
+            entries[f"exact {dtype}"] = ns_driver(scene, n, "exact", None, 1, work, dtype)
+        row = {"N": f"2^{lg}", **interleaved(entries, args.repeats)}
+        rows.append(row)
+        print({k: v if k == "N" else [round(x, 2) for x in v] for k, v in row.items()}, flush=True)
+    load_after = os.getloadavg()
+    dev = jax.devices()[0]
+    cmd = "python benchmarks/bench_collisions.py " + " ".join(
+        argv if argv is not None else sys.argv[1:]
+    )
+    rate = [
+        f"| {row['N']} | " + " | ".join(
+            f"{1e9 / statistics.median(row[c]):.3g}" for c in list(row)[1:]
+        ) + " |"
+        for row in rows
+    ]
+    text = [
+        f"Command: `{cmd.strip()}`. Device: {dev.platform} {dev.device_kind} "
+        f"({'accelerator' if present else 'NO ACCELERATOR: CPU smoke run, not GPU figures'}), "
+        f"jax {jax.__version__}. Host load average (1 min) {load_before[0]:.1f} before, "
+        f"{load_after[0]:.1f} after.",
+        "",
+        f"ns per pair collision, median [min, max] of {args.repeats} interleaved repeats, each on "
+        f"max({args.work:.2g}, 4 N) collisions (pure gas, r = 0.5, c and S, one member; "
+        "compilation excluded):",
+        "",
+        *table(rows),
+        "",
+        "Pair collisions per second (from the medians):",
+        "",
+        "| N | " + " | ".join(list(rows[0])[1:]) + " |",
+        "|" + "---|" * len(rows[0]),
+        *rate,
+        "",
+    ]
+    write_block(out, GPU_BEGIN, GPU_END, text)
+    print("\n".join(text))
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

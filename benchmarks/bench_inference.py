@@ -18,6 +18,18 @@ Run (rewrites the block between ``<!-- BEGIN bench_inference -->`` and
 
     python benchmarks/bench_inference.py            # 10^4, 10^5, 10^6
     python benchmarks/bench_inference.py --quick    # 10^3, 10^4
+
+``--posterior-1e6`` (block ``bench_inference_1e6``): the posterior of n from
+10^6 velocities by ``fit(method="binned")``, each fit in a fresh Python
+process (so nothing compiled earlier in this process helps), timed from the
+call to the returned posterior (compilation included), against scipy's
+``stats.t.fit`` of the same data in this process; interleaved repeats. Rows:
+the default settings (500 warm-up, 1000 draws) with an empty persistent
+compilation cache (``superstat.enable_compilation_cache`` on a fresh folder)
+and with the cache filled by the previous row, and fewer draws (250 warm-up,
+500 draws) with the filled cache. ``--quick`` uses 10^5 velocities.
+
+    python benchmarks/bench_inference.py --posterior-1e6
 """
 
 from __future__ import annotations
@@ -58,12 +70,13 @@ def _time_method(method, v, seed):
 START, END = "<!-- BEGIN bench_inference -->", "<!-- END bench_inference -->"
 
 
-def _write_section(path, body):
+def _write_section(path, body, name="bench_inference"):
     """Replace the generated section of ``path`` (kept between markers), keep the rest."""
     text = open(path).read() if os.path.exists(path) else "# Inference benchmarks\n\n"
-    block = f"{START}\n{body}\n{END}"
-    if START in text and END in text:
-        a, b = text.index(START), text.index(END) + len(END)
+    start, end = f"<!-- BEGIN {name} -->", f"<!-- END {name} -->"
+    block = f"{start}\n{body}\n{end}"
+    if start in text and end in text:
+        a, b = text.index(start), text.index(end) + len(end)
         text = text[:a] + block + text[b:]
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
@@ -71,9 +84,97 @@ def _write_section(path, body):
         fh.write(text)
 
 
+_CHILD = """
+import json, sys, time
+import numpy as np
+import superstat
+superstat.enable_x64()
+if sys.argv[1]:
+    superstat.enable_compilation_cache(sys.argv[1])
+from models import beck_marginal
+from superstat.inference import fit
+v = np.load(sys.argv[2])
+t0 = time.perf_counter()
+r = fit(beck_marginal, v, method="binned", num_warmup=int(sys.argv[3]),
+        num_samples=int(sys.argv[4]), seed=1, on_fail="ignore")
+wall = time.perf_counter() - t0
+s = r.summary["n"]
+print(json.dumps(dict(wall=wall, mean=s.mean, sd=s.sd, ess=s.ess, r_hat=s.r_hat, ok=r.ok)))
+"""
+
+
+def posterior_1e6(args, argv):
+    """The ``--posterior-1e6`` table (see the module docstring)."""
+    import json
+    import statistics
+    import subprocess
+    import tempfile
+
+    from scipy import stats
+
+    n_data = 100_000 if args.quick else 1_000_000
+    rng = np.random.default_rng(n_data)
+    v = rng.standard_t(3.0, n_data) / np.sqrt(3.0)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    tmp = tempfile.mkdtemp(prefix="bench_inference_")
+    data = os.path.join(tmp, "v.npy")
+    np.save(data, v)
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+    def child(cache, warmup, draws):
+        out = subprocess.run([sys.executable, "-c", _CHILD, cache, data, str(warmup), str(draws)],
+                             capture_output=True, text=True, env=env, cwd=root, check=True)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    rows = {"scipy stats.t.fit (this process)": [],
+            "binned 500+1000, empty cache": [],
+            "binned 500+1000, filled cache": [],
+            "binned 250+500, filled cache": []}
+    load_before = os.getloadavg()
+    for rep in range(args.repeats):
+        t0 = time.perf_counter()
+        df, _, _ = stats.t.fit(v, floc=0.0)
+        rows["scipy stats.t.fit (this process)"].append(
+            dict(wall=time.perf_counter() - t0, mean=df, sd=float("nan"), ess=float("nan"),
+                 r_hat=float("nan"), ok=True))
+        cache = os.path.join(tmp, f"cache{rep}")
+        rows["binned 500+1000, empty cache"].append(child(cache, 500, 1000))
+        rows["binned 500+1000, filled cache"].append(child(cache, 500, 1000))
+        rows["binned 250+500, filled cache"].append(child(cache, 250, 500))
+        print({k: round(v[-1]["wall"], 2) for k, v in rows.items()}, flush=True)
+    load_after = os.getloadavg()
+    given = argv if argv is not None else sys.argv[1:]
+    cmd = " ".join(["python benchmarks/bench_inference.py", *given])
+    lines = [
+        f"Command: `{cmd}`. Machine: {platform.machine()}, {os.cpu_count()} cores; load average "
+        f"(1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after (cores shared with other "
+        f"jobs unless both are below 1). Data: {n_data:.0e} Student-t velocities, n = 3, unit "
+        f"variance (seed = N). Wall s: median [min, max] of {args.repeats} interleaved repeats, "
+        "from the call to the posterior, compilation included, each fit in a fresh process "
+        "(its Python and JAX start-up not counted, nor scipy's import); "
+        "posterior mean, sd, ESS and r_hat of n from the last repeat (scipy: its estimate).",
+        "",
+        "| route | wall s | vs scipy | mean n | sd n | ESS(n) | r_hat | diagnostics ok |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    ref = statistics.median(r["wall"] for r in rows["scipy stats.t.fit (this process)"])
+    for name, rs in rows.items():
+        w = [r["wall"] for r in rs]
+        last = rs[-1]
+        lines.append(
+            f"| {name} | {statistics.median(w):.2f} [{min(w):.2f}, {max(w):.2f}] | "
+            f"{statistics.median(w) / ref:.2f}x | {last['mean']:.4f} | {last['sd']:.4f} | "
+            f"{last['ess']:.0f} | {last['r_hat']:.3f} | {last['ok']} |"
+        )
+    _write_section(args.out, "\n".join(lines), "bench_inference_1e6")
+    print("\n".join(lines))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--posterior-1e6", action="store_true", help="the 10^6-point table only")
+    p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--sizes", type=int, nargs="+", default=None)
     p.add_argument("--methods", nargs="+", default=["nuts", "binned", "svi", "subsample"])
     p.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "inference.md"))
@@ -81,6 +182,8 @@ def main(argv=None):
     import superstat
 
     superstat.enable_x64()
+    if args.posterior_1e6:
+        return posterior_1e6(args, argv)
     from scipy import stats
 
     from superstat.inference import pareto_conjugate, tail_data

@@ -26,6 +26,7 @@ the gas are scaled by ``v0(t) = sqrt(T(t)/T0)``.
 """
 
 from superstat import collisions, langevin, planning, scenes, theory
+from superstat._cache import enable_compilation_cache
 from superstat._precision import enable_x64, resolve_dtype
 from superstat.collisions import GasRun, simulate
 from superstat.langevin import (
@@ -52,6 +53,7 @@ __version__ = "0.1.0"
 __all__ = [
     "__version__",
     "enable_x64",
+    "enable_compilation_cache",
     "resolve_dtype",
     # modules
     "scenes",

@@ -182,3 +182,22 @@ def test_proposal_meets_its_target_when_run(r, target):
     run = simulate(jax.random.key(6), PureGas(r=r), observe=("velocities",), **kw)
     _, _, dist = cf_deviation(run.velocities[:, -1, :])
     assert dist <= target["cf_target"]
+
+
+def test_cost_model_measures_the_chosen_backend():
+    """measure_throughput runs the backend it is given ("auto" resolved), and a
+    proposal for the exact scheme carries its backend into simulate's arguments."""
+    from superstat.collisions import numba_exact
+    from superstat.planning import measure_throughput
+    from superstat.planning.propose import Settings
+
+    thr = measure_throughput(0.5, n_particles=256, method="exact", backend="jax", t_probe=2.0)
+    assert thr.seconds_per_collision >= 0.0
+    s = Settings("exact", 0.0, 256, 2, 10.0, "numba")
+    assert s.simulate_kwargs()["backend"] == "numba"
+    assert "backend" not in Settings("batch", 0.02, 256, 2, 10.0).simulate_kwargs()
+    if numba_exact.available():
+        thr = measure_throughput(0.5, n_particles=256, method="exact", backend="auto", t_probe=2.0)
+        assert thr.seconds_per_collision >= 0.0
+        with pytest.raises(ValueError, match="backend"):
+            measure_throughput(0.5, n_particles=256, method="exact", backend="cuda")

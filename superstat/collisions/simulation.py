@@ -80,6 +80,7 @@ class GasRun:
     ecf_k: np.ndarray | None = None
     histogram: np.ndarray | None = None
     hist_edges: np.ndarray | None = None
+    backend: str = "jax"
 
     @property
     def beta(self):
@@ -130,7 +131,7 @@ def _resolve_sharding(sharding, n_ensembles):
     if sharding is None:
         return None
     if sharding == "auto":
-        devs = jax.devices()
+        devs = jax.local_devices()  # this process's devices (all of them in a one-process run)
         if len(devs) < 2 or n_ensembles % len(devs):
             return None
         mesh = jax.sharding.Mesh(np.array(devs), ("ensemble",))
@@ -138,6 +139,28 @@ def _resolve_sharding(sharding, n_ensembles):
     if isinstance(sharding, jax.sharding.Sharding):
         return sharding
     raise ValueError(f"sharding must be None, 'auto' or a jax.sharding.Sharding, got {sharding!r}")
+
+
+def _resolve_backend(backend, cfg):
+    """``"jax"`` or ``"numba"`` from the user's choice (see :func:`simulate`)."""
+    check_choice("backend", backend, ("jax", "numba", "auto"))
+    from superstat.collisions import numba_exact
+
+    if backend == "auto":
+        cpu = jax.default_backend() == "cpu"
+        use = cfg.method == "exact" and cpu and numba_exact.available()
+        return "numba" if use else "jax"
+    if backend == "numba":
+        if cfg.method != "exact":
+            raise ValueError("backend='numba' runs method='exact' only; use backend='jax'")
+        if not numba_exact.available():
+            raise ValueError("backend='numba' needs numba (pip install numba); use backend='jax'")
+    return backend
+
+
+def _host_states(states):
+    """Writable, C-contiguous NumPy copies of batched states (numba backend)."""
+    return jax.tree_util.tree_map(lambda a: np.array(a, order="C", copy=True), states)
 
 
 def _save(path, states, keys_data, done, obs, fp):
@@ -207,6 +230,8 @@ def simulate(
     checkpoint_every: float = 10.0,
     resume: bool = False,
     sharding="auto",
+    backend: str = "jax",
+    processes: str = "auto",
 ) -> GasRun:
     """Simulate ``n_ensembles`` independent gases of ``n_particles`` (seed Eq. (1)).
 
@@ -254,6 +279,19 @@ def simulate(
         ``resume=True`` and no file a ``UserWarning`` says the run starts at 0.
       sharding: ``"auto"`` places the ensemble axis over ``jax.devices()``
         when it divides evenly; ``None`` or a ``jax.sharding.Sharding``.
+      backend: ``"jax"`` (default; any device) or, for ``method="exact"``,
+        ``"numba"``: a compiled sequential loop on the host CPU, members in
+        parallel over the cores (:mod:`superstat.collisions.numba_exact`;
+        needs numba). The same process, exactly, but its own random stream:
+        seeded results differ from the JAX backend's (equal in law). ``"auto"``
+        picks ``"numba"`` for the exact scheme when numba is installed and
+        JAX's default backend is the CPU, else ``"jax"``. ``sharding`` does
+        not apply to the numba backend.
+      processes: ``"auto"``: in a ``jax.distributed`` job of several
+        processes, each runs its share of the members and every process
+        returns the whole run, member results as in a one-process run
+        (:mod:`superstat.collisions.multiprocess`; checkpoints become one file
+        per process); ``"local"``: this process runs every member.
 
     Example::
 
@@ -277,6 +315,7 @@ def simulate(
     names = (observe,) if isinstance(observe, str) else tuple(observe)
     n_e = check_int("n_ensembles", n_ensembles, 1, 2**31 - 1)
     check_choice("init_state", init_state, ("gaussian",))
+    backend = _resolve_backend(backend, cfg)
     t_arr = check_array("times", times, ndim=1)
     if np.any(t_arr < 0):
         raise ValueError("times must be non-negative")
@@ -300,7 +339,19 @@ def simulate(
         checkpoint = _check_checkpoint_path(checkpoint)
     scene_axis = _scene_axis(scene, n_e)
     _check_species(cfg, scene, cfg.n_particles)
-    sharding = _resolve_sharding(sharding, n_e)
+    check_choice("processes", processes, ("auto", "local"))
+    if processes == "auto" and jax.process_count() > 1:
+        from superstat.collisions.multiprocess import simulate_across_processes
+
+        return simulate_across_processes(
+            simulate, _member_keys(key, n_e), scene, scene_axis, n_ensembles=n_e,
+            checkpoint=checkpoint, n_particles=n_particles, times=times, method=method,
+            fraction=fraction, n_impurities=n_impurities, dtype=dtype, observe=observe,
+            init_state=init_state, ecf_k=ecf_k, hist_edges=hist_edges, progress=progress,
+            checkpoint_every=checkpoint_every, resume=resume, sharding=sharding,
+            backend=backend,
+        )
+    sharding = None if backend == "numba" else _resolve_sharding(sharding, n_e)
     per_obs = {"velocities": cfg.n_rows, "S": cfg.n_rows, "temperature": 2, "counts": cfg.n_rows,
                "ecf": 0 if ecf_k is None else np.size(ecf_k),
                "histogram": 0 if hist_edges is None else np.size(hist_edges)}
@@ -345,6 +396,8 @@ def simulate(
 
     key_data = np.asarray(jax.random.key_data(keys))
     fp = _checkpoint.fingerprint(cfg, scene, units, n_e, key_data, names)
+    if backend == "numba":  # another stream: a JAX-backend checkpoint must not resume here
+        fp.settings["backend"] = repr(backend)
     obs: dict[str, list] = {}
     done = 0
     if checkpoint is not None and resume:
@@ -362,6 +415,12 @@ def simulate(
             )
 
     todo = [u for u in stops if u > done] if done else stops
+    if backend == "numba":
+        from superstat.collisions import numba_exact
+
+        states = _host_states(states)
+        seeds = numba_exact.member_seeds(key_data)
+        tables = numba_exact.coefficient_tables(scene, cfg, n_e)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -369,15 +428,18 @@ def simulate(
         bar = tqdm(total=len(stops), initial=len(stops) - len(todo), desc="collisions", unit="stop")
     n_seen = len(next(iter(obs.values()), []))
     for u in todo:
-        states = advance(
-            states,
-            keys,
-            scene_j,
-            np.int32(u // big),
-            np.int32(u % big),
-            cfg=cfg,
-            scene_axis=scene_axis,
-        )
+        if backend == "numba":
+            numba_exact.advance_host(states, seeds, tables, u, cfg)
+        else:
+            states = advance(
+                states,
+                keys,
+                scene_j,
+                np.int32(u // big),
+                np.int32(u % big),
+                cfg=cfg,
+                scene_axis=scene_axis,
+            )
         if u in obs_set:
             o = jax.device_get(vobs(states, scene_j))
             repeats = units.count(u) if n_seen < len(units) else 0
@@ -424,4 +486,5 @@ def simulate(
         ecf_k=None if ecf_k is None else np.asarray(ecf_k),
         histogram=stacked("histogram"),
         hist_edges=None if hist_edges is None else np.asarray(hist_edges),
+        backend=backend,
     )

@@ -6,6 +6,12 @@ small ``f N``), so it is measured, not assumed: :func:`measure_throughput`
 compiles the setting once, then times two runs of different length and fits
 ``wall = fixed + per_collision * collisions``; a run of ``E`` ensembles of
 ``N`` particles to time ``t`` has ``E N t / 2`` pair collisions.
+
+The backend is part of the setting: ``backend="numba"`` (or ``"auto"`` on a
+CPU with numba) measures the compiled exact loop of
+:mod:`superstat.collisions.numba_exact`, several times faster per collision
+than the JAX exact scheme on a CPU (benchmarks/collisions.md), so a planner
+given that backend sees its throughput, not the JAX one.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ class Throughput(NamedTuple):
 
 
 @functools.lru_cache(maxsize=128)
-def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe):
+def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe, backend="jax"):
     from superstat.collisions import simulate
     from superstat.scenes import PureGas
 
@@ -45,6 +51,8 @@ def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe):
               observe=("velocities",))
     if method == "batch":
         kw["fraction"] = fraction
+    if backend != "jax":
+        kw["backend"] = backend
 
     def wall(t, seed):
         t0 = time.perf_counter()
@@ -62,11 +70,13 @@ def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe):
 
 
 def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fraction=0.02, dtype="float64",
-                       t_probe=None) -> Throughput:
+                       t_probe=None, backend="jax") -> Throughput:
     """Cost of a pure-gas run with these settings, measured now (cached per setting).
 
     ``t_probe`` (the longer probe's time, collisions per particle) defaults
     to a value giving about 4e6 collisions (between t = 2 and t = 200).
+    ``backend``: as in :func:`superstat.collisions.simulate`; ``"auto"`` is
+    resolved here, so the cache holds the backend that ran.
     """
     check_int("n_particles", n_particles, 2)
     check_int("n_ensembles", n_ensembles, 1)
@@ -74,8 +84,14 @@ def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fractio
     if t_probe is None:
         t_probe = min(200.0, max(2.0, 8e6 / (n_particles * n_ensembles)))
     check_positive("t_probe", t_probe)
-    return _measure(float(r), int(n_particles), int(n_ensembles), method, float(fraction), str(dtype),
-                    float(t_probe))
+    check_choice("backend", backend, ("jax", "numba", "auto"))
+    if backend == "auto":
+        from superstat.collisions import numba_exact
+
+        use = method == "exact" and jax.default_backend() == "cpu" and numba_exact.available()
+        backend = "numba" if use else "jax"
+    return _measure(float(r), int(n_particles), int(n_ensembles), method, float(fraction),
+                    str(dtype), float(t_probe), backend)
 
 
 def predicted_seconds(throughput: Throughput, *, n_particles, n_ensembles, t, include_compile=False) -> float:

@@ -40,11 +40,14 @@ class Settings(NamedTuple):
     n_particles: int
     n_ensembles: int
     t: float
+    backend: str = "jax"
 
     def simulate_kwargs(self) -> dict:
         kw = dict(method=self.method, n_particles=self.n_particles, n_ensembles=self.n_ensembles, times=[self.t])
         if self.method == "batch":
             kw["fraction"] = self.fraction
+        elif self.backend != "jax":
+            kw["backend"] = self.backend
         return kw
 
 
@@ -112,6 +115,7 @@ def propose_settings(
     dtype="float64",
     z=3.0,
     throughput=None,
+    backend="jax",
 ) -> Proposal:
     """The cheapest grid setting whose expected accuracy meets the target(s).
 
@@ -125,6 +129,9 @@ def propose_settings(
       throughput: optional callable ``(method, fraction, n_particles, n_ensembles) -> Throughput``
         (default: :func:`superstat.planning.cost.measure_throughput`, which runs
         short probes on this machine).
+      backend: the exact scheme's backend (as in :func:`superstat.collisions.simulate`);
+        its measured throughput is what the exact settings are costed at, and
+        the proposal's ``simulate_kwargs()`` carries it.
 
     Raises ``ValueError`` if no setting on the grid meets the targets, and,
     before any work, for a bad ``r``, target, ``z`` or grid entry (sizes must be
@@ -149,7 +156,7 @@ def propose_settings(
 
         def throughput(method, fraction, n, e):
             return measure_throughput(r, n_particles=n, n_ensembles=e, method=method, fraction=fraction,
-                                      dtype=dtype)
+                                      dtype=dtype, backend=backend if method == "exact" else "jax")
 
     feasible = []
     for (method, f), t in itertools.product(g["schemes"], g["t"]):
@@ -163,7 +170,8 @@ def propose_settings(
             acc = expected_accuracy(r, n_particles=n, n_ensembles=e, t=t, method=method, fraction=f, z=z)
             if cf_target is not None and acc.cf_distance > cf_target:
                 continue
-            feasible.append((Settings(method, float(f), int(n), int(e), float(t)), acc))
+            be = backend if method == "exact" else "jax"
+            feasible.append((Settings(method, float(f), int(n), int(e), float(t), be), acc))
     if not feasible:
         raise ValueError("no setting on the grid meets the target; relax it or widen the grid")
     # rank by a collision count first, then measure the few cheapest candidates

@@ -1,0 +1,213 @@
+"""Time to an answer: the main job against the pipeline a user would write by hand.
+
+The question (examples/beck_n3.py, pure gas, r = 0.5): does Beck's n = 3
+hold in the exact scheme's scaling state? Both pipelines simulate the same
+setting, the one :func:`superstat.planning.plan_beck_run` chooses for about
+``V`` velocities (``target_points=V``, budget unlimited), so they aim at the
+same accuracy:
+
+* **main job** (``examples/beck_n3.py``'s pipeline): ``plan_beck_run`` ->
+  ``superstat.collisions.simulate(method="exact")`` -> ``beck_analysis``
+  (hierarchical posteriors of n from the velocities, sigma from the tail, n
+  from beta = 1/S, with r_hat, ESS and divergence checks). With
+  ``simulate``'s default backend (JAX), with ``backend="numba"``, and with
+  ``backend="numba"`` plus a persistent compilation cache
+  (``superstat.enable_compilation_cache``) filled by one earlier run of the
+  same size (what a user who runs the job again gets).
+* **by hand**: the numba sequential exact loop (benchmarks/peers/numba_exact.py)
+  per ensemble, each ensemble rescaled by its median |c|, scipy's
+  ``stats.t.fit`` of the pooled velocities (n = df), and a Hill estimate of
+  the tail exponent of the speeds (alpha = 2 sigma - 1 = n for Eq. (2)) from
+  the top fraction q = 0.1, with a 95% percentile bootstrap interval (200
+  resamples of the speeds).
+
+Each pipeline runs in a fresh Python process (compilation included; the
+interpreter and import start-up are reported apart). One run per cell: the
+table is a wall-clock comparison of whole pipelines, not of loops.
+
+    python benchmarks/time_to_answer.py                       # V = 8e4, 6e5
+    python benchmarks/time_to_answer.py --sizes 80000 600000 5000000
+    python benchmarks/time_to_answer.py --quick               # V = 8e3 (smoke run)
+
+Writes the block ``time_to_answer`` of benchmarks/time_to_answer.md (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+BEGIN, END = "<!-- BEGIN time_to_answer -->", "<!-- END time_to_answer -->"
+
+MAIN_JOB = r"""
+import json, sys, time
+t_start = time.perf_counter()
+import jax
+import numpy as np
+import superstat
+from superstat.collisions import simulate
+from superstat.inference import beck_analysis
+from superstat.planning import plan_beck_run
+from superstat.scenes import PureGas
+superstat.enable_x64()
+V, backend = int(sys.argv[1]), sys.argv[2]
+if len(sys.argv) > 3:
+    superstat.enable_compilation_cache(sys.argv[3])
+t0 = time.perf_counter()
+plan = plan_beck_run(0.5, target_points=V, budget_s=1e9)
+t1 = time.perf_counter()
+run = simulate(jax.random.PRNGKey(0), PureGas(r=0.5), n_particles=plan.n_particles,
+               times=[plan.t], n_ensembles=plan.n_ensembles, method="exact",
+               fraction=plan.fraction, observe=("velocities", "S"), backend=backend)
+c = np.asarray(run.velocities)[:, -1, :]
+beta = 1.0 / np.asarray(run.S)[:, -1, :]
+t2 = time.perf_counter()
+res = beck_analysis(c, beta, q=0.1, method="auto", num_warmup=400, num_samples=1000,
+                    num_chains=2, seed=0)
+t3 = time.perf_counter()
+fv, ft = res.fits["n_velocities"], res.fits["sigma_tail"]
+s_n, s_sig = fv.summary["n"], ft.summary["sigma"]
+print(json.dumps(dict(
+    startup=t0 - t_start, plan=t1 - t0, simulate=t2 - t1, infer=t3 - t2, total=t3 - t0,
+    N=plan.n_particles, E=plan.n_ensembles, t=plan.t, velocities=int(c.size),
+    n=s_n.mean, n_lo=s_n.hdi95[0], n_hi=s_n.hdi95[1],
+    alpha=2 * s_sig.mean - 1, alpha_lo=2 * s_sig.hdi95[0] - 1, alpha_hi=2 * s_sig.hdi95[1] - 1,
+    ok=bool(all(f.ok for f in res.fits.values())))))
+"""
+
+BY_HAND = r"""
+import json, sys, time
+t_start = time.perf_counter()
+import numpy as np
+from scipy import stats
+sys.path.insert(0, sys.argv[5])
+from benchmarks.peers.numba_exact import run_numba_exact
+N, E, T = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+q = float(sys.argv[4])
+t0 = time.perf_counter()
+cs = []
+for e in range(E):
+    c, s, log_v0, _ = run_numba_exact(N, 0.5, T, seed=e)
+    cs.append(c / np.median(np.abs(c)))
+v = np.concatenate(cs)
+t1 = time.perf_counter()
+df, _, _ = stats.t.fit(v, floc=0.0)
+t2 = time.perf_counter()
+speeds = np.abs(v)
+
+def hill(x, k):
+    top = np.partition(x, x.size - k - 1)[x.size - k - 1:]
+    xk = top.min()
+    return k / np.sum(np.log(top[top > xk] / xk))
+
+k = int(q * speeds.size)
+alpha = hill(speeds, k)
+rng = np.random.default_rng(0)
+boot = [hill(speeds[rng.integers(0, speeds.size, speeds.size)], k) for _ in range(200)]
+lo, hi = np.percentile(boot, [2.5, 97.5])
+t3 = time.perf_counter()
+print(json.dumps(dict(startup=t0 - t_start, simulate=t1 - t0, tfit=t2 - t1, hill=t3 - t2,
+                      total=t3 - t0, n=df, alpha=alpha, alpha_lo=lo, alpha_hi=hi)))
+"""
+
+
+def _child(code, *args):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
+                         text=True, env=env, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr[-3000:])
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    res["process_wall"] = wall
+    return res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=float, nargs="+", default=None, help="velocities V")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--skip-jax-above", type=float, default=1e6,
+                    help="skip the JAX-backend main job above this many velocities (its "
+                    "simulation is the slow part on a CPU)")
+    ap.add_argument("--out", default=os.path.join(HERE, "time_to_answer.md"))
+    args = ap.parse_args(argv)
+    sizes = [int(s) for s in (args.sizes or ([8000] if args.quick else [80_000, 600_000]))]
+    load_before = os.getloadavg()
+    rows = []
+    for V in sizes:
+        mj = {}
+        for backend in ("numba", "jax"):
+            if backend == "jax" and V > args.skip_jax_above:
+                mj[backend] = None
+                continue
+            mj[backend] = _child(MAIN_JOB, V, backend)
+            print(V, backend, mj[backend], flush=True)
+        import tempfile
+
+        cache = tempfile.mkdtemp(prefix="tta_cache_")
+        _child(MAIN_JOB, V, "numba", cache)  # fills the cache
+        mj["numba, filled compilation cache"] = _child(MAIN_JOB, V, "numba", cache)
+        print(V, "cached", mj["numba, filled compilation cache"], flush=True)
+        ref = mj["numba"]
+        hand = _child(BY_HAND, ref["N"], ref["E"], ref["t"], 0.1, ROOT)
+        print(V, "by hand", hand, flush=True)
+        rows.append((V, ref, mj, hand))
+    load_after = os.getloadavg()
+    given = argv if argv is not None else sys.argv[1:]
+    cmd = " ".join(["python benchmarks/time_to_answer.py", *given])
+    lines = [
+        f"Command: `{cmd}`. Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; load average (1 min) {load_before[0]:.1f} before, "
+        f"{load_after[0]:.1f} after (cores shared with other jobs unless both are below 1). "
+        "One run per cell, each pipeline in a fresh process, seconds from after the imports "
+        "to the answer (compilation included); start-up (interpreter and imports) apart.",
+        "",
+        "| velocities | setting (E x N, t) | pipeline | simulate s | infer s | total s | "
+        "start-up s | n [95%] | alpha = 2 sigma - 1 [95%] | diagnostics |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for V, ref, mj, hand in rows:
+        setting = f"{ref['E']} x {ref['N']}, t = {ref['t']:.3g}"
+        for backend, r in mj.items():
+            name = f"main job, simulate backend={backend}"
+            if "cache" in backend:
+                name = "main job, backend=numba, filled compilation cache"
+            if r is None:
+                lines.append(f"| {V:.0e} | {setting} | {name} | skipped (--skip-jax-above) "
+                             "| | | | | | |")
+                continue
+            lines.append(
+                f"| {V:.0e} | {setting} | {name} | {r['simulate']:.1f} | {r['infer']:.1f} | "
+                f"{r['total']:.1f} | {r['startup']:.1f} | {r['n']:.3f} [{r['n_lo']:.3f}, "
+                f"{r['n_hi']:.3f}] | {r['alpha']:.3f} [{r['alpha_lo']:.3f}, {r['alpha_hi']:.3f}] "
+                f"| {'ok' if r['ok'] else 'FAILED'} |"
+            )
+        lines.append(
+            f"| {V:.0e} | {setting} | by hand: numba loop, t.fit, Hill + bootstrap | "
+            f"{hand['simulate']:.1f} | {hand['tfit'] + hand['hill']:.1f} | {hand['total']:.1f} | "
+            f"{hand['startup']:.1f} | {hand['n']:.3f} (point) | {hand['alpha']:.3f} "
+            f"[{hand['alpha_lo']:.3f}, {hand['alpha_hi']:.3f}] | none |"
+        )
+    text = "\n".join(lines)
+    old = open(args.out).read() if os.path.exists(args.out) else ""
+    block = f"{BEGIN}\n{text}\n{END}"
+    if BEGIN in old and END in old:
+        new = old[: old.index(BEGIN)] + block + old[old.index(END) + len(END):]
+    else:
+        new = (old or "# Time to an answer\n\n") + "\n" + block + "\n"
+    with open(args.out, "w") as fh:
+        fh.write(new)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,336 @@
+"""The exact scheme as a compiled sequential loop on the CPU (optional numba).
+
+``simulate(..., method="exact", backend="numba")`` runs this module instead of
+the vectorised JAX step of :mod:`superstat.collisions.exact`. It applies the
+same process, the i.i.d. event stream of that module one event at a time (so
+it is exact by construction), but draws the stream from its own counter-based
+generator, so its seeded results differ from the JAX backend's (equal in law,
+not member by member). Members run in parallel over the CPU cores
+(``numba.prange``); each member is sequential.
+
+The stream. Event ``u`` (``u = 0, 1, ...`` counts the member's events since
+``t = 0``) uses the 64-bit word ``h_u = mix(seed + (u + 1) * phi)``, the
+``u``-th output of SplitMix64 (Steele, Lea & Flood 2014) started at the
+member's seed (its two JAX key words). The fluid pair is
+``i = lemire(lo32(h_u), N)``, ``j = (i + 1 + lemire(hi32(h_u), N - 1)) mod N``,
+with Lemire's (2019) multiply-and-reject map to ``[0, n)``, exactly uniform; a
+rejected half (probability ``< n / 2^32``) is redrawn from ``mix`` of the
+word. Impurity scene: a second word ``mix(h_u ^ c)`` chooses an impurity event
+with probability ``n_imp / (N/2 + n_imp)`` (53-bit uniform) and its impurity
+``k`` and fluid partner ``w``. Because event ``u`` is a function of
+``(seed, u)`` alone, a run stopped and resumed (checkpoints) gives
+bit-identical results, and :func:`events` reproduces the stream for tests.
+
+Speed: rows ``[c, S]`` are packed (one cache line per particle), the indices
+of the next ``LOOKAHEAD`` events are drawn ahead and their rows prefetched
+(``llvm.prefetch``), so at large N the loop waits on several cache misses at
+once instead of one. Renormalisation (as
+:func:`superstat.collisions.state.renormalise`) at every block boundary.
+
+Example::
+
+    >>> from superstat.collisions.numba_exact import available
+    >>> isinstance(available(), bool)
+    True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["available", "advance_host", "events", "member_seeds", "coefficient_tables"]
+
+try:  # optional: the package installs and runs without numba
+    import numba
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+except ImportError:  # pragma: no cover - depends on the environment
+    numba = None
+
+LOOKAHEAD = 16  # events drawn (and rows prefetched) ahead of the one applied
+_PHI = 0x9E3779B97F4A7C15
+_M1 = 0xBF58476D1CE4E5B9
+_M2 = 0x94D049BB133111EB
+_IMP = 0xD1B54A32D192ED03  # decorrelates the impurity word from the pair word
+
+
+def available() -> bool:
+    """True when numba is importable (``pip install numba``)."""
+    return numba is not None
+
+
+# --- the stream in plain Python (tests, and the specification) --------------
+
+_MASK = (1 << 64) - 1
+
+
+def _mix_py(z):
+    z = (z ^ (z >> 30)) * _M1 & _MASK
+    z = (z ^ (z >> 27)) * _M2 & _MASK
+    return z ^ (z >> 31)
+
+
+def _lemire_py(w, n):
+    """``(value, word)``: ``w``'s 32-bit halves mapped to [0, n), redrawing on reject."""
+    thresh = ((1 << 32) - n) % n
+    m = (w & 0xFFFFFFFF) * n
+    while (m & 0xFFFFFFFF) < thresh:
+        w = _mix_py(w)
+        m = (w & 0xFFFFFFFF) * n
+    return m >> 32
+
+
+def _event_py(seed, u, n, n_imp, p_imp):
+    h = _mix_py((seed + (u + 1) * _PHI) & _MASK)
+    if n_imp:
+        g = _mix_py(h ^ _IMP)
+        if (g >> 11) * 2.0**-53 < p_imp:
+            g2 = _mix_py(g)
+            k = _lemire_py(g2, n_imp)
+            w = _lemire_py(g2 >> 32, n)
+            return n + k, w
+    i = _lemire_py(h, n)
+    j = (i + 1 + _lemire_py(h >> 32, n - 1)) % n
+    return i, j
+
+
+def events(seed: int, start: int, count: int, n_particles: int, n_impurities: int = 0):
+    """Events ``start .. start + count - 1`` of the stream of ``seed``, int64 (count, 2).
+
+    Pure Python (slow): the reference the compiled loop is tested against.
+    """
+    p_imp = n_impurities / (n_particles / 2.0 + n_impurities)
+    return np.array(
+        [_event_py(int(seed), u, n_particles, n_impurities, p_imp)
+         for u in range(start, start + count)],
+        dtype=np.int64,
+    ).reshape(count, 2)
+
+
+def member_seeds(key_data) -> np.ndarray:
+    """uint64 seeds from JAX key data (members, 2) uint32: ``k0 * 2^32 + k1``."""
+    kd = np.asarray(key_data, dtype=np.uint64).reshape(-1, 2)
+    return (kd[:, 0] << np.uint64(32)) | kd[:, 1]
+
+
+def coefficient_tables(scene, cfg, n_members):
+    """Per member: species code of each row and ``g_ab``, ``g_ba`` by code pair.
+
+    Codes: 0 species 1 (or the pure gas), 1 species 2, 2 impurity. Returns
+    ``(codes (members, rows) int8, gab (members, 3, 3), gba (members, 3, 3),
+    mass (members, 3))`` in float64, from seed Eq. (1) as in
+    :func:`superstat.collisions.kernels.pair_coefficients`.
+    """
+    n, rows = cfg.n_particles, cfg.n_rows
+
+    def field(name):
+        return np.broadcast_to(np.asarray(getattr(scene, name), np.float64), (n_members,))
+
+    codes = np.zeros((n_members, rows), np.int8)
+    gab = np.zeros((n_members, 3, 3))
+    gba = np.zeros((n_members, 3, 3))
+    mass = np.ones((n_members, 3))
+    if cfg.kind == "mixture":
+        n1 = np.round(field("p").astype(cfg.dtype) * np.asarray(n, cfg.dtype)).astype(np.int64)
+        codes[np.arange(rows)[None, :] >= n1[:, None]] = 1
+        m = np.stack([field("m1"), field("m2")], 1)
+        mass[:, :2] = m
+        r = np.stack([np.stack([field("r11"), field("r12")], 1),
+                      np.stack([field("r12"), field("r22")], 1)], 1)
+        for a in range(2):
+            for b in range(2):
+                tot = m[:, a] + m[:, b]
+                gab[:, a, b] = (1 + r[:, a, b]) * m[:, b] / tot
+                gba[:, a, b] = (1 + r[:, a, b]) * m[:, a] / tot
+    else:
+        eps = (1 + field("r")) / 2
+        gab[:, 0, 0] = gba[:, 0, 0] = eps
+        if cfg.kind == "impurity":
+            codes[:, n:] = 2
+            gab[:, 2, 0] = (1 + field("r0")) / (1 + field("mass_ratio"))
+            mass[:, 2] = field("mass_ratio")
+    return codes, gab, gba, mass
+
+
+# --- the compiled loop -------------------------------------------------------
+
+if numba is not None:
+
+    @intrinsic
+    def _prefetch(typingctx, arr, idx):
+        """``llvm.prefetch`` (read, high locality) of ``arr[idx, 0]``."""
+        sig = types.void(arr, idx)
+
+        def codegen(context, builder, signature, args):
+            aryty = signature.args[0]
+            ary = context.make_array(aryty)(context, builder, args[0])
+            zero = context.get_constant(types.intp, 0)
+            ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1], zero])
+            i8p = ir.IntType(8).as_pointer()
+            i32 = ir.IntType(32)
+            fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+            fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+            builder.call(fn, [builder.bitcast(ptr, i8p), i32(0), i32(3), i32(1)])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    _U64 = numba.uint64
+
+    @numba.njit(inline="always")
+    def _mix(z):
+        z = (z ^ (z >> _U64(30))) * _U64(_M1)
+        z = (z ^ (z >> _U64(27))) * _U64(_M2)
+        return z ^ (z >> _U64(31))
+
+    @numba.njit(inline="always")
+    def _lemire(w, n):
+        nn = _U64(n)
+        m = (w & _U64(0xFFFFFFFF)) * nn
+        if (m & _U64(0xFFFFFFFF)) < nn:  # rare: only then can the draw be rejected
+            thresh = (_U64(4294967296) - nn) % nn
+            while (m & _U64(0xFFFFFFFF)) < thresh:
+                w = _mix(w)
+                m = (w & _U64(0xFFFFFFFF)) * nn
+        return np.int64(m >> _U64(32))
+
+    @numba.njit(inline="always")
+    def _event(seed, u, n, n_imp, p_imp):
+        h = _mix(seed + _U64(u + 1) * _U64(_PHI))
+        if n_imp > 0:
+            g = _mix(h ^ _U64(_IMP))
+            if np.float64(g >> _U64(11)) * 1.1102230246251565e-16 < p_imp:
+                g2 = _mix(g)
+                k = _lemire(g2, n_imp)
+                w = _lemire(g2 >> _U64(32), n)
+                return n + k, w
+        i = _lemire(h, n)
+        j = i + 1 + _lemire(h >> _U64(32), n - 1)
+        if j >= n:
+            j -= n
+        return i, j
+
+    @numba.njit(inline="always")
+    def _renormalise(x, n, kind, codes, mass, track_s):
+        sm = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for p in range(n):
+            m = mass[codes[p]] if kind == 1 else 1.0
+            c = x[p, 0]
+            sm += m
+            s1 += m * c
+            s2 += m * c * c
+        u = s1 / sm
+        t = (s2 - u * s1) / n
+        s = 1.0 / np.sqrt(t)
+        us = u * s
+        if track_s:
+            s_sq = s * s
+            for p in range(x.shape[0]):
+                x[p, 0] = x[p, 0] * s - us
+                x[p, 1] = x[p, 1] * s_sq
+        else:
+            for p in range(x.shape[0]):
+                x[p, 0] = x[p, 0] * s - us
+        return 0.5 * np.log(t)
+
+    @numba.njit(inline="always")
+    def _run(x, counts, seed, u0, u1, n, n_imp, p_imp, kind, codes, gab, gba, track_s,
+             track_counts, ring):
+        """Apply events ``u0 .. u1 - 1`` of the member's stream to ``x`` in place."""
+        mask = LOOKAHEAD - 1
+        for v in range(u0, min(u0 + LOOKAHEAD, u1)):
+            a, b = _event(seed, v, n, n_imp, p_imp)
+            ring[v & mask, 0] = a
+            ring[v & mask, 1] = b
+            _prefetch(x, a)
+            _prefetch(x, b)
+        e00 = gab[0, 0]
+        for u in range(u0, u1):
+            a = ring[u & mask, 0]
+            b = ring[u & mask, 1]
+            v = u + LOOKAHEAD
+            if v < u1:
+                na, nb = _event(seed, v, n, n_imp, p_imp)
+                ring[v & mask, 0] = na
+                ring[v & mask, 1] = nb
+                _prefetch(x, na)
+                _prefetch(x, nb)
+            if kind == 0:
+                ga = e00
+                gb = e00
+            else:
+                ca_ = codes[a]
+                cb_ = codes[b]
+                ga = gab[ca_, cb_]
+                gb = gba[ca_, cb_]
+            xa = x[a, 0]
+            xb = x[b, 0]
+            d = xa - xb
+            x[a, 0] = xa - ga * d
+            x[b, 0] = xb + gb * d
+            if track_s:
+                sa = x[a, 1]
+                sb = x[b, 1]
+                ha = 1.0 - ga
+                hb = 1.0 - gb
+                x[a, 1] = ha * ha * sa + ga * ga * sb
+                x[b, 1] = hb * hb * sb + gb * gb * sa
+            if track_counts:
+                counts[a] += 1
+                counts[b] += 1
+
+    @numba.njit(parallel=True, cache=True)
+    def _advance(x, counts, log_v0, block, within, seeds, target, big, n, n_imp, kind,
+                 codes, gab, gba, mass, track_s, track_counts):
+        p_imp = n_imp / (n / 2.0 + n_imp)
+        for e in numba.prange(x.shape[0]):
+            ring = np.empty((LOOKAHEAD, 2), np.int64)
+            xe = x[e]
+            ce = counts[e]
+            ke = kind
+            blk = np.int64(block[e])
+            wit = np.int64(within[e])
+            while blk * big + wit < target:
+                stop = min(big, target - blk * big)
+                _run(xe, ce, seeds[e], blk * big + wit, blk * big + stop, n, n_imp, p_imp, ke,
+                     codes[e], gab[e], gba[e], track_s, track_counts, ring)
+                wit = stop
+                log_v0[e] += _renormalise(xe, n, 1 if ke == 1 else 0, codes[e], mass[e],
+                                          track_s)
+                if wit >= big:
+                    blk += 1
+                    wit = 0
+            block[e] = blk
+            within[e] = wit
+
+
+_KINDS = {"pure": 0, "mixture": 1, "impurity": 2}
+
+
+def advance_host(states, seeds, tables, target: int, cfg):
+    """Advance host states (NumPy, batched over members, modified in place) to
+    unit ``target`` (events since t = 0); renormalises at every block boundary
+    and at the stop, like :func:`superstat.collisions.driver.advance`.
+
+    ``states``: a :class:`~superstat.collisions.state.State` of writable NumPy
+    arrays (``x`` float64 or float32, C-contiguous); ``seeds`` from
+    :func:`member_seeds`; ``tables`` from :func:`coefficient_tables`.
+    """
+    if numba is None:
+        raise RuntimeError(
+            "backend='numba' needs numba (pip install numba); use backend='jax'"
+        )
+    codes, gab, gba, mass = tables
+    dt = states.x.dtype
+    counts = states.counts if cfg.track_counts else np.zeros((states.x.shape[0], 1), np.int32)
+    _advance(
+        states.x, counts, states.log_v0, states.block, states.within,
+        seeds, np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
+        np.int64(cfg.n_impurities), np.int64(_KINDS[cfg.kind]), codes,
+        gab.astype(dt), gba.astype(dt), mass.astype(dt), cfg.track_S, cfg.track_counts,
+    )
+    return states

@@ -1,0 +1,51 @@
+"""The opt-in persistent compilation cache: where it lives, and that it changes no result."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from superstat._cache import default_cache_dir
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_default_folder_is_per_user(monkeypatch, tmp_path):
+    monkeypatch.setenv("SUPERSTAT_CACHE_DIR", str(tmp_path / "a"))
+    assert default_cache_dir() == str(tmp_path / "a")
+    monkeypatch.delenv("SUPERSTAT_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert default_cache_dir() == os.path.join(str(tmp_path / "xdg"), "superstat", "jax")
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert default_cache_dir().startswith(os.path.expanduser("~"))
+
+
+CHILD = """
+import json, sys
+import numpy as np
+import superstat
+superstat.enable_x64()
+superstat.enable_compilation_cache(sys.argv[1], min_compile_seconds=0.0)
+from models import beck_marginal
+from superstat.inference import fit
+v = np.random.default_rng(0).standard_t(3.0, 2000) / np.sqrt(3.0)
+r = fit(beck_marginal, v, method="binned", num_warmup=100, num_samples=100, seed=1,
+        on_fail="ignore")
+print(json.dumps(np.asarray(r.draws("n")).ravel().tolist()))
+"""
+
+
+@pytest.mark.slow  # two fresh processes that compile NUTS: about 40 s
+def test_second_process_reads_the_cache_and_gets_the_same_draws(tmp_path):
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    folder = tmp_path / "cache"
+    runs = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", CHILD, str(folder)], capture_output=True,
+                             text=True, env=env, cwd=ROOT, timeout=600)
+        assert out.returncode == 0, out.stderr[-2000:]
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+        assert any(folder.iterdir())  # entries were written
+    assert runs[0] == runs[1]
