@@ -28,7 +28,19 @@ the batch scheme's own stationary law has its own values
 (:func:`superstat.planning.beck_plan.truth`), which the intervals then test.
 Calibration over replicas: ``benchmarks/calibration.md``.
 
-Run: ``python examples/beck_n3.py [--r R] [--seed S] [--json out.json]``.
+Other scenes (``--scene mixture`` or ``--scene impurity``): the same three
+fits species by species (:func:`superstat.inference.species.species_beck`),
+against the theory of each species (:func:`superstat.planning.species_plan.plan_species_run`,
+docs/theory.md §10): the tail exponent s of :func:`superstat.theory.mixture_tail_exponent`
+(mixture) or s = 3 (impurity, when ``1 - |Q|^3 - 3P(1-P) > 0``) implies
+``n_theory = s`` and ``sigma_theory = (s + 1)/2``; the late-time pseudo-true
+values of the mean-field law are what the fits converge to; t is chosen from
+the mean-field equations. A mixture species and an impurity have no Student-t
+law: the output says so (``student_t_law: false``).
+
+Run: ``python examples/beck_n3.py [--r R] [--seed S] [--json out.json]``;
+``python examples/beck_n3.py --scene mixture --mass-ratio 4 --p 0.5 --r 0.5``;
+``python examples/beck_n3.py --scene impurity --r 0.5 --r0 0.5 --impurity-mass 3``.
 """
 
 from __future__ import annotations
@@ -80,9 +92,59 @@ def _open_unit(s):
     return v
 
 
+def _unit_closed(s):
+    v = float(s)
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {v}")
+    return v
+
+
+_MIXTURE_FLAGS = ("mass_ratio", "p", "r11", "r22", "r12")
+_IMPURITY_FLAGS = ("impurity_mass", "r0", "impurities")
+
+
+def _check_scene_flags(p, args):
+    """Scene flags given with another scene, and impurity settings without a scaling state."""
+    for scene, names in (("mixture", _MIXTURE_FLAGS), ("impurity", _IMPURITY_FLAGS)):
+        if args.scene != scene:
+            for n in names:
+                if getattr(args, n) is not None:
+                    p.error(f"--{n.replace('_', '-')} applies only to --scene {scene}")
+    if args.scene == "impurity":
+        M = 3.0 if args.impurity_mass is None else args.impurity_mass
+        r0 = 0.5 if args.r0 is None else args.r0
+        Q = (M - r0) / (M + 1.0)
+        Qc = float(np.sqrt((1.0 + args.r**2) / 2.0))
+        if abs(Q) >= Qc:
+            # Q increases with M; |Q| < Qc <=> M < (Qc + r0)/(1 - Qc) (Q > 0 side)
+            M_max = (Qc + r0) / (1.0 - Qc)
+            p.error(
+                f"--impurity-mass {M:g} with --r0 {r0:g} gives Q = {Q:.4f}, |Q| >= Q_c = "
+                f"sqrt((1 + r^2)/2) = {Qc:.4f}: no scaling state (theta diverges); "
+                f"--impurity-mass must be < {M_max:.4g} at these --r, --r0"
+            )
+
+
 def _parse(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--r", type=_restitution, default=0.5, help="restitution coefficient, [0, 1)")
+    p.add_argument("--scene", default="pure", choices=["pure", "mixture", "impurity"],
+                   help="pure gas (default), binary mixture, or fluid with impurities")
+    p.add_argument("--r", type=_restitution, default=0.5,
+                   help="restitution coefficient, [0, 1) (mixture: default of r11, r22, r12; "
+                        "impurity: the fluid's)")
+    p.add_argument("--mass-ratio", type=_positive, default=None,
+                   help="mixture: m2/m1 > 0 (default 4)")
+    p.add_argument("--p", type=_open_unit, default=None,
+                   help="mixture: number fraction of species 1, (0, 1) (default 0.5)")
+    for n in ("r11", "r22", "r12"):
+        p.add_argument(f"--{n}", type=_unit_closed, default=None,
+                       help=f"mixture: restitution {n}, [0, 1] (default --r)")
+    p.add_argument("--impurity-mass", type=_positive, default=None,
+                   help="impurity: mass ratio M/m > 0 (default 3); |Q| < Q_c is required")
+    p.add_argument("--r0", type=_unit_closed, default=None,
+                   help="impurity: impurity-fluid restitution, [0, 1] (default 0.5)")
+    p.add_argument("--impurities", type=_int_at_least(1), default=None,
+                   help="impurity: test particles per ensemble (default: as many as --particles)")
     p.add_argument("--particles", type=_int_at_least(2), default=None,
                    help="particles per ensemble (default: planned)")
     p.add_argument("--ensembles", type=_int_at_least(1), default=None,
@@ -108,11 +170,15 @@ def _parse(argv):
     p.add_argument("--json", default=None, help="write the headline numbers here")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true", help="print only warnings")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    _check_scene_flags(p, args)
+    return args
 
 
 def main(argv=None) -> dict:
     args = _parse(argv)
+    if args.scene != "pure":
+        return _main_species(args)
     import jax
 
     import superstat
@@ -268,6 +334,133 @@ def main(argv=None) -> dict:
     }
     if not args.no_figures:
         _figures(args.outdir, c, fv, ft, fb, plan.truth)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=2)
+    return out
+
+
+def _main_species(args) -> dict:
+    """The Beck test on a Mixture or Impurity scene, species by species, against theory."""
+    import jax
+
+    import superstat
+    from superstat.collisions import simulate
+    from superstat.inference.species import species_beck
+    from superstat.planning.species_plan import plan_species_run
+    from superstat.scenes import Impurity, Mixture
+
+    superstat.enable_x64()
+    say = (lambda *a, **k: None) if args.quiet else print
+    t0 = time.perf_counter()
+    if args.scene == "mixture":
+        r11, r22, r12 = (args.r if v is None else v for v in (args.r11, args.r22, args.r12))
+        scene = Mixture(m1=1.0, m2=4.0 if args.mass_ratio is None else args.mass_ratio,
+                        p=0.5 if args.p is None else args.p, r11=r11, r22=r22, r12=r12)
+        extra_kw = {}
+        # both species non-empty, checked before anything is compiled (planner's N if not given)
+        N = args.particles or 80_000 // (args.ensembles or 8)
+        if not 1 <= int(round(scene.p * N)) <= N - 1:
+            raise SystemExit(f"error: --p {scene.p:g} with {N} particles leaves a species empty: "
+                             f"--p must be in [{0.5 / N:.6g}, {1 - 0.5 / N:.6g}]")
+    else:
+        scene = Impurity(r=args.r, r0=0.5 if args.r0 is None else args.r0,
+                         mass_ratio=3.0 if args.impurity_mass is None else args.impurity_mass)
+    plan = plan_species_run(scene, method=args.method, fraction=args.fraction,
+                            n_particles=args.particles, n_impurities=args.impurities,
+                            n_ensembles=args.ensembles, t=args.t, q=args.tail_q)
+    if args.scene == "impurity":
+        extra_kw = {"n_impurities": plan.n_impurities}
+    t_plan = time.perf_counter() - t0
+    run = simulate(jax.random.PRNGKey(args.seed), scene, n_particles=plan.n_particles,
+                   times=[plan.t], n_ensembles=plan.n_ensembles, method=args.method,
+                   fraction=plan.fraction, observe=("velocities", "S"), **extra_kw)
+    t_sim = time.perf_counter() - t0 - t_plan
+    res = species_beck(run, plan, q=args.tail_q, method=args.inference, prior=args.prior,
+                       num_warmup=args.warmup, num_samples=args.samples,
+                       num_chains=args.chains, seed=args.seed)
+    runtime = time.perf_counter() - t0
+    kind = type(scene).__name__
+    fields = {f: float(getattr(scene, f)) for f in scene.__dataclass_fields__}
+    say(f"scene: {kind}({', '.join(f'{k}={v:g}' for k, v in fields.items())}), {args.method} "
+        f"scheme, {plan.n_ensembles} ensembles x {plan.n_particles} particles"
+        + (f" + {plan.n_impurities} impurities" if plan.n_impurities else "")
+        + f", t = {plan.t:.4g} (planned: {', '.join(plan.chosen) or 'none'}; late-time state "
+        f"of the mean-field law by t = {plan.t_stationary:g}); plan {t_plan:.1f} s, "
+        f"simulation {t_sim:.1f} s")
+    names = {"n_velocities": "n (velocities)", "sigma_tail": f"sigma (tail, q={args.tail_q:g})",
+             "n_beta": "n (beta = 1/S)"}
+    for a, d in res["species"].items():
+        say(f"species {a}: {d['n_particles']} particles per ensemble; tail exponent s = "
+            f"{d['tail_exponent_theory']:.4f} -> n_theory {d['n_theory']:.4f}, sigma_theory "
+            f"{d['sigma_theory']:.4f}")
+        if not d["student_t_law"]:
+            print(f"!! species {a}: NO STUDENT-T LAW. {d['note']}")
+        say(f"  {'quantity':<24}{'mean':>8}{'hdi95_lo':>10}{'hdi95_hi':>10}{'theory':>8}{'cov':>5}"
+            f"{'pseudo':>8}{'cov':>5}{'exp.bias':>10}{'(time)':>9}{'r_hat':>7}{'ess':>6}")
+        for k in ("n_velocities", "sigma_tail", "n_beta"):
+            e = d[k]
+            th = d["sigma_theory"] if k == "sigma_tail" else d["n_theory"]
+            say(f"  {names[k]:<24}{e['mean']:8.4f}{e['hdi95'][0]:10.4f}{e['hdi95'][1]:10.4f}"
+                f"{th:8.4f}{'yes' if d['covers_theory'][k] else 'NO':>5}"
+                f"{d['pseudo_true'][k]:8.4f}{'yes' if d['covers_pseudo_true'][k] else 'NO':>5}"
+                f"{d['expected_bias'][k]:+10.4f}{d['expected_bias_time'][k]:+9.4f}"
+                f"{e['r_hat']:7.3f}{e['ess']:6.0f}")
+    say("exp.bias: pseudo-true value at t minus the theory value; (time): pseudo-true at t "
+        "minus late-time pseudo-true. Not predicted: " + "; ".join(plan.not_predicted))
+    meas = res["measured"]
+    if "theta" in meas:
+        say(f"theta = <w^2>/<v^2>: {meas['theta']:.4f} +- {meas['theta_se'] or float('nan'):.4f} "
+            f"(theory {meas['theta_theory']:.4f}); exceedance ratio above "
+            f"{meas['exceedance_ratio_x0']:g}"
+            f" fluid rms: {meas['exceedance_ratio']:.3f} +- {meas['exceedance_ratio_se']:.3f} "
+            f"(mean-field law {meas['exceedance_ratio_theory']:.3f}; c^-4 amplitude as x -> inf: "
+            f"{meas['tail_amplitude_theory']:.3f})")
+    if "log_T1_over_T2" in meas:
+        se = meas["log_T1_over_T2_se"] or float("nan")
+        say(f"log(T1/T2): {meas['log_T1_over_T2']:.4f} +- {se:.4f}"
+            f" (theory {meas['log_T1_over_T2_theory']:.4f})")
+    for note in res["notes"]:
+        print("!! NOTE:", note)
+    if not plan.ok:
+        print("!! WARNING: the expected finite-time bias is not small against the interval width:")
+        for pr in plan.problems:
+            print("!!   " + pr)
+    say(f"runtime {runtime:.1f} s")
+    out = {
+        "species": res["species"],
+        "student_t_law": {a: d["student_t_law"] for a, d in res["species"].items()},
+        "measured": meas,
+        "theory": {
+            **plan.species[list(plan.species)[-1]]["extra"],
+            "t_stationary": plan.t_stationary,
+            "stationary_converged": plan.stationary_converged,
+        },
+        "not_predicted": plan.not_predicted,
+        "bias_warning": not plan.ok,
+        "bias_problems": plan.problems,
+        "diagnostics_ok": res["diagnostics_ok"],
+        "notes": res["notes"],
+        "runtime_s": runtime,
+        "scene": {"kind": kind, **fields, "t": plan.t},
+        "settings": {
+            "n_particles": plan.n_particles,
+            "n_impurities": plan.n_impurities,
+            "n_ensembles": plan.n_ensembles,
+            "t": plan.t,
+            "planned": list(plan.chosen),
+            "method": run.method,
+            "fraction": run.fraction if run.method == "batch" else None,
+            "snapshots": "one per ensemble (last time)",
+            "num_samples": args.samples,
+            "num_warmup": args.warmup,
+            "num_chains": args.chains,
+            "prior_n": args.prior,
+            "tail_rule": f"fraction q={args.tail_q} after per-ensemble median scaling",
+            "seed": args.seed,
+            "predicted_simulation_s": plan.predicted_seconds,
+        },
+    }
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=2)

@@ -1,0 +1,213 @@
+r"""The Beck test species by species: a Mixture or an Impurity run against theory.
+
+:func:`species_arrays` splits a :class:`~superstat.collisions.GasRun` into
+per-species ``(c, beta)`` arrays of shape ``(E, N_a)`` (one snapshot per
+ensemble, the last time); :func:`species_beck` runs
+:func:`superstat.inference.beck_analysis` on each and compares every interval
+with the theory of :mod:`superstat.planning.species_plan`: the tail
+exponent's ``n_theory`` and ``sigma_theory`` (``covers_theory``) and the
+late-time pseudo-true values the fits converge to (``covers_pseudo_true``),
+with the expected bias of each (docs/theory.md §10). The per-ensemble scale
+of every fit is free, so species velocities need no rescaling by their own
+temperature.
+
+Measured species quantities that the theory also predicts exactly are
+reported beside: the mixture's ``log(T1/T2)`` (docs/theory.md §3.2), the
+impurity's ``theta = <w^2>/<v^2>`` (§4.4) and its ``c^-4`` tail amplitude
+relative to the fluid's (§4.5, :func:`tail_amplitude_ratio`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from superstat.reporting import covers, entry
+
+__all__ = [
+    "species_arrays",
+    "species_beck",
+    "tail_amplitude_ratio",
+    "exceedance_ratio_theory",
+    "KEYS",
+    "X0",
+]
+
+KEYS = ("n_velocities", "sigma_tail", "n_beta")
+
+
+def species_arrays(run) -> dict:
+    """``{name: (c, beta)}`` at the last time; names ``"1", "2"`` or ``"fluid", "impurity"``."""
+    if run.velocities is None or run.S is None:
+        raise ValueError("the run must observe ('velocities', 'S')")
+    c = np.asarray(run.velocities)[:, -1, :]
+    b = 1.0 / np.asarray(run.S)[:, -1, :]
+    if run.species is not None:
+        one = np.asarray(run.species) == 1
+        return {"1": (c[:, one], b[:, one]), "2": (c[:, ~one], b[:, ~one])}
+    if run.impurity_velocities is None or run.impurity_S is None:
+        raise ValueError("species_arrays needs a Mixture or an Impurity run")
+    ci = np.asarray(run.impurity_velocities)[:, -1, :]
+    bi = 1.0 / np.asarray(run.impurity_S)[:, -1, :]
+    return {"fluid": (c, b), "impurity": (ci, bi)}
+
+
+def tail_amplitude_ratio(c_imp, c_fluid, *, x0: float = 4.0):
+    """Exceedance ratio ``P(|w| > x0)/P(|v| > x0)``, ``x0`` in fluid rms velocities.
+
+    Both are in units of the fluid's rms velocity (``c_fluid`` of unit mean
+    square per ensemble after scaling). A ``c^-4`` density ``A (2/pi) c^-4``
+    has ``P(|c| > x) = A (4/(3 pi)) x^-3``, so the ratio of exceedance counts
+    above a common ``x0`` tends to the amplitude ratio as ``x0 -> inf``; at
+    ``x0 = 4`` the next terms of Eq. (3) still matter (mean-field ratio 0.375
+    against the amplitude 0.273 at r = r0 = 0.5, M/m = 3), so compare with
+    :func:`exceedance_ratio_theory`. Returns ``(ratio, se)`` with the Poisson
+    standard error (which ignores correlations within a gas).
+    """
+    cf = np.asarray(c_fluid, float)
+    ci = np.asarray(c_imp, float)
+    scale = np.sqrt(np.mean(cf**2, axis=1, keepdims=True))
+    kf = float(np.sum(np.abs(cf / scale) > x0))
+    ki = float(np.sum(np.abs(ci / scale) > x0))
+    if kf == 0 or ki == 0:
+        return float("nan"), float("nan")
+    ratio = (ki / ci.size) / (kf / cf.size)
+    return ratio, ratio * float(np.sqrt(1.0 / ki + 1.0 / kf))
+
+
+X0 = 4.0
+"""Fluid rms velocities above which exceedances are counted for the tail amplitude."""
+
+
+def exceedance_ratio_theory(scene, t, *, x0: float = X0, method="exact", fraction=0.02) -> float:
+    """``P(|w| > x0)/P(|v| > x0)`` (fluid rms units) under the mean-field laws at time ``t``.
+
+    From :func:`superstat.planning.species_cf` (any sign of ``Q``); as
+    ``x0 -> inf`` it tends to :func:`superstat.theory.impurity_tail_amplitude`.
+    """
+    from superstat.planning import estimands as es
+    from superstat.planning.species_cf import species_cf
+
+    k, G, var = species_cf(scene, t, method=method, fraction=fraction)
+    pf = float(np.sum(es._tail_moments(k, G[0], x0)[1]))
+    pi = float(np.sum(es._tail_moments(k, G[1], x0 / np.sqrt(var[1]))[1]))
+    return pi / pf
+
+
+def species_beck(
+    run,
+    plan,
+    *,
+    q=0.1,
+    method="auto",
+    prior="gamma",
+    num_warmup=400,
+    num_samples=1000,
+    num_chains=2,
+    seed=0,
+) -> dict:
+    """Per-species Beck test with the theory's values and whether each interval covers them.
+
+    ``plan``: a :class:`superstat.planning.species_plan.SpeciesPlan`. Returns
+    ``{"species": {name: {...}}, "measured": {...}, "diagnostics_ok": bool,
+    "notes": [...]}`` with, per species, the keys of the pure-gas JSON
+    (``n_velocities``, ``sigma_tail``, ``n_beta``: mean, hdi95, r_hat, ess),
+    ``n_theory``, ``sigma_theory``, ``covers_theory``, ``pseudo_true``,
+    ``covers_pseudo_true``, ``expected_bias`` (against the theory),
+    ``expected_bias_time``, ``student_t_law`` and ``note``.
+    """
+    from superstat.inference.pure_gas import beck_analysis
+
+    arrays = species_arrays(run)
+    out, notes, ok_all = {}, [], True
+    for name, (c, beta) in arrays.items():
+        th = plan.species[name]
+        res = beck_analysis(
+            c,
+            beta,
+            q=q,
+            method=method,
+            prior=prior,
+            num_warmup=num_warmup,
+            num_samples=num_samples,
+            num_chains=num_chains,
+            seed=seed,
+        )
+        summ = {k: res.summary(k) for k in KEYS}
+        ref = {
+            "n_velocities": th["n_theory"],
+            "n_beta": th["n_theory"],
+            "sigma_tail": th["sigma_theory"],
+        }
+        ok = all(res.fits[k].ok for k in KEYS)
+        ok_all &= ok
+        d = {k: entry(summ[k]) for k in KEYS}
+        m = res.beck_velocities.two_sigma_minus_1
+        d.update(
+            n_theory=th["n_theory"],
+            sigma_theory=th["sigma_theory"],
+            tail_exponent_theory=th["tail_exponent"],
+            covers_theory={k: covers(summ[k].hdi95, ref[k]) for k in KEYS},
+            pseudo_true=th["truth"],
+            covers_pseudo_true={k: covers(summ[k].hdi95, th["truth"][k]) for k in KEYS},
+            expected_bias=th["expected_bias"],
+            expected_bias_time=th["bias_time"],
+            model_bias=th["bias_model"],
+            expected_sd_iid=th["sd"],
+            two_sigma_minus_1=m,
+            n_particles=int(c.shape[1]),
+            n_velocities_total=int(c.size),
+            student_t_law=bool(th["student_t_law"]),
+            note=th["note"],
+            diagnostics_ok=bool(ok),
+            xmin=res.xmin,
+        )
+        for k in KEYS:
+            if not res.fits[k].ok:
+                notes.append(
+                    f"species {name}, {k}: diagnostics failed: " + "; ".join(res.fits[k].problems)
+                )
+        notes.extend(f"species {name}: {n}" for n in res.notes)
+        out[name] = d
+    return {
+        "species": out,
+        "measured": _measured(run, arrays, plan),
+        "diagnostics_ok": ok_all,
+        "notes": notes,
+    }
+
+
+def _measured(run, arrays, plan) -> dict:
+    """Temperature ratio (mixture) or theta and tail exceedances (impurity), with theory beside."""
+    from superstat.scenes import Impurity, Mixture
+
+    scene = run.scene
+    if isinstance(scene, Mixture):
+        (c1, _), (c2, _) = arrays["1"], arrays["2"]
+        m1, m2 = float(scene.m1), float(scene.m2)
+        per = np.log(m1 * np.mean(c1**2, axis=1)) - np.log(m2 * np.mean(c2**2, axis=1))
+        R = plan.species["1"]["extra"]["temperature_ratio_T1_over_T2"]
+        return {
+            "log_T1_over_T2": float(np.mean(per)),
+            "log_T1_over_T2_se": float(np.std(per, ddof=1) / np.sqrt(per.size))
+            if per.size > 1
+            else None,
+            "log_T1_over_T2_theory": float(np.log(R)),
+        }
+    if isinstance(scene, Impurity):
+        (cf, _), (ci, _) = arrays["fluid"], arrays["impurity"]
+        per = np.mean(ci**2, axis=1) / np.mean(cf**2, axis=1)
+        ex = plan.species["impurity"]["extra"]
+        amp, se = tail_amplitude_ratio(ci, cf, x0=X0)
+        return {
+            "theta": float(np.mean(per)),
+            "theta_se": float(np.std(per, ddof=1) / np.sqrt(per.size)) if per.size > 1 else None,
+            "theta_theory": ex["theta"],
+            "exceedance_ratio_x0": X0,
+            "exceedance_ratio": amp,
+            "exceedance_ratio_se": se,
+            "exceedance_ratio_theory": exceedance_ratio_theory(
+                scene, plan.t, x0=X0, method=plan.method, fraction=plan.fraction or 0.02
+            ),
+            "tail_amplitude_theory": ex["tail_amplitude"],
+        }
+    return {}

@@ -1,0 +1,216 @@
+r"""Mean-field law of each species of a mixture or impurity scene at time t.
+
+The Boltzmann equations of the scenes (docs/theory.md §3.3, §4.2) in terms of
+the characteristic functions ``F_a(k, t)`` of the physical velocities,
+
+.. math:: \partial_t F_a(k) = -F_a(k) + \sum_b w_{ab} F_a((1 - g_{ab}) k) F_b(g_{ab} k),
+
+with ``w_ab`` the probability that a collision of an ``a`` particle is with a
+``b`` particle: ``x_b`` in a mixture; for an impurity (``a = imp``) always the
+fluid, ``g = 1 - Q``; the fluid only meets itself, ``g = (1 + r)/2``. ``t``
+counts collisions per particle. Each species is carried in its own scaled
+variable ``kappa = k sqrt(<v_a^2>)`` (unit variance), as the excess over the
+Gaussian, ``G_a = exp(-kappa^2/2) + kappa^2 E_a``, on the planner's grid
+``kappa in [0, 40]`` (2001 points), exactly as the pure-gas planner carries
+Eq. (2) (:func:`superstat.theory.batch_cf_step`). Time is stepped with the
+batch map of step ``h`` (each particle collides with probability ``h``), whose
+variances follow the exact recursion
+``<v_a^2>' = (1 - h)<v_a^2> + h sum_b w_ab [(1 - g_ab)^2 <v_a^2> + g_ab^2 <v_b^2>]``;
+the continuous-time (exact scheme) law is Richardson's ``h -> 0`` limit from
+``h = 0.04, 0.02`` (the pure-gas planner uses ``0.02, 0.01``; the coarser pair
+costs half and moves the late-time pseudo-true values of the impurity at
+r = 0.5, M/m = 3 by 1.5e-4 in n (velocities), 1.7e-3 in n (beta) and 1.3e-4 in
+sigma, measured against ``0.02, 0.01``).
+
+Since velocities are Gaussian given their collision history (docs/theory.md
+§2.7, which holds species by species), ``G_a(k) = E exp(-k^2 S_a/2)`` is also
+the Laplace transform of the conditional variance ``S_a``: the pseudo-true
+values of :mod:`superstat.planning.estimands` apply to each species
+unchanged. Start: Gaussian velocities (``init_state="gaussian"``).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import numpy as np
+
+from superstat._validation import check_choice, check_positive, check_range
+
+__all__ = ["Channels", "channels", "species_cf", "K_MAX", "NUM"]
+
+K_MAX = 40.0
+NUM = 2001
+_H = 0.02
+
+
+class Channels(NamedTuple):
+    """Collision channels: ``weight[a, b]`` (rows sum to 1) and ``g[a, b]``; ``names``."""
+
+    weight: tuple
+    g: tuple
+    names: tuple
+
+
+@functools.singledispatch
+def channels(scene) -> Channels:
+    """The collision channels of a scene (one per scene type)."""
+    raise TypeError(f"no species channels for a {type(scene).__name__} scene")
+
+
+def _register():
+    from superstat.scenes import Impurity, Mixture, PureGas
+
+    @channels.register(PureGas)
+    def _(scene):
+        q = (1.0 + float(scene.r)) / 2.0
+        return Channels(((1.0,),), ((q,),), ("gas",))
+
+    @channels.register(Mixture)
+    def _(scene):
+        m1, m2, p = float(scene.m1), float(scene.m2), float(scene.p)
+        r11, r22, r12 = float(scene.r11), float(scene.r22), float(scene.r12)
+        g12 = (1.0 + r12) * m2 / (m1 + m2)
+        g21 = (1.0 + r12) * m1 / (m1 + m2)
+        w = ((p, 1.0 - p), (p, 1.0 - p))
+        g = (((1.0 + r11) / 2.0, g12), (g21, (1.0 + r22) / 2.0))
+        return Channels(w, g, ("1", "2"))
+
+    @channels.register(Impurity)
+    def _(scene):
+        mu = float(scene.mass_ratio)
+        Q = (mu - float(scene.r0)) / (mu + 1.0)
+        w = ((1.0, 0.0), (1.0, 0.0))  # both meet only the fluid (species 0)
+        g = (((1.0 + float(scene.r)) / 2.0, 0.0), (1.0 - Q, 0.0))
+        return Channels(w, g, ("fluid", "impurity"))
+
+
+_register()
+
+
+@functools.lru_cache(maxsize=8)
+def _stepper(n_species: int):
+    import jax
+    import jax.numpy as jnp
+
+    from superstat.theory._special import interp_uniform_cubic
+
+    dk = K_MAX / (NUM - 1)
+    k = jnp.arange(NUM) * dk
+
+    def G_of(E, x):
+        x = jnp.abs(x)  # G is even; 1 - g_ab < 0 for a heavy partner (g_ab > 1) or Q < 0
+        Ep = jnp.concatenate([E[1:2], E, jnp.zeros(2, E.dtype)])
+        return jnp.exp(-0.5 * x * x) + x * x * interp_uniform_cubic(x, -dk, dk, Ep, right=0.0)
+
+    def step(carry, w, g, h):
+        E, var = carry  # E: (A, NUM) excess per species, var: (A,) physical variances
+        new_var = (1.0 - h) * var + h * jnp.sum(
+            w * ((1.0 - g) ** 2 * var[:, None] + g**2 * var[None, :]), axis=1
+        )
+        sd, sd_new = jnp.sqrt(var), jnp.sqrt(new_var)
+        rows = []
+        for a in range(n_species):
+            x = k * sd[a] / sd_new[a]  # own argument, in a's old scaled units
+            Gn = (1.0 - h) * G_of(E[a], x)
+            for b in range(n_species):
+                xb = k * g[a, b] * sd[b] / sd_new[a]
+                Gn = Gn + h * w[a, b] * G_of(E[a], (1.0 - g[a, b]) * x) * G_of(E[b], xb)
+            ks = jnp.where(k > 0, k, 1.0)
+            inside = (k > 0) & (x < K_MAX - 2.0 * dk)
+            rows.append(jnp.where(inside, (Gn - jnp.exp(-0.5 * k * k)) / (ks * ks), 0.0))
+        new_var = new_var / jnp.max(new_var)  # the scale is arbitrary: keep it O(1)
+        return jnp.stack(rows), new_var
+
+    @jax.jit
+    def run(E, var, w, g, h, n):
+        return jax.lax.fori_loop(0, n, lambda _, c: step(c, w, g, h), (E, var))
+
+    return run
+
+
+_PATHS: dict = {}
+
+
+def _path(ch: Channels, h: float, steps: int, var0: tuple):
+    """State after ``steps`` steps of size ``h``, continuing from the latest cached state."""
+    import jax
+    import jax.numpy as jnp
+
+    A = len(ch.names)
+    with jax.enable_x64(True):
+        path = _PATHS.setdefault((ch, h, var0), {})
+        if steps not in path:
+            done = [s for s in path if s <= steps]
+            if done:
+                start = max(done)
+                E, var = path[start]
+            else:
+                start = 0
+                E, var = jnp.zeros((A, NUM), jnp.float64), jnp.asarray(var0, jnp.float64)
+            w = jnp.asarray(ch.weight, jnp.float64)
+            g = jnp.asarray(ch.g, jnp.float64)
+            path[steps] = _stepper(A)(E, var, w, g, float(h), int(steps - start))
+        E, var = path[steps]
+        return np.asarray(E, dtype=float), np.asarray(var, dtype=float)
+
+
+@functools.lru_cache(maxsize=256)
+def _species_cf_cached(ch: Channels, t: float, var0: tuple, method: str, fraction: float):
+    k = np.linspace(0.0, K_MAX, NUM)
+    if method == "batch":
+        e, v = _path(ch, fraction, max(1, int(round(t / fraction))), var0)
+        G = np.exp(-0.5 * k * k)[None, :] + (k * k)[None, :] * e
+        return k, G, v / v[0]
+    e1, v1 = _path(ch, 2 * _H, max(1, int(round(t / (2 * _H)))), var0)
+    e2, v2 = _path(ch, _H, max(1, int(round(t / _H))), var0)
+    E = 2.0 * e2 - e1
+    G = np.exp(-0.5 * k * k)[None, :] + (k * k)[None, :] * E
+    r1, r2 = np.log(v1 / v1[0]), np.log(v2 / v2[0])
+    return k, G, np.exp(2.0 * r2 - r1)
+
+
+def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02):
+    """Mean-field cf of each species' unit-variance velocity at time ``t``, Gaussian start.
+
+    ``method="exact"``: the continuous-time law (Richardson limit);
+    ``"batch"``: the batch scheme's own map with step ``fraction`` (a fraction
+    ``f`` of the particles collides per step, ``t = steps f``).
+
+    Returns ``(k, G, var)``: the grid (``[0, 40]``, 2001 points), ``G`` of shape
+    ``(species, 2001)`` (order: species 1, 2 of a mixture; fluid, impurity of an
+    impurity scene), and the variances ``<v_a^2>`` relative to the first
+    species'. The initial variances are ``1/m_a`` (``T0 = 1``), as in
+    :func:`superstat.collisions.simulate`. Cached; a later time continues
+    from the latest earlier one computed (so a scan of increasing times costs
+    one run to the largest).
+
+    Example::
+
+        >>> from superstat.scenes import Mixture
+        >>> k, G, var = species_cf(Mixture(1.0, 1.0, 0.5, 0.5, 0.5, 0.5), 20.0)
+        >>> G.shape, round(float(var[1]), 6)
+        ((2, 2001), 1.0)
+    """
+    t = check_positive("t", t)
+    check_choice("method", method, ("exact", "batch"))
+    fraction = check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
+    ch = channels(scene)
+    from superstat.scenes import Impurity, Mixture
+
+    if isinstance(scene, Mixture):
+        var0 = (1.0 / float(scene.m1), 1.0 / float(scene.m2))
+    elif isinstance(scene, Impurity):
+        check_range("mass_ratio", float(scene.mass_ratio), 0.0, None, lo_open=True)
+        var0 = (1.0, 1.0 / float(scene.mass_ratio))
+    else:
+        var0 = (1.0,)
+    m = max(var0)
+    return _species_cf_cached(
+        ch,
+        float(t),
+        tuple(v / m for v in var0),
+        method,
+        float(fraction) if method == "batch" else 0.0,
+    )

@@ -1,0 +1,145 @@
+"""``examples/beck_n3.py --scene mixture|impurity`` with tiny settings writes the promised JSON."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "examples" / "beck_n3.py"
+KEYS = ("n_velocities", "sigma_tail", "n_beta")
+
+
+def _run(args, tmp_path, timeout=600):
+    out = tmp_path / "out.json"
+    cmd = [sys.executable, str(SCRIPT), *args, "--json", str(out)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return json.loads(out.read_text()), p.stdout
+
+
+def _check_species(res, names):
+    assert set(res["species"]) == set(names)
+    for a in names:
+        d = res["species"][a]
+        for k in KEYS:
+            assert set(d[k]) >= {"mean", "hdi95", "r_hat", "ess"} and len(d[k]["hdi95"]) == 2
+            assert k in d["covers_theory"] and k in d["covers_pseudo_true"]
+            assert k in d["expected_bias"] and k in d["pseudo_true"]
+        assert isinstance(d["n_theory"], float) and isinstance(d["sigma_theory"], float)
+        assert isinstance(d["student_t_law"], bool) and d["note"]
+    assert res["not_predicted"]
+
+
+TINY = [
+    "--particles",
+    "600",
+    "--ensembles",
+    "4",
+    "--t",
+    "10",
+    "--samples",
+    "200",
+    "--warmup",
+    "100",
+    "--r",
+    "0.2",
+    "--no-figures",
+]
+RUNS = {
+    "mixture": ["--scene", "mixture", "--mass-ratio", "3", *TINY],
+    "impurity": [
+        "--scene",
+        "impurity",
+        "--impurity-mass",
+        "2",
+        "--r0",
+        "0.5",
+        "--impurities",
+        "600",
+        *TINY,
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """Both tiny runs, started together (each is mostly compilation: about a minute alone)."""
+    procs = {}
+    for name, args in RUNS.items():
+        d = tmp_path_factory.mktemp(name)
+        cmd = [sys.executable, str(SCRIPT), *args, "--json", str(d / "out.json")]
+        procs[name] = (
+            d,
+            subprocess.Popen(
+                cmd, cwd=d, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+            ),
+        )
+    out = {}
+    for name, (d, p) in procs.items():
+        stdout, _ = p.communicate(timeout=600)
+        assert p.returncode == 0, stdout
+        out[name] = (json.loads((d / "out.json").read_text()), stdout)
+    return out
+
+
+def test_mixture_tiny(tiny):
+    """A mixture species has no Student-t law: the JSON and the printout say so."""
+    res, stdout = tiny["mixture"]
+    _check_species(res, ("1", "2"))
+    assert res["student_t_law"] == {"1": False, "2": False}
+    assert "NO STUDENT-T LAW" in stdout
+    assert res["scene"]["kind"] == "Mixture" and res["scene"]["m2"] == 3.0
+    assert "log_T1_over_T2" in res["measured"]
+
+
+def test_impurity_tiny(tiny):
+    res, stdout = tiny["impurity"]
+    _check_species(res, ("fluid", "impurity"))
+    assert res["student_t_law"] == {"fluid": True, "impurity": False}
+    assert res["species"]["fluid"]["n_theory"] == 3.0
+    assert {"theta", "theta_theory", "exceedance_ratio", "tail_amplitude_theory"} <= set(
+        res["measured"]
+    )
+
+
+@pytest.mark.slow
+def test_mixture_planned_covers_pseudo_true(tmp_path):
+    """Planned run at m2/m1 = 4, r = 0.5 (8 x 10^4 velocities): each interval covers the
+    late-time pseudo-true value (six 95% intervals: this fails by chance about 1 time in 4
+    if they were independent and exactly calibrated; see benchmarks/calibration_species.md
+    for the coverage over replicas), and the planner's t meets its bias rule."""
+    res, _ = _run(
+        ["--scene", "mixture", "--mass-ratio", "4", "--r", "0.5", "--no-figures"],
+        tmp_path,
+        timeout=1200,
+    )
+    assert res["bias_warning"] is False
+    n_cov = sum(res["species"][a]["covers_pseudo_true"][k] for a in ("1", "2") for k in KEYS)
+    assert n_cov >= 5
+
+
+@pytest.mark.slow
+def test_impurity_negative_Q_planned(tmp_path):
+    """Q < 0 (M/m = 0.2, r0 = 0.8): the series of Eq. (B3) does not apply, the run still
+    reports theta and the exceedance ratio with the mean-field values beside them."""
+    res, _ = _run(
+        [
+            "--scene",
+            "impurity",
+            "--impurity-mass",
+            "0.2",
+            "--r0",
+            "0.8",
+            "--r",
+            "0.5",
+            "--no-figures",
+        ],
+        tmp_path,
+        timeout=1200,
+    )
+    assert res["theory"]["Q"] < 0 and res["theory"]["series_B3_applies"] is False
+    m = res["measured"]
+    assert abs(m["theta"] - m["theta_theory"]) < 5 * m["theta_se"]
