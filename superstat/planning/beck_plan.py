@@ -55,18 +55,27 @@ MIN_PARTICLES = 2000
 estimates carry a finite-N bias (measured +0.1 in n at N = 1250, none
 detectable at N >= 5000; benchmarks/calibration.md)."""
 
-FINITE_N_BIAS = {0.5: {"n_velocities": 0.037, "n_beta": 0.0, "sigma_tail": 0.050}}
-"""Finite-N bias of each per-ensemble estimate at N = 5000, by restitution r, scaling as ``(5000/N)^(2/3)``.
+FINITE_N_BIAS = {
+    0.0: {"n_velocities": 0.058, "n_beta": 0.0, "sigma_tail": 0.073},
+    0.5: {"n_velocities": 0.037, "n_beta": 0.0, "sigma_tail": 0.050},
+    0.9: {"n_velocities": 0.026, "n_beta": 0.0, "sigma_tail": 0.032},
+}
+"""Finite-N bias ``C(r)`` of each per-ensemble estimate at N = 5000, scaling as ``(5000/N)^(2/3)``.
 
-Measured (``python benchmarks/finite_n.py``, table in benchmarks/finite_n.md;
-exact scheme, r = 0.5, t = 200, N from 2500 to 20000, 64-128 ensembles
-each, and the 320 ensembles of the 8e4 calibration cells at r = 0 and 0.5):
-the one-particle law of a finite gas has a lighter tail than the mean-field
-Eq. (2), by +0.064, +0.037, +0.024, +0.010 in n (velocities) and +0.075,
-+0.050, +0.024, +0.019 in sigma at N = 2500, 5000, 10000, 20000 (standard
-errors 0.007-0.024), while n from beta = 1/S shows none (|bias| < 0.01). The
-``N^(-2/3)`` law fits all four within their errors; its amplitude is known to
-about 25%. It is not removed from the estimates: the planner reports it."""
+Measured (``python benchmarks/finite_n.py``, one table per r in
+benchmarks/finite_n.md; exact scheme, the mean-field bias at the run's time
+removed): the one-particle law of a finite gas has a lighter tail than the
+mean-field law. At r = 0.5 (t = 200, N = 2500 to 20000, 64-128 ensembles):
++0.064, +0.045, +0.024, +0.010 in n (velocities) and +0.075, +0.039, +0.024,
++0.019 in sigma (standard errors 0.014-0.024); the ``N^(-2/3)`` law fits all
+four within their errors. At r = 0 (t = 120, N = 5000 and 10000): n +0.049,
++0.046, sigma +0.075, +0.043 (se 0.017-0.021), amplitudes 0.058 and 0.073
+(inverse-variance means of the two, scaled to N = 5000). At r = 0.9
+(t = 1800, N = 5000, 96 ensembles): n +0.026 +- 0.012, sigma +0.032 +- 0.015.
+The bias falls with r; between the three restitutions it is interpolated
+linearly. n from beta = 1/S shows none (|bias| < 0.013, within 1.7 se).
+Each amplitude is known to 25-45%. It is reported, not removed from the
+estimates."""
 FINITE_N_EXPONENT = 2.0 / 3.0
 
 _T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 61))  # 10 .. 3.3e5
