@@ -19,37 +19,37 @@ Run: ``python examples/appendix_b.py [--json out.json]``.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 
 import numpy as np
 
+from superstat.reporting import integer, number, parser, print_intervals, setup, write_json
+
 
 def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--r", type=float, default=0.95)
-    p.add_argument("--mass-ratio", type=float, default=0.01, help="impurity over fluid mass")
-    p.add_argument("--particles", type=int, default=10000)
-    p.add_argument("--impurities", type=int, default=10000)
-    p.add_argument("--ensembles", type=int, default=2)
-    p.add_argument("--t", type=float, default=200.0)
-    p.add_argument("--samples", type=int, default=1000)
-    p.add_argument("--warmup", type=int, default=500)
+    p = parser(__doc__)
+    p.add_argument("--r", type=number(0.0, 1.0), default=0.95)
+    p.add_argument("--mass-ratio", type=number(0.0, None, lo_open=True), default=0.01,
+                   help="impurity over fluid mass")
+    p.add_argument("--particles", type=integer(2), default=10000)
+    p.add_argument("--impurities", type=integer(1), default=10000)
+    p.add_argument("--ensembles", type=integer(1), default=2)
+    p.add_argument("--t", type=number(0.0, None, lo_open=True), default=200.0)
+    p.add_argument("--samples", type=integer(1), default=1000)
+    p.add_argument("--warmup", type=integer(1), default=500)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
 
     import jax
 
-    import superstat
     from models import generalised_lorentzian, lorentzian_sum, power_law_tail
     from superstat.collisions import simulate
     from superstat.inference import fit, independent_snapshots, tail_data
     from superstat.scenes import Impurity
 
-    superstat.enable_x64()
+    setup()
     t0 = time.perf_counter()
     run = simulate(
         jax.random.PRNGKey(args.seed),
@@ -68,16 +68,12 @@ def main(argv=None) -> dict:
     td = tail_data(c, q=0.05)
     ft = fit(power_law_tail, td.x, model_kwargs={"xmin": td.xmin}, **common)
     Q = 1.0 - (1.0 + args.r) / (1.0 + args.mass_ratio)
-
-    def e(s):
-        return {"mean": s.mean, "hdi95": list(s.hdi95), "r_hat": s.r_hat, "ess": s.ess}
-
     out = {
-        "B2": e(fs.summary["B2"]),
-        "B3": e(fs.summary["B3"]),
-        "B4": e(fs.summary["B4"]),
-        "sigma_lorentzian": e(fg.summary["sigma"]),
-        "sigma_tail": e(ft.summary["sigma"]),
+        "B2": fs.summary["B2"].as_dict(),
+        "B3": fs.summary["B3"].as_dict(),
+        "B4": fs.summary["B4"].as_dict(),
+        "sigma_lorentzian": fg.summary["sigma"].as_dict(),
+        "sigma_tail": ft.summary["sigma"].as_dict(),
         "P": (1 - args.r) / 2,
         "Q": Q,
         "runtime_s": time.perf_counter() - t0,
@@ -85,16 +81,9 @@ def main(argv=None) -> dict:
         "settings": {"impurities": args.impurities, "ensembles": args.ensembles},
     }
     print(f"P = {out['P']:.4f}, Q = {Q:.4f} (Eq. B1); {c.size} impurity velocities")
-    for k in ("B2", "B3", "B4", "sigma_lorentzian", "sigma_tail"):
-        s = out[k]
-        print(
-            f"{k:>18}: {s['mean']:.4f} [{s['hdi95'][0]:.4f}, {s['hdi95'][1]:.4f}] "
-            f"r_hat {s['r_hat']:.3f} ess {s['ess']:.0f}"
-        )
+    print_intervals({k: out[k] for k in ("B2", "B3", "B4", "sigma_lorentzian", "sigma_tail")})
     print(f"runtime {out['runtime_s']:.1f} s")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+    write_json(args.json, out)
     return out
 
 

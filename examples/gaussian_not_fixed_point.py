@@ -28,7 +28,6 @@ Time is in units of :math:`1/\gamma`. Run ``python examples/gaussian_not_fixed_p
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import jax
@@ -36,8 +35,8 @@ import numpy as np
 import scipy.special as sp
 import scipy.stats as st
 
-from superstat import enable_x64
 from superstat.langevin import DerivedFromDensity, SelfConsistent, simulate_langevin
+from superstat.reporting import integer, number, parser, setup, write_json
 
 
 def k0_cdf(x, a):
@@ -50,16 +49,17 @@ def flatness(v):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--n-paths", type=int, default=20000)
-    p.add_argument("--gamma-tau", type=float, default=100.0)
-    p.add_argument("--steps-per-tau", type=int, default=100)
-    p.add_argument("--n-tau", type=float, default=5.0, help="run length in units of tau")
+    p = parser(__doc__)
+    positive = number(0.0, None, lo_open=True)
+    p.add_argument("--n-paths", type=integer(1), default=20000)
+    p.add_argument("--gamma-tau", type=positive, default=100.0)
+    p.add_argument("--steps-per-tau", type=integer(1), default=100)
+    p.add_argument("--n-tau", type=positive, default=5.0, help="run length in units of tau")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None, help="write headline numbers to this file")
     p.add_argument("--plot", default="gaussian_not_fixed_point.png")
     args = p.parse_args(argv)
-    enable_x64()
+    setup()
 
     gamma, v0, f_ab = 1.0, 1.0, 1.0
     tau = args.gamma_tau / gamma
@@ -98,9 +98,7 @@ def main(argv=None):
         "self_consistent_flatness_theory": float(18 * np.exp(0.5) - 9),
     }
     print(json.dumps(out, indent=2))
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+    write_json(args.json, out)
 
     import matplotlib
 

@@ -17,34 +17,34 @@ Run: ``python examples/langevin_superstat.py [--json out.json]``.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 
 import numpy as np
 
+from superstat.reporting import integer, interval_line, number, parser, setup, write_json
+
 
 def main(argv=None) -> dict:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--n", type=float, default=3.0)
-    p.add_argument("--beta0", type=float, default=1.0)
-    p.add_argument("--gamma-tau", type=float, default=200.0, help="tau in units of 1/gamma")
-    p.add_argument("--dt", type=float, default=0.1, help="time step, units of 1/gamma")
-    p.add_argument("--steps", type=int, default=400_000)
-    p.add_argument("--samples", type=int, default=1000)
-    p.add_argument("--warmup", type=int, default=500)
+    p = parser(__doc__)
+    positive = number(0.0, None, lo_open=True)
+    p.add_argument("--n", type=positive, default=3.0)
+    p.add_argument("--beta0", type=positive, default=1.0)
+    p.add_argument("--gamma-tau", type=positive, default=200.0, help="tau in units of 1/gamma")
+    p.add_argument("--dt", type=positive, default=0.1, help="time step, units of 1/gamma")
+    p.add_argument("--steps", type=integer(1), default=400_000)
+    p.add_argument("--samples", type=integer(1), default=1000)
+    p.add_argument("--warmup", type=integer(1), default=500)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
 
     import jax
 
-    import superstat
     from superstat.inference import superstat_analysis
     from superstat.langevin import BeckChiSquare, simulate_langevin
 
-    superstat.enable_x64()
+    setup()
     t0 = time.perf_counter()
     run = simulate_langevin(
         jax.random.PRNGKey(args.seed),
@@ -68,15 +68,9 @@ def main(argv=None) -> dict:
     }
     print(f"T = {res.T:.1f} samples ({res.T * args.dt:.1f}/gamma), {res.betas.size} windows")
     print(res.comparison)
-    n = res.n
-    print(
-        f"n (chi-square): {n['mean']:.3f} [{n['hdi95'][0]:.3f}, {n['hdi95'][1]:.3f}] "
-        f"r_hat {n['r_hat']:.3f} ess {n['ess']:.0f}; true n = {args.n}; best class: {res.best}"
-    )
+    print(f"n (chi-square): {interval_line(res.n, 3)}; true n = {args.n}; best class: {res.best}")
     print(f"runtime {out['runtime_s']:.1f} s")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+    write_json(args.json, out)
     return out
 
 

@@ -15,20 +15,23 @@ statistics and saves a log-log plot of the |c| histogram against Eq. (2).
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from superstat.reporting import integer, number, parser, print_table, setup, write_json  # noqa: E402
+
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--r", type=float, default=0.5, help="restitution coefficient")
-    ap.add_argument("--t", type=float, default=40.0, help="collisions per particle")
-    ap.add_argument("--n", type=int, default=16384, help="particles per ensemble member")
-    ap.add_argument("--ensembles", type=int, default=4)
+    ap = parser(__doc__)
+    ap.add_argument("--r", type=number(0.0, 1.0), default=0.5, help="restitution coefficient")
+    ap.add_argument("--t", type=number(0.0, None, lo_open=True), default=40.0,
+                    help="collisions per particle")
+    ap.add_argument("--n", type=integer(2), default=16384, help="particles per ensemble member")
+    ap.add_argument("--ensembles", type=integer(1), default=4)
     ap.add_argument("--method", default="exact", choices=["exact", "batch"])
-    ap.add_argument("--fraction", type=float, default=None, help="batch fraction f")
+    ap.add_argument("--fraction", type=number(0.0, 1.0, lo_open=True), default=None,
+                    help="batch fraction f")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plot", default="simulate_gas.pdf", help="output PDF ('' for none)")
     ap.add_argument("--json", default=None, help="write the summary here")
@@ -37,11 +40,10 @@ def main(argv=None):
     if args.quick:
         args.t, args.n, args.ensembles = 5.0, 1024, 2
 
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     import jax
     import numpy as np
 
-    jax.config.update("jax_enable_x64", True)
+    setup()
     from superstat.collisions import simulate
     from superstat.scenes import PureGas
 
@@ -73,8 +75,7 @@ def main(argv=None):
         "log_T_over_t": float(run.log_temperature[:, -1].mean() / run.times[-1]),
         "cooling_rate_theory": -(1 - args.r**2) / 2,
     }
-    for k, v in summary.items():
-        print(f"{k:>24}: {v}")
+    print_table(summary, width=24)
     if args.plot:
         import matplotlib
 
@@ -95,9 +96,7 @@ def main(argv=None):
         fig.savefig(args.plot)
         plt.close(fig)
         summary["plot"] = args.plot
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(summary, fh, indent=2)
+    write_json(args.json, summary)
     return summary
 
 

@@ -13,7 +13,7 @@ It also re-examines the Appendix B argument of the seed: at its parameters
 (r = r0 = 0.95, very light impurity) Q = -0.95 < 0, outside the domain of
 Eq. (B3); Eq. (B2) evaluated there anyway gives B^(2) ~ 4.2, not ~0, and
 the correct c^-4 amplitude (perpetuity representation) is ~107 in fluid units.
-A population-dynamics sample of the impurity velocity gives the effective
+A population-dynamics sample of the impurity velocity (superstat.sampling) gives the effective
 exponent eps of a (1 + c^2)^-eps fit over the range a sample of that size reaches.
 
 References: seed paper (Sattin), Eq. (2), (3), (12), (20), (B1)-(B3);
@@ -24,8 +24,6 @@ Usage: python examples/theory_tour.py [--json out.json] [--plot tour.png] [--num
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 
 import jax
@@ -35,8 +33,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-jax.config.update("jax_enable_x64", True)
+from superstat.reporting import integer, parser, print_table, setup, write_json  # noqa: E402
 
+setup()
+
+from superstat import sampling  # noqa: E402
 from superstat import theory as th  # noqa: E402
 
 
@@ -116,11 +117,11 @@ def bench(path):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = parser(__doc__)
     ap.add_argument("--json", default=None, help="write the headline numbers here")
     ap.add_argument("--plot", default="theory_tour.png", help="figure file (PNG)")
-    ap.add_argument("--num", type=int, default=100_000, help="impurity sample size")
-    ap.add_argument("--steps", type=int, default=1000, help="impurity population steps")
+    ap.add_argument("--num", type=integer(1), default=100_000, help="impurity sample size")
+    ap.add_argument("--steps", type=integer(1), default=1000, help="impurity population steps")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--bench", default=None, help="also time key functions; write a markdown table here"
@@ -155,14 +156,15 @@ def main(argv=None):
     theta = float(th.impurity_theta(P, Q))
     out["appendixB_theta"] = theta
     w = np.asarray(
-        th.impurity_population(jax.random.PRNGKey(args.seed), P, Q, num=args.num, steps=args.steps)
+        sampling.impurity_population(
+            jax.random.PRNGKey(args.seed), P, Q, num=args.num, steps=args.steps
+        )
     )
     eps, c_max = effective_exponent(w, theta)
     out["appendixB_effective_eps"] = eps
     out["appendixB_fit_range_c"] = [1.0, c_max]
     out["appendixB_sample"] = {"num": args.num, "steps": args.steps, "seed": args.seed}
-    for k, v in out.items():
-        print(f"{k}: {v}")
+    print_table(out)
 
     # figure
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
@@ -187,9 +189,7 @@ def main(argv=None):
     fig.tight_layout()
     fig.savefig(args.plot, dpi=120)
     plt.close(fig)
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(out, fh, indent=2)
+    write_json(args.json, out)
     return out
 
 

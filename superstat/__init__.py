@@ -14,6 +14,8 @@ Subpackages (each re-exports its public names):
 * :mod:`superstat.langevin` -- Eq. (7) with a fluctuating beta, :func:`simulate_langevin`.
 * :mod:`superstat.theory` -- closed forms and fixed points (scaling solution,
   superstatistical marginals, batch-scheme law, mixtures, impurities, derived map).
+* :mod:`superstat.sampling` -- population-dynamics samplers of those laws
+  (the impurity's stationary law, the derived map on a sample).
 * :mod:`superstat.inference` -- numpyro fits, diagnostics and the Beck test
   (models live in the top-level :mod:`models` package).
 * :mod:`superstat.planning` -- expected accuracy and cost of a setting, and
@@ -25,7 +27,7 @@ engine; temperatures are in units of the initial temperature, velocities of
 the gas are scaled by ``v0(t) = sqrt(T(t)/T0)``.
 """
 
-from superstat import collisions, langevin, planning, scenes, theory
+from superstat import collisions, langevin, planning, sampling, scenes, theory
 from superstat._cache import enable_compilation_cache
 from superstat._precision import enable_x64, resolve_dtype
 from superstat.collisions import GasRun, simulate
@@ -60,6 +62,7 @@ __all__ = [
     "collisions",
     "langevin",
     "theory",
+    "sampling",
     "inference",
     "planning",
     # scenes and the collision Monte Carlo

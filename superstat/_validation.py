@@ -17,6 +17,8 @@ import numpy as np
 
 __all__ = [
     "is_concrete",
+    "is_inspectable",
+    "is_number",
     "check_finite",
     "check_real",
     "check_range",
@@ -43,6 +45,40 @@ def is_concrete(value) -> bool:
     except Exception:  # pragma: no cover - jax is a hard dependency
         pass
     return True
+
+
+def is_inspectable(value) -> bool:
+    """True for a concrete number, string, list or array that validation can look at.
+
+    False for a JAX tracer, ``None`` and the placeholders JAX puts in pytrees
+    during transformations (``object()`` leaves and the like), which pass
+    unchecked.
+    """
+    import jax
+
+    if not is_concrete(value):
+        return False
+    return isinstance(value, (bool, int, float, str, bytes, list, tuple, np.number, np.ndarray,
+                              jax.Array))
+
+
+def is_number(value) -> bool:
+    """True for a concrete real scalar (Python, numpy or a concrete JAX 0-d array).
+
+    Validation in ``__post_init__`` runs only on such values: tracers and the
+    placeholders JAX puts in pytrees during transformations pass unchecked.
+    """
+    import jax
+
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, (int, float, np.number)):
+        return True
+    if isinstance(value, (np.ndarray, jax.Array)):
+        if not is_concrete(value):
+            return False
+        return np.ndim(value) == 0
+    return False
 
 
 def _fmt_interval(lo, hi, lo_open, hi_open) -> str:

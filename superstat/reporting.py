@@ -1,12 +1,43 @@
-"""Small helpers that turn posterior summaries into the numbers a report prints.
+"""Small helpers for the scripts that report results: flags, summaries, JSON.
 
 Used by the examples and the calibration scripts, so that every script writes
-the same JSON entries: ``{"mean", "hdi95", "r_hat", "ess"}`` per quantity.
+the same JSON entries (``{"mean", "hdi95", "r_hat", "ess"}`` per quantity, or
+:meth:`~superstat.inference.ParamSummary.as_dict`), rejects a bad flag with an
+argparse error that names the flag and its allowed range, and reads as the
+science it does rather than as its boilerplate.
+
+Example::
+
+    >>> p = parser(__doc__)
+    >>> _ = p.add_argument("--r", type=number(0.0, 1.0), default=0.5)
+    >>> p.parse_args(["--r", "0.9"]).r
+    0.9
+    >>> number(0.0, None, lo_open=True)("-1")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: must be a finite number > 0, got -1.0
 """
 
 from __future__ import annotations
 
-__all__ = ["entry", "covers"]
+import argparse
+import json
+import math
+
+from superstat._validation import _fmt_interval
+
+__all__ = [
+    "entry",
+    "covers",
+    "parser",
+    "number",
+    "integer",
+    "setup",
+    "interval_line",
+    "print_table",
+    "print_intervals",
+    "write_json",
+]
 
 
 def entry(summary) -> dict:
@@ -22,3 +53,103 @@ def entry(summary) -> dict:
 def covers(interval, value) -> bool:
     """Whether ``interval = (lo, hi)`` contains ``value``."""
     return bool(float(interval[0]) <= float(value) <= float(interval[1]))
+
+
+# ----------------------------------------------------------------- command line
+def parser(doc: str) -> argparse.ArgumentParser:
+    """An ``ArgumentParser`` described by the first line of a script's docstring."""
+    return argparse.ArgumentParser(description=doc.strip().splitlines()[0])
+
+
+def _outside(x, lo, hi, lo_open, hi_open) -> bool:
+    return (lo is not None and (x < lo or (lo_open and x == lo))) or (
+        hi is not None and (x > hi or (hi_open and x == hi))
+    )
+
+
+def number(lo=None, hi=None, *, lo_open=False, hi_open=False):
+    """An argparse ``type`` for a finite float in the interval from ``lo`` to ``hi``.
+
+    A value outside gives ``error: argument --flag: must be a finite number in
+    [lo, hi], got x`` (or ``> lo`` for a one-sided range; argparse names the
+    flag), before any work is done.
+    """
+    if hi is None and lo is not None:
+        where = f"{'>' if lo_open else '>='} {lo:g}"
+    elif lo is None and hi is not None:
+        where = f"{'<' if hi_open else '<='} {hi:g}"
+    else:
+        where = "in " + _fmt_interval(lo, hi, lo_open or lo is None, hi_open or hi is None)
+
+    def convert(text):
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number {where}, got {text!r}") from None
+        if not math.isfinite(x) or _outside(x, lo, hi, lo_open, hi_open):
+            raise argparse.ArgumentTypeError(f"must be a finite number {where}, got {x!r}")
+        return x
+
+    convert.__name__ = "number"  # argparse's message for a failed conversion uses it
+    return convert
+
+
+def integer(lo=None, hi=None):
+    """An argparse ``type`` for an integer in ``[lo, hi]`` (``lo``/``hi`` None: unbounded)."""
+
+    def convert(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            if hi is None:
+                raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {v}")
+            raise argparse.ArgumentTypeError(
+                f"must be an integer in {_fmt_interval(lo, hi, False, False)}, got {v}"
+            )
+        return v
+
+    convert.__name__ = "integer"
+    return convert
+
+
+def setup(*, x64: bool = True) -> None:
+    """What every example does before computing: 64-bit floats in JAX (``x64=True``)."""
+    if x64:
+        from superstat._precision import enable_x64
+
+        enable_x64()
+
+
+# ----------------------------------------------------------------- printing and JSON
+def _get(s, key):
+    return s[key] if isinstance(s, dict) else getattr(s, key)
+
+
+def interval_line(s, digits: int = 4) -> str:
+    """``mean [lo, hi] r_hat x ess y`` of a summary (a ``ParamSummary`` or its dict)."""
+    lo, hi = _get(s, "hdi95")
+    return (
+        f"{float(_get(s, 'mean')):.{digits}f} [{float(lo):.{digits}f}, {float(hi):.{digits}f}] "
+        f"r_hat {float(_get(s, 'r_hat')):.3f} ess {float(_get(s, 'ess')):.0f}"
+    )
+
+
+def print_table(rows: dict, width: int = 0) -> None:
+    """One ``name: value`` line per entry, the names right-aligned in ``width`` columns."""
+    for k, v in rows.items():
+        print(f"{k:>{width}}: {v}")
+
+
+def print_intervals(summaries: dict, width: int = 18, digits: int = 4) -> None:
+    """One :func:`interval_line` per named summary, the names right-aligned in ``width``."""
+    for k, s in summaries.items():
+        print(f"{k:>{width}}: {interval_line(s, digits)}")
+
+
+def write_json(path, obj) -> None:
+    """Write ``obj`` to ``path`` as indented JSON; nothing when ``path`` is falsy."""
+    if path:
+        with open(path, "w") as fh:
+            json.dump(obj, fh, indent=2)

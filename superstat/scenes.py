@@ -35,22 +35,12 @@ Example::
 
 from __future__ import annotations
 
-import dataclasses
-
-import jax
 import numpy as np
 
-from superstat._validation import check_each_range, is_concrete
+from superstat._pytree import pytree_dataclass
+from superstat._validation import check_each_range, is_inspectable
 
 __all__ = ["PureGas", "Mixture", "Impurity", "Scene"]
-
-
-def _inspectable(value) -> bool:
-    """True for a concrete number, list or array (not a tracer, None or a placeholder)."""
-    if not is_concrete(value):
-        return False
-    return isinstance(value, (bool, int, float, str, bytes, list, tuple, np.number, np.ndarray,
-                              jax.Array))
 
 
 def _field(obj, name, lo, hi, **kw):
@@ -60,7 +50,7 @@ def _field(obj, name, lo, hi, **kw):
     by element.
     """
     value = getattr(obj, name)
-    if not _inspectable(value):
+    if not is_inspectable(value):
         return
     check_each_range(name, value, lo, hi, **kw)
     if isinstance(value, (list, tuple)):
@@ -75,13 +65,7 @@ def _pos(obj, name):
     _field(obj, name, 0.0, None, lo_open=True)
 
 
-def _register(cls):
-    fields = [f.name for f in dataclasses.fields(cls)]
-    return jax.tree_util.register_dataclass(cls, data_fields=fields, meta_fields=[])
-
-
-@_register
-@dataclasses.dataclass(frozen=True)
+@pytree_dataclass
 class PureGas:
     """One species of unit mass with restitution ``r`` in [0, 1].
 
@@ -96,8 +80,7 @@ class PureGas:
         _unit(self, "r")
 
 
-@_register
-@dataclasses.dataclass(frozen=True)
+@pytree_dataclass
 class Mixture:
     """Binary mixture, seed Eq. (1): masses ``m1, m2 > 0``, fraction ``p`` in [0, 1].
 
@@ -122,8 +105,7 @@ class Mixture:
         _unit(self, "r12")
 
 
-@_register
-@dataclasses.dataclass(frozen=True)
+@pytree_dataclass
 class Impurity:
     """A fluid (unit mass, restitution ``r``) with test-particle impurities.
 

@@ -30,11 +30,10 @@ from superstat.langevin import (
     LogNormal,
     MultiplicativeNoise,
     SelfConsistent,
+    _driver,
     simulate_langevin,
     simulate_multiplicative,
 )
-from superstat.langevin import engine as _engine
-from superstat.langevin import multiplicative as _mult
 from superstat.planning import propose_settings
 from superstat.scenes import Impurity, Mixture, PureGas
 from superstat.theory import (
@@ -261,9 +260,9 @@ def test_simulate_langevin(i):
     args = dict(key=KEY, source=BeckChiSquare(3.0, 3.0, tau=10.0), gamma=1.0, dt=0.1,
                 n_steps=10, n_paths=8)
     args.update(kw)
-    before = _engine._chunk._cache_size()
+    before = _driver.scan_saves._cache_size()
     _raises_naming(lambda: simulate_langevin(args.pop("key"), args.pop("source"), **args), name)
-    assert _engine._chunk._cache_size() == before
+    assert _driver.scan_saves._cache_size() == before
 
 
 # ----------------------------------------------------------- simulate_multiplicative
@@ -290,9 +289,9 @@ def test_simulate_multiplicative(i):
     kw, name = MULT_CASES[i]
     args = dict(key=KEY, scene=MultiplicativeNoise(1.0, 1.0, 0.5), dt=0.01, n_steps=10, n_paths=8)
     args.update(kw)
-    before = _mult._chunk._cache_size()
+    before = _driver.scan_saves._cache_size()
     _raises_naming(lambda: simulate_multiplicative(args.pop("key"), args.pop("scene"), **args), name)
-    assert _mult._chunk._cache_size() == before
+    assert _driver.scan_saves._cache_size() == before
 
 
 def test_multiplicative_stable_step_is_accepted():

@@ -133,3 +133,20 @@ def test_langevin_superstat_tiny(tmp_path):
         tmp_path,
     )
     assert "n_chi2" in res
+
+
+@pytest.mark.parametrize(
+    "script, flag, value, words",
+    [("appendix_b.py", "--r", "1.5", "[0, 1]"),
+     ("simulate_gas.py", "--n", "1", ">= 2"),
+     ("langevin_superstat.py", "--dt", "0", "> 0"),
+     ("gaussian_not_fixed_point.py", "--n-paths", "0", ">= 1"),
+     ("theory_tour.py", "--num", "-3", ">= 1")],
+)
+def test_examples_reject_bad_flags(script, flag, value, words):
+    """Every example's flags go through superstat.reporting's validators: argparse
+    exits with 2 and names the flag and its range, before any work."""
+    p = subprocess.run([sys.executable, str(EX / script), flag, value], capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 2
+    assert flag in p.stderr and words in p.stderr, p.stderr

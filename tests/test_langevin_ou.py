@@ -18,9 +18,9 @@ from superstat.langevin import (
     LogNormal,
     MultiplicativeNoise,
     SelfConsistent,
+    _driver,
     simulate_langevin,
 )
-from superstat.langevin import engine as engine_mod
 
 Z_MAX = 4.4
 N = 20000
@@ -125,9 +125,9 @@ def test_physical_values_do_not_recompile():
     """gamma, dt and tau are traced: new values reuse the compiled chunk."""
     kw = dict(n_steps=10, n_paths=50, save_every=10, renewal_capacity=None)
     simulate_langevin(jax.random.key(8), LogNormal(0.0, 1.0, 2.0), gamma=1.0, dt=0.1, **kw)
-    size = engine_mod._chunk._cache_size()
+    size = _driver.scan_saves._cache_size()
     simulate_langevin(jax.random.key(9), LogNormal(1.0, 0.5, 7.0), gamma=3.0, dt=0.2, **kw)
-    assert engine_mod._chunk._cache_size() == size
+    assert _driver.scan_saves._cache_size() == size
 
 
 def test_renewal_rate_and_capacity():
@@ -180,7 +180,7 @@ def _sim(source=None, **kw):
 @pytest.mark.parametrize("make, name", BAD)
 def test_bad_input_raises_value_error_before_compiling(make, name):
     """Each bad value raises a ValueError naming the parameter, and nothing is compiled."""
-    before = engine_mod._chunk._cache_size()
+    before = _driver.scan_saves._cache_size()
     with pytest.raises(ValueError, match=name):
         make()
-    assert engine_mod._chunk._cache_size() == before
+    assert _driver.scan_saves._cache_size() == before

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from superstat.sampling import derived_map_population_step
 from superstat.theory import (
     DerivedMapState,
     LogGrid,
     beck_marginal_logpdf,
     bulk_distance_to_student,
     derived_map_init,
-    derived_map_population_step,
     derived_map_step,
     induced_beta_logpdf,
     k0_marginal_logpdf,

@@ -4,6 +4,7 @@ import jax
 import numpy as np
 import pytest
 
+from superstat.sampling import impurity_population
 from superstat.theory import (
     impurity_A,
     impurity_B,
@@ -11,7 +12,6 @@ from superstat.theory import (
     impurity_B2_closed,
     impurity_critical_Q,
     impurity_pdf,
-    impurity_population,
     impurity_PQ,
     impurity_tail_amplitude,
     impurity_theta,

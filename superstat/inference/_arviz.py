@@ -8,10 +8,21 @@ arviz 1.x moved ``from_dict`` to a single dict-of-groups argument and returns
 
 from __future__ import annotations
 
-import arviz as az
+import warnings
+
 import numpy as np
 
-__all__ = ["to_idata", "posterior_array", "hdi", "rhat", "ess", "ARVIZ_MAJOR"]
+with warnings.catch_warnings():
+    # arviz 0.23 opens the first import of each day with a FutureWarning about
+    # its coming 1.0 refactor (arviz/__init__.py, ``_warn_once_per_day``). It
+    # is about arviz's own API, which this module already adapts to, so it is
+    # silenced here, for this one message and only while arviz is imported.
+    warnings.filterwarnings(
+        "ignore", message=r"\s*ArviZ is undergoing a major refactor", category=FutureWarning
+    )
+    import arviz as az
+
+__all__ = ["az", "to_idata", "posterior_array", "hdi", "rhat", "ess", "ARVIZ_MAJOR"]
 
 ARVIZ_MAJOR = int(az.__version__.split(".")[0])
 

@@ -7,7 +7,7 @@ to velocities). Each fit must have been run with ``log_likelihood=True``.
 
 from __future__ import annotations
 
-import arviz as az
+from superstat.inference._arviz import az
 
 __all__ = ["compare_models", "prior_sensitivity"]
 

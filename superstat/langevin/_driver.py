@@ -1,16 +1,37 @@
-"""Python-level chunking of a compiled scan: one compilation, a progress bar.
+"""The Langevin chunk driver: a compiled scan of saves, chunked in Python for a progress bar.
 
-``run_chunks(chunk_fn, carry, n_saves, progress)`` calls ``chunk_fn(carry,
-n)`` on equal chunks of ``n`` saves (``n`` a divisor of ``n_saves``, so the
-compiled function is reused) and concatenates the saved outputs along axis 0.
+:func:`scan_saves` runs ``n_saves * save_every`` steps of a model's
+``advance(key, carry, params) -> carry`` and saves ``observe(carry)`` after
+every ``save_every`` steps (one compilation per model, shape and
+configuration: ``advance`` and ``observe`` are module-level functions, static
+under ``jax.jit``). :func:`run_chunks` calls it on equal chunks of ``n`` saves
+(``n`` a divisor of ``n_saves``, so the compiled function is reused) and
+concatenates the saved outputs along axis 0. Each step draws its randomness
+from ``fold_in(key, step)``, so the chunking does not change the result.
 """
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import numpy as np
 
-__all__ = ["chunk_length", "run_chunks"]
+__all__ = ["chunk_length", "run_chunks", "scan_saves"]
+
+
+@partial(jax.jit, static_argnums=(0, 1), static_argnames=("n_saves", "save_every"))
+def scan_saves(advance, observe, key, carry, params, *, n_saves, save_every):
+    """``n_saves`` saves of ``observe(carry)``, ``save_every`` calls of ``advance`` apart."""
+
+    def one_step(c, _):
+        return advance(key, c, params), None
+
+    def one_save(c, _):
+        c, _ = jax.lax.scan(one_step, c, None, length=save_every)
+        return c, observe(c)
+
+    return jax.lax.scan(one_save, carry, None, length=n_saves)
 
 
 def chunk_length(n_saves: int, progress: bool, target_chunks: int = 20) -> int:

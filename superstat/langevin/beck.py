@@ -18,9 +18,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from superstat._pytree import pytree_dataclass
 from superstat.langevin._checks import positive_if_number
 from superstat.langevin._gamma import log_gamma_variates
-from superstat.langevin._pytree import pytree_dataclass
 
 __all__ = ["FixedBeta", "BeckChiSquare", "InverseChiSquare", "LogNormal"]
 

@@ -23,15 +23,32 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from superstat._validation import check_array, check_choice
-from superstat.langevin._checks import derived_temperature, positive_if_number, range_if_number
+from superstat._pytree import pytree_dataclass, static_field
+from superstat._validation import check_array, check_choice, is_concrete, is_number
+from superstat.langevin._checks import positive_if_number, range_if_number
 from superstat.langevin._gamma import log_gamma_variates
-from superstat.langevin._pytree import is_number, pytree_dataclass, static_field
 from superstat.langevin.beck import _Source
 
-__all__ = ["DerivedFromDensity", "FromSamples"]
+__all__ = ["DerivedFromDensity", "FromSamples", "derived_temperature"]
 
 _DENSITIES = ("student_t", "gaussian")
+
+
+def derived_temperature(v_rel, *, f_ab, gamma, scale):
+    r"""T = 1/beta from a relative velocity, Eq. (8): :math:`T = f_{ab}^2 v_{rel}^2 / \gamma`.
+
+    With ``scale`` given, :math:`T = \mathrm{scale}\; v_{rel}^2`: the limit
+    :math:`\gamma \to 0` at fixed ratio (8), where the scale of beta is a free
+    constant. Units as in :func:`~superstat.langevin.simulate_langevin` (T is a
+    velocity variance, unit mass; ``gamma`` a rate).
+
+    Example::
+
+        >>> float(derived_temperature(2.0, f_ab=1.0, gamma=4.0, scale=None))
+        1.0
+    """
+    c = (f_ab * f_ab) / gamma if scale is None else scale
+    return c * v_rel * v_rel
 
 
 def _check_common(src):
@@ -115,12 +132,12 @@ class FromSamples(_Source):
             val = getattr(self, name)
             if val is None and name != "velocities":
                 continue
-            if isinstance(val, jax.core.Tracer) or not _is_array_like(val):
+            if not is_concrete(val) or not _is_array_like(val):
                 continue
             min_size = 2 if (name == "velocities" and self.partner_velocities is None) else 1
             arr = check_array(name, val, min_size=min_size)
             object.__setattr__(self, name, jnp.asarray(arr).reshape(-1))
-        if _is_array_like(self.partner_f) and not isinstance(self.partner_f, jax.core.Tracer):
+        if _is_array_like(self.partner_f) and is_concrete(self.partner_f):
             pool = self.velocities if self.partner_velocities is None else self.partner_velocities
             if _is_array_like(pool) and np.size(pool) != np.size(self.partner_f):
                 raise ValueError(

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -42,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from superstat._precision import resolve_dtype
+from superstat._pytree import pytree_dataclass, static_field
 from superstat._validation import (
     check_array,
     check_in_dtype,
@@ -50,10 +50,10 @@ from superstat._validation import (
     check_memory,
     check_positive,
     is_concrete,
+    is_number,
 )
 from superstat.langevin._checks import check_gamma_matches
-from superstat.langevin._driver import run_chunks
-from superstat.langevin._pytree import is_number, pytree_dataclass, static_field
+from superstat.langevin._driver import run_chunks, scan_saves
 from superstat.langevin.beck import _Source
 from superstat.langevin.integrators import EulerMaruyama, ExactOU
 
@@ -187,18 +187,15 @@ def step(key, state: LangevinState, params: LangevinParams):
     return new_state, LangevinInfo(renewed=renewed, skipped=skipped)
 
 
-@partial(jax.jit, static_argnames=("n_saves", "save_every"))
-def _chunk(key, state, params, n_saves, save_every):
-    def one_step(carry, _):
-        st, skipped = carry
-        st, info = step(jax.random.fold_in(key, st.step), st, params)
-        return (st, skipped + info.skipped), None
+def _advance(key, carry, params):
+    """One step of the run: the state and the running count of skipped renewals."""
+    st, skipped = carry
+    st, info = step(jax.random.fold_in(key, st.step), st, params)
+    return st, skipped + info.skipped
 
-    def one_save(carry, _):
-        carry, _ = jax.lax.scan(one_step, carry, None, length=save_every)
-        return carry, (carry[0].v, carry[0].T)
 
-    return jax.lax.scan(one_save, state, None, length=n_saves)
+def _observe(carry):
+    return carry[0].v, carry[0].T
 
 
 INT32_MAX = 2**31 - 1
@@ -316,7 +313,8 @@ def simulate_langevin(
     n_saves = n_steps // save_every
 
     def chunk_fn(carry, n):
-        return _chunk(k_run, carry, params, n_saves=n, save_every=save_every)
+        return scan_saves(_advance, _observe, k_run, carry, params, n_saves=n,
+                          save_every=save_every)
 
     carry = (state, jnp.zeros((), jnp.int32))
     (state, skipped), (v, T) = run_chunks(chunk_fn, carry, n_saves, progress, desc="langevin")

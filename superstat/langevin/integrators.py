@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from superstat.langevin._pytree import pytree_dataclass
+from superstat._pytree import pytree_dataclass
 
 __all__ = ["ExactOU", "EulerMaruyama"]
 

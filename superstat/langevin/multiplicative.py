@@ -24,7 +24,6 @@ Example::
 
 from __future__ import annotations
 
-from functools import partial
 from typing import Any, NamedTuple
 
 import jax
@@ -32,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from superstat._precision import resolve_dtype
+from superstat._pytree import pytree_dataclass, static_field
 from superstat._validation import (
     check_array,
     check_choice,
@@ -41,10 +41,10 @@ from superstat._validation import (
     check_memory,
     check_positive,
     is_concrete,
+    is_number,
 )
 from superstat.langevin._checks import positive_if_number, range_if_number
-from superstat.langevin._driver import run_chunks
-from superstat.langevin._pytree import is_number, pytree_dataclass, static_field
+from superstat.langevin._driver import run_chunks, scan_saves
 
 __all__ = ["MultiplicativeNoise", "MultiplicativeState", "MultiplicativeRun",
            "simulate_multiplicative"]
@@ -94,18 +94,16 @@ class MultiplicativeRun(NamedTuple):
     save_every: int
 
 
-@partial(jax.jit, static_argnames=("n_saves", "save_every"))
-def _chunk(key, state, scene, dt, n_saves, save_every):
-    def one_step(st, _):
-        z = jax.random.normal(jax.random.fold_in(key, st.step), st.x.shape, st.x.dtype)
-        x = scene.step(st.x, jnp.asarray(dt, st.x.dtype), z)
-        return MultiplicativeState(x, st.step + 1), None
+def _advance(key, st, params):
+    """One step of the Appendix A equation; ``params = (scene, dt)``."""
+    scene, dt = params
+    z = jax.random.normal(jax.random.fold_in(key, st.step), st.x.shape, st.x.dtype)
+    x = scene.step(st.x, jnp.asarray(dt, st.x.dtype), z)
+    return MultiplicativeState(x, st.step + 1)
 
-    def one_save(st, _):
-        st, _ = jax.lax.scan(one_step, st, None, length=save_every)
-        return st, st.x
 
-    return jax.lax.scan(one_save, state, None, length=n_saves)
+def _observe(st):
+    return st.x
 
 
 def _check_stable(scene, dt):
@@ -169,7 +167,8 @@ def simulate_multiplicative(key, scene, *, dt, n_steps, n_paths, save_every=1, x
     n_saves = n_steps // save_every
 
     def chunk_fn(st, n):
-        return _chunk(key, st, scene, dt, n_saves=n, save_every=save_every)
+        return scan_saves(_advance, _observe, key, st, (scene, dt), n_saves=n,
+                          save_every=save_every)
 
     state, x = run_chunks(chunk_fn, state, n_saves, progress, desc="appendix A")
     times = float(dt) * save_every * np.arange(1, n_saves + 1)

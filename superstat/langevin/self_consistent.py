@@ -29,9 +29,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from superstat.langevin._checks import derived_temperature, positive_if_number
-from superstat.langevin._pytree import pytree_dataclass, static_field
+from superstat._pytree import pytree_dataclass, static_field
+from superstat.langevin._checks import positive_if_number
 from superstat.langevin.beck import _Source
+from superstat.langevin.derived import derived_temperature
 
 __all__ = ["SelfConsistent"]
 

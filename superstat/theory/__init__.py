@@ -17,6 +17,12 @@ Modules (one concept each):
 * :mod:`.langevin_stationary` -- the Langevin equation of Appendix A;
 * :mod:`.derived_map` -- the derived map ``P -> P_rel -> P(beta) -> P'`` of Eq. (13)-(20);
 * :mod:`._special` -- ``k0e``, ``log_k0`` and stable log-gamma ratios.
+
+Everything here is deterministic. The Monte Carlo samplers that check these
+laws by population dynamics (``impurity_population``,
+``derived_map_population_step``) live in :mod:`superstat.sampling`; the old
+names ``superstat.theory.impurity_population`` and
+``superstat.theory.derived_map_population_step`` still resolve to them.
 """
 
 from superstat.theory._special import k0e, log_gamma_ratio_half, log_k0
@@ -26,6 +32,7 @@ from superstat.theory.batch import (
     batch_stationary_cf,
     batch_stationary_flatness,
     batch_tail_exponent,
+    batch_temperature_factor,
     batch_velocity_tail_exponent,
 )
 from superstat.theory.beta_densities import (
@@ -39,7 +46,6 @@ from superstat.theory.derived_map import (
     LogGrid,
     bulk_distance_to_student,
     derived_map_init,
-    derived_map_population_step,
     derived_map_step,
     induced_beta_logpdf,
     iterate_derived_map,
@@ -56,7 +62,6 @@ from superstat.theory.impurity import (
     impurity_B2_closed,
     impurity_critical_Q,
     impurity_pdf,
-    impurity_population,
     impurity_PQ,
     impurity_tail_amplitude,
     impurity_theta,
@@ -92,7 +97,6 @@ from superstat.theory.quadrature import (
     superstat_marginal_pdf,
 )
 from superstat.theory.scaling import (
-    batch_temperature_factor,
     collision_weights,
     flatness,
     scaling_cf,
@@ -131,9 +135,9 @@ __all__ = [
     "collision_weights",
     "temperature_decay_rate",
     "temperature",
-    "batch_temperature_factor",
     "flatness",
     # batch scheme
+    "batch_temperature_factor",
     "batch_tail_exponent",
     "batch_velocity_tail_exponent",
     "batch_stationary_flatness",
@@ -156,7 +160,6 @@ __all__ = [
     "impurity_critical_Q",
     "impurity_pdf",
     "impurity_tail_amplitude",
-    "impurity_population",
     # Appendix A
     "appendix_a_exponent",
     "appendix_a_logpdf",
@@ -176,5 +179,16 @@ __all__ = [
     "log_singularity_coefficient",
     "bulk_distance_to_student",
     "median_abs",
-    "derived_map_population_step",
 ]
+
+# Samplers that moved to superstat.sampling (issue 14): kept resolvable here so
+# that old code runs unchanged, but not part of this package's (deterministic) surface.
+_MOVED_TO_SAMPLING = ("impurity_population", "derived_map_population_step")
+
+
+def __getattr__(name):
+    if name in _MOVED_TO_SAMPLING:
+        from superstat import sampling
+
+        return getattr(sampling, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

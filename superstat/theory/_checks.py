@@ -10,12 +10,7 @@ import numpy as np
 
 from superstat._validation import check_range, is_concrete
 
-__all__ = ["check_range_all", "check_positive_all", "check_finite_all", "concrete_all"]
-
-
-def concrete_all(*values) -> bool:
-    """True if none of ``values`` is a JAX tracer."""
-    return all(is_concrete(v) for v in values)
+__all__ = ["check_range_all", "check_positive_all", "check_finite_all"]
 
 
 def check_range_all(name, value, lo=None, hi=None, *, lo_open=False, hi_open=False):

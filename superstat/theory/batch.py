@@ -53,6 +53,7 @@ __all__ = [
     "batch_flatness_after",
     "batch_stationary_cf",
     "batch_cf_step",
+    "batch_temperature_factor",
 ]
 
 
@@ -68,6 +69,18 @@ def _check_fr(f, r, *, r_open=True):
             ) from None
     else:
         check_range_all("r", r, 0.0, 1.0)
+
+
+def batch_temperature_factor(f, r):
+    """Factor by which ``T`` shrinks per step when a fraction ``f`` of particles collide.
+
+    ``T_(k+1) = T_k (1 - f (1 - r^2)/2)``: a colliding particle's new
+    variance is ``(p^2 + q^2) T = (1 - (1 - r^2)/2) T`` (mean-field;
+    docs/theory.md §2.2). This is ``lambda^2`` of the module docstring.
+    """
+    check_range_all("f", f, 0.0, 1.0)
+    check_range_all("r", r, 0.0, 1.0)
+    return 1.0 - jnp.asarray(f) * (1.0 - jnp.asarray(r) ** 2) / 2.0
 
 
 def _phi(x):

@@ -12,7 +12,7 @@ density ``P(v)``,
 3. the new ``P(v) = int sqrt(beta/2pi) exp(-beta v^2/2) P(beta) dbeta``, Eq. (11).
 
 Equivalently ``v' = sqrt(c) |v_rel| Z`` with ``Z`` standard normal -- the
-population-dynamics form (:func:`derived_map_population_step`).
+population-dynamics form (:func:`superstat.sampling.derived_map_population_step`).
 
 Facts established here (tests in ``tests/test_theory_derived_map.py``):
 
@@ -64,7 +64,6 @@ __all__ = [
     "log_singularity_coefficient",
     "bulk_distance_to_student",
     "median_abs",
-    "derived_map_population_step",
 ]
 
 _LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
@@ -288,15 +287,3 @@ def bulk_distance_to_student(logp, n, grid: LogGrid = LogGrid(), v_max=10.0):
     diff = jnp.abs(jnp.exp(logp) - jnp.exp(beck_marginal_logpdf(v, n, beta0)))
     integrand = jnp.where(v <= v_max, diff * v, 0.0)
     return 2.0 * jnp.sum(integrand) * grid.h
-
-
-def derived_map_population_step(key, v, c=0.5):
-    """Population dynamics form of the map: ``v' = sqrt(c) (v_i - v_j) Z``.
-
-    ``v`` is a 1-D sample; partners ``j`` are drawn uniformly with replacement
-    (``jax.random.randint``, no permutation), ``Z`` standard normal.
-    """
-    k1, k2 = jax.random.split(key)
-    j = jax.random.randint(k1, v.shape, 0, v.shape[0])
-    z = jax.random.normal(k2, v.shape, v.dtype)
-    return jnp.sqrt(c) * (v - v[j]) * z

@@ -61,7 +61,6 @@ __all__ = [
     "impurity_critical_Q",
     "impurity_pdf",
     "impurity_tail_amplitude",
-    "impurity_population",
 ]
 
 
@@ -289,34 +288,3 @@ def impurity_pdf(c, P, Q, *, n_max=40, optimal=True):
     n_opt = jnp.where(jnp.all(jnp.isinf(size), axis=-1), n_max, jnp.argmin(size, axis=-1))
     use = n <= n_opt[..., None]
     return jnp.sum(jnp.where(use, terms, 0.0), axis=-1) / math.pi
-
-
-def impurity_population(key, P, Q, *, num=100_000, steps=400, dtype="float64"):
-    """Samples of the stationary impurity velocity (fluid units), any sign of ``Q``.
-
-    Iterates ``W <- U (Q W + (1 - Q) V)`` with ``U = exp(P(1-P) E)``, ``E ~ Exp(1)``
-    and ``V`` from Eq. (2) (``V = Z_0 / sqrt(Z_1^2 + Z_2^2 + Z_3^2)``), starting from ``W = V``.
-    The chain contracts by ``|Q| E[U] = |Q|/(1 - P(1-P))`` per step in mean, so
-    ``steps`` of a few hundred reach stationarity for ``|Q| < 0.97``.
-    """
-    from superstat._precision import resolve_dtype
-
-    check_int("num", num, 1)
-    check_int("steps", steps, 1)
-    _PQ_checks(P, Q, allow_negative_Q=True)
-    dt = resolve_dtype(dtype)
-    Pp = P * (1.0 - P)
-
-    def draw_v(k):
-        z = jax.random.normal(k, (4, num), dt)
-        return z[0] / jnp.sqrt(z[1] ** 2 + z[2] ** 2 + z[3] ** 2)
-
-    k0, key = jax.random.split(key)
-    W0 = draw_v(k0)
-
-    def body(i, W):
-        ke, kv = jax.random.split(jax.random.fold_in(key, i))
-        U = jnp.exp(Pp * jax.random.exponential(ke, (num,), dt))
-        return U * (Q * W + (1.0 - Q) * draw_v(kv))
-
-    return jax.lax.fori_loop(0, steps, body, W0)

@@ -21,7 +21,6 @@ __all__ = [
     "collision_weights",
     "temperature_decay_rate",
     "temperature",
-    "batch_temperature_factor",
     "flatness",
 ]
 
@@ -72,17 +71,6 @@ def temperature(t, r, T0=1.0):
     """Haff's law of the Maxwell gas, ``T(t) = T0 exp(-(1 - r^2) t / 2)`` (t: collisions per particle)."""
     check_range_all("t", t, 0.0, None)
     return T0 * jnp.exp(-temperature_decay_rate(r) * jnp.asarray(t))
-
-
-def batch_temperature_factor(f, r):
-    """Factor by which ``T`` shrinks per step when a fraction ``f`` of particles collide.
-
-    ``T_(k+1) = T_k (1 - f (1 - r^2)/2)``: a colliding particle's new
-    variance is ``(p^2 + q^2) T = (1 - (1 - r^2)/2) T`` (mean-field).
-    """
-    check_range_all("f", f, 0.0, 1.0)
-    check_range_all("r", r, 0.0, 1.0)
-    return 1.0 - jnp.asarray(f) * (1.0 - jnp.asarray(r) ** 2) / 2.0
 
 
 def flatness(t, r, K0=3.0):
