@@ -18,6 +18,7 @@ from superstat.inference.ensembles import (
     quick_n_student_t,
 )
 from superstat.inference.fit import FLOAT32_MAX_N, METHODS, Fit, PrecisionWarning, fit
+from superstat.inference.methods import Auto, BinnedNUTS, FullNUTS, GaussianSVI, SubsampleHMC
 from superstat.inference.pure_gas import BeckAnalysis, beck_analysis, ensemble_tail
 from superstat.inference.tail import TailData, pareto_conjugate, tail_data, threshold_scan
 from superstat.inference.timeseries import (
@@ -72,4 +73,9 @@ __all__ = [
     "BeckAnalysis",
     "beck_analysis",
     "ensemble_tail",
+    "FullNUTS",
+    "BinnedNUTS",
+    "GaussianSVI",
+    "SubsampleHMC",
+    "Auto",
 ]

@@ -40,22 +40,21 @@ from numpyro.infer import HMCECS, MCMC, NUTS, SVI, Predictive, Trace_ELBO
 from numpyro.infer import log_likelihood as _log_likelihood
 from numpyro.infer.autoguide import AutoDelta, AutoMultivariateNormal
 
-from models._obs import Binned, Subsample, Weighted, make_binned, make_binned_ensembles
+from models._obs import Subsample, Weighted, make_binned, make_binned_ensembles
 from superstat._precision import resolve_dtype
 from superstat._validation import check_choice, check_int, check_range
 from superstat.inference._arviz import to_idata
 from superstat.inference._data import check_sample
 from superstat.inference.diagnostics import check_diagnostics, summarize
+from superstat.inference.methods import (
+    Auto,
+    resolve_method,
+)
 
 __all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N"]
 
 METHODS = ("nuts", "binned", "svi", "subsample", "auto")
 FLOAT32_MAX_N = 100_000
-AUTO_BINNED_MIN_N = 20_000
-"""``method="auto"`` bins the data from this many points on: the binned
-posterior equals the full-data one within a small fraction of its width there
-(tests/test_inference_methods.py, tests/test_inference_ensembles_models.py) and
-costs O(n_bins) per gradient instead of O(N)."""
 
 
 class PrecisionWarning(UserWarning):
@@ -130,10 +129,8 @@ def _check_grouped(name, data, support, min_size):
     return a
 
 
-def _cached_mcmc(
-    model, static, target_accept, num_warmup, num_samples, num_chains, chain_method, dt, obs
-):
-    """A fresh NUTS sampler for (model, options).
+def _nuts_sampler(model, static, cfg, num_warmup, num_samples, num_chains):
+    """A fresh NUTS sampler for (model, options); ``cfg`` a FullNUTS or BinnedNUTS.
 
     A fresh object per fit: reusing one across fits of different data was
     measured to save no compilation here, and sharing a sampler's state between
@@ -142,11 +139,11 @@ def _cached_mcmc(
     """
     bound = functools.partial(model, **static) if static else model
     return MCMC(
-        NUTS(bound, target_accept_prob=target_accept),
+        NUTS(bound, target_accept_prob=cfg.target_accept),
         num_warmup=num_warmup,
         num_samples=num_samples,
         num_chains=num_chains,
-        chain_method=chain_method,
+        chain_method=cfg.chain_method,
         progress_bar=False,
     )
 
@@ -173,20 +170,20 @@ def fit(
     model,
     data,
     *,
-    method: str = "nuts",
+    method="nuts",
     num_chains: int = 2,
     num_warmup: int = 500,
     num_samples: int = 1000,
     seed: int = 0,
     dtype=None,
-    chain_method: str = "vectorized",
+    chain_method: str | None = None,
     model_kwargs: dict | None = None,
     log_likelihood: bool = False,
-    n_bins: int = 200,
-    subsample_size: int = 1000,
-    svi_steps: int = 3000,
-    svi_lr: float = 0.01,
-    target_accept: float = 0.8,
+    n_bins: int | None = None,
+    subsample_size: int | None = None,
+    svi_steps: int | None = None,
+    svi_lr: float | None = None,
+    target_accept: float | None = None,
     headline=None,
     on_fail: str = "warn",
     min_size: int = 10,
@@ -198,16 +195,19 @@ def fit(
         model: a function from :mod:`models` (first argument the data).
         data: the observations, validated here (NaN, inf, empty, constant and
             too-small samples raise ValueError before anything is compiled).
-        method: ``"nuts"``, ``"binned"``, ``"svi"``, ``"subsample"`` or
-            ``"auto"`` (``"binned"`` from ``AUTO_BINNED_MIN_N`` points on,
-            ``"nuts"`` below; models with ``support="tail"`` always ``"nuts"``
-            unless grouped). Grouped models (``model.grouped``, data of shape
-            ``(ensembles, points)``) take ``"nuts"`` or ``"binned"``.
+        method: a method object of :mod:`superstat.inference.methods`
+            (``FullNUTS``, ``BinnedNUTS``, ``GaussianSVI``, ``SubsampleHMC``,
+            ``Auto``) or its short name ``"nuts"``, ``"binned"``, ``"svi"``,
+            ``"subsample"``, ``"auto"`` (defaults). ``Auto``: binned from
+            ``AUTO_BINNED_MIN_N`` points on, full NUTS below; models with
+            ``support="tail"`` always full NUTS unless grouped. Grouped models
+            (``model.grouped``, data of shape ``(ensembles, points)``) take
+            full or binned NUTS.
         num_chains: >= 2, so r_hat is defined.
         dtype: ``"float32"``/``"float64"``; None: float64 if x64 is on.
-        chain_method: numpyro's ``"vectorized"`` (default: one process, both
-            chains in lock-step; fastest measured on 2 cores, see
-            benchmarks/inference.md), ``"sequential"`` or ``"parallel"``.
+        chain_method, n_bins, subsample_size, svi_steps, svi_lr, target_accept:
+            shortcuts for the fields of the method named by a string (an option
+            the method does not take raises ``ValueError``).
         log_likelihood: store pointwise log-likelihoods (for LOO/WAIC;
             ``"nuts"`` only; memory chains x draws x N).
         headline: sites whose diagnostics decide ``ok`` (default
@@ -226,15 +226,13 @@ def fit(
         >>> res = fit(beck_marginal, v, seed=1)   # doctest: +SKIP
         >>> res.summary["n"].hdi95                # doctest: +SKIP
     """
-    check_choice("method", method, METHODS)
+    cfg = resolve_method(
+        method, n_bins=n_bins, subsample_size=subsample_size, svi_steps=svi_steps,
+        svi_lr=svi_lr, target_accept=target_accept, chain_method=chain_method,
+    )
     check_int("num_chains", num_chains, 2, None)
     check_int("num_warmup", num_warmup, 1, None)
     check_int("num_samples", num_samples, 1, None)
-    check_int("n_bins", n_bins, 2, None)
-    check_int("subsample_size", subsample_size, 1, None)
-    check_int("svi_steps", svi_steps, 1, None)
-    check_range("target_accept", target_accept, 0.0, 1.0, lo_open=True, hi_open=True)
-    check_choice("chain_method", chain_method, ("vectorized", "sequential", "parallel"))
     check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
     support = getattr(model, "support", "real")
     grouped = bool(getattr(model, "grouped", False))
@@ -243,9 +241,9 @@ def fit(
     else:
         x = check_sample("data", data, min_size=min_size, support=support)
     n_points = int(np.sum(np.isfinite(x)))
-    if method == "auto":
-        big = n_points >= AUTO_BINNED_MIN_N
-        method = "binned" if big and (grouped or support != "tail") else "nuts"
+    if isinstance(cfg, Auto):
+        cfg = cfg.choose(n_points, binnable=grouped or support != "tail")
+    method = cfg.name
     if grouped and method not in ("nuts", "binned"):
         raise ValueError(f"method={method!r}: a grouped model takes 'nuts' or 'binned'")
     if dtype is None:
@@ -261,8 +259,8 @@ def fit(
         )
     if method == "binned" and support == "tail" and not grouped:
         raise ValueError("method='binned' needs a model over the whole range, not a tail model")
-    if method == "subsample" and subsample_size >= x.size:
-        raise ValueError(f"subsample_size={subsample_size} must be < the data size {x.size}")
+    if method == "subsample" and cfg.size >= x.size:
+        raise ValueError(f"subsample size={cfg.size} must be < the data size {x.size}")
     check_range("ess_factor", ess_factor, 0.0, 1.0, lo_open=True)
     if ess_factor != 1.0 and method not in ("nuts", "binned"):
         raise ValueError("ess_factor needs method='nuts' or 'binned'")
@@ -282,30 +280,21 @@ def fit(
         "n_data": n_points,
         "num_chains": num_chains,
         "ess_factor": float(ess_factor),
+        "settings": cfg,
     }
     if method in ("nuts", "binned"):
         if method == "binned" and grouped:
             obs = make_binned_ensembles(
-                x, n_bins=n_bins, support=support, xmin=kw.get("xmin"), dtype=dt
+                x, n_bins=cfg.n_bins, support=support, xmin=kw.get("xmin"), dtype=dt
             )
         elif method == "binned":
-            obs = make_binned(x, n_bins=n_bins, support=support, dtype=dt)
+            obs = make_binned(x, n_bins=cfg.n_bins, support=support, dtype=dt)
         else:
             obs = xj
         if ess_factor != 1.0:
             obs = Weighted(obs, jnp.asarray(ess_factor, dt))
         static, dynamic = _split_kwargs(kw)
-        mcmc = _cached_mcmc(
-            model,
-            static,
-            target_accept,
-            num_warmup,
-            num_samples,
-            num_chains,
-            chain_method,
-            str(dt),
-            obs,
-        )
+        mcmc = _nuts_sampler(model, static, cfg, num_warmup, num_samples, num_chains)
         mcmc.run(k_run, obs, extra_fields=("diverging",), **dynamic)
         samples = mcmc.get_samples(group_by_chain=True)
         n_div = int(np.sum(np.asarray(mcmc.get_extra_fields()["diverging"])))
@@ -314,13 +303,13 @@ def fit(
     elif method == "subsample":
         k_map, k_run = jax.random.split(k_run)
         guide = AutoDelta(model)
-        svi = SVI(model, guide, numpyro.optim.Adam(svi_lr), Trace_ELBO())
-        sub = Subsample(xj, int(subsample_size))
-        res = svi.run(k_map, svi_steps, sub, progress_bar=False, **kw)
+        svi = SVI(model, guide, numpyro.optim.Adam(cfg.svi_lr), Trace_ELBO())
+        sub = Subsample(xj, int(cfg.size))
+        res = svi.run(k_map, cfg.svi_steps, sub, progress_bar=False, **kw)
         ref = guide.median(res.params)
         kernel = HMCECS(
-            NUTS(model, target_accept_prob=target_accept),
-            num_blocks=max(1, min(100, subsample_size // 10)),
+            NUTS(model, target_accept_prob=cfg.target_accept),
+            num_blocks=max(1, min(100, cfg.size // 10)),
             proxy=HMCECS.taylor_proxy(ref),
         )
         mcmc = MCMC(
@@ -328,7 +317,7 @@ def fit(
             num_warmup=num_warmup,
             num_samples=num_samples,
             num_chains=num_chains,
-            chain_method="sequential" if chain_method == "vectorized" else chain_method,
+            chain_method="sequential" if cfg.chain_method == "vectorized" else cfg.chain_method,
             progress_bar=False,
         )
         mcmc.run(k_run, sub, **kw)
@@ -337,8 +326,8 @@ def fit(
         is_mcmc = True
     else:  # svi
         guide = AutoMultivariateNormal(model)
-        svi = SVI(model, guide, numpyro.optim.Adam(svi_lr), Trace_ELBO())
-        res = svi.run(k_run, svi_steps, xj, progress_bar=False, **kw)
+        svi = SVI(model, guide, numpyro.optim.Adam(cfg.lr), Trace_ELBO())
+        res = svi.run(k_run, cfg.steps, xj, progress_bar=False, **kw)
         latent = guide.sample_posterior(
             k_post, res.params, sample_shape=(num_chains * num_samples,)
         )
