@@ -14,7 +14,7 @@ from superstat.collisions import numba_exact, simulate
 from superstat.collisions.multiprocess import share
 from superstat.scenes import PureGas
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 WORKER = """
 import sys
