@@ -17,7 +17,6 @@ import tempfile
 import warnings
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from superstat._validation import (
@@ -29,11 +28,18 @@ from superstat._validation import (
     check_positive,
 )
 from superstat.collisions import _checkpoint
+from superstat.collisions._ensemble import (
+    init_ensemble,
+    make_observer,
+    member_keys,
+    place,
+    resolve_sharding,
+    scene_axis,
+)
+from superstat.collisions._loop import host_states, jax_stepper, numba_stepper, run_loop
+from superstat.collisions._schedule import stop_schedule
 from superstat.collisions.config import DEFAULT_FRACTION, CollisionConfig, make_config
-from superstat.collisions.driver import advance
 from superstat.collisions.kernels import n_species1
-from superstat.collisions.observe import observe_member
-from superstat.collisions.state import init
 
 __all__ = ["GasRun", "simulate", "DEFAULT_FRACTION"]
 
@@ -93,76 +99,6 @@ class GasRun:
         return None if self.log_temperature is None else np.exp(self.log_temperature)
 
 
-def _scene_axis(scene, n_ensembles):
-    """0 if the scene's fields are 1-D arrays of length n_ensembles (a sweep), else None."""
-    nd = {int(np.ndim(v)) for v in jax.tree_util.tree_leaves(scene)}
-    if nd == {0}:
-        return None
-    if nd != {1}:
-        shapes = {f.name: np.shape(getattr(scene, f.name)) for f in dataclasses.fields(scene)}
-        raise ValueError(
-            "scene fields must be scalars, or all 1-D arrays (a sweep) of length n_ensembles; "
-            f"got shapes {shapes}"
-        )
-    lengths = {int(np.shape(v)[0]) for v in jax.tree_util.tree_leaves(scene)}
-    if lengths != {n_ensembles}:
-        raise ValueError(
-            f"a swept scene needs fields of length n_ensembles={n_ensembles}, got {lengths}"
-        )
-    return 0
-
-
-def _member_keys(key, n_e):
-    """Member keys: ``split(key, n_ensembles)``, or ``key`` if it holds one per member."""
-    if not jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
-        key = jax.random.wrap_key_data(jnp.asarray(key, jnp.uint32))
-    if key.ndim == 0:
-        return jax.random.split(key, n_e)
-    if key.shape != (n_e,):
-        raise ValueError(f"key must be one key or {n_e} member keys, got shape {key.shape}")
-    return key
-
-
-def _place(tree, sharding):
-    return jax.tree_util.tree_map(lambda a: jax.device_put(a, sharding), tree)
-
-
-def _resolve_sharding(sharding, n_ensembles):
-    if sharding is None:
-        return None
-    if sharding == "auto":
-        devs = jax.local_devices()  # this process's devices (all of them in a one-process run)
-        if len(devs) < 2 or n_ensembles % len(devs):
-            return None
-        mesh = jax.sharding.Mesh(np.array(devs), ("ensemble",))
-        return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("ensemble"))
-    if isinstance(sharding, jax.sharding.Sharding):
-        return sharding
-    raise ValueError(f"sharding must be None, 'auto' or a jax.sharding.Sharding, got {sharding!r}")
-
-
-def _resolve_backend(backend, cfg):
-    """``"jax"`` or ``"numba"`` from the user's choice (see :func:`simulate`)."""
-    check_choice("backend", backend, ("jax", "numba", "auto"))
-    from superstat.collisions import numba_exact
-
-    if backend == "auto":
-        cpu = jax.default_backend() == "cpu"
-        use = cfg.method == "exact" and cpu and numba_exact.available()
-        return "numba" if use else "jax"
-    if backend == "numba":
-        if cfg.method != "exact":
-            raise ValueError("backend='numba' runs method='exact' only; use backend='jax'")
-        if not numba_exact.available():
-            raise ValueError("backend='numba' needs numba (pip install numba); use backend='jax'")
-    return backend
-
-
-def _host_states(states):
-    """Writable, C-contiguous NumPy copies of batched states (numba backend)."""
-    return jax.tree_util.tree_map(lambda a: np.array(a, order="C", copy=True), states)
-
-
 def _save(path, states, keys_data, done, obs, fp):
     _checkpoint.save(path, states, keys_data, done, obs, fp)
 
@@ -208,6 +144,121 @@ def _check_checkpoint_path(checkpoint):
             f"checkpoint {path!r}: its folder {folder!r} is not writable ({exc.strerror})"
         ) from None
     return path
+
+
+def _resolve_backend(backend, cfg):
+    """``"jax"`` or ``"numba"`` from the user's choice (see :func:`simulate`)."""
+    check_choice("backend", backend, ("jax", "numba", "auto"))
+    from superstat.collisions import numba_exact
+
+    if backend == "auto":
+        cpu = jax.default_backend() == "cpu"
+        use = cfg.method == "exact" and cpu and numba_exact.available()
+        return "numba" if use else "jax"
+    if backend == "numba":
+        if cfg.method != "exact":
+            raise ValueError("backend='numba' runs method='exact' only; use backend='jax'")
+        if not numba_exact.available():
+            raise ValueError("backend='numba' needs numba (pip install numba); use backend='jax'")
+    return backend
+
+
+def _check_inputs(cfg, key, names, *, n_ensembles, init_state, backend, times, ecf_k,
+                  hist_edges, checkpoint, checkpoint_every, resume):
+    """Validate :func:`simulate`'s arguments before any work.
+
+    Returns ``(n_ensembles, backend, times, ecf_k, hist_edges, checkpoint)``
+    as checked arrays, the resolved backend and the checkpoint path.
+    """
+    check_key("key", key)
+    n_e = check_int("n_ensembles", n_ensembles, 1, 2**31 - 1)
+    check_choice("init_state", init_state, ("gaussian",))
+    backend = _resolve_backend(backend, cfg)
+    t_arr = check_array("times", times, ndim=1)
+    if np.any(t_arr < 0):
+        raise ValueError("times must be non-negative")
+    if np.any(np.diff(t_arr) < 0):
+        raise ValueError("times must be sorted in increasing order")
+    if "ecf" in names:
+        if ecf_k is None:
+            raise ValueError("ecf_k must be given when observing 'ecf'")
+        ecf_k = check_array("ecf_k", ecf_k, ndim=1)
+    if "histogram" in names:
+        if hist_edges is None:
+            raise ValueError("hist_edges must be given when observing 'histogram'")
+        hist_edges = check_array("hist_edges", hist_edges, ndim=1, min_size=2)
+        if np.any(np.diff(hist_edges) <= 0):
+            raise ValueError("hist_edges must be strictly increasing")
+    check_positive("checkpoint_every", checkpoint_every)
+    if not isinstance(resume, (bool, np.bool_)):
+        raise ValueError(f"resume must be True or False, got {resume!r}")
+    if checkpoint is not None:
+        checkpoint = _check_checkpoint_path(checkpoint)
+    return n_e, backend, t_arr, ecf_k, hist_edges, checkpoint
+
+
+def _check_size(cfg, n_e, n_times, names, ecf_k, hist_edges):
+    """Refuse a run whose states and snapshots would not fit in memory."""
+    per_obs = {"velocities": cfg.n_rows, "S": cfg.n_rows, "temperature": 2, "counts": cfg.n_rows,
+               "ecf": 0 if ecf_k is None else np.size(ecf_k),
+               "histogram": 0 if hist_edges is None else np.size(hist_edges)}
+    check_memory(
+        f"n_ensembles={n_e} x n_particles={cfg.n_rows} with {n_times} observation times",
+        np.dtype(cfg.dtype).itemsize * n_e
+        * (4.0 * cfg.n_rows * (cfg.n_cols + 2)
+           + n_times * (1 + sum(per_obs[n] for n in set(names)))),
+        "reduce n_particles, n_ensembles, the number of times or what is observed",
+    )
+
+
+def _resume(checkpoint, ens, observer, fp, sched, sharding):
+    """``(states, done, obs)``: from ``checkpoint`` when it exists, else the initial ones."""
+    if checkpoint is None:
+        return ens.states, 0, {}
+    if not os.path.exists(checkpoint):
+        warnings.warn(
+            f"resume=True but checkpoint {checkpoint!r} does not exist: starting from t = 0",
+            UserWarning,
+            stacklevel=3,
+        )
+        return ens.states, 0, {}
+    obs_like = jax.eval_shape(observer, ens.states, ens.scene)
+    states, done, obs = _load(checkpoint, ens.states, obs_like, fp, units=sched.units,
+                              stops=sched.stops, big=sched.big)
+    if sharding is not None:
+        states = place(states, sharding)
+    return states, done, obs
+
+
+def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edges) -> GasRun:
+    """The :class:`GasRun` of the snapshots ``obs`` (name -> list over times of (members, ...))."""
+
+    def stacked(name):
+        if name not in obs:
+            return None
+        return np.moveaxis(np.stack(obs[name]), 0, 1)
+
+    species = None
+    if cfg.kind == "mixture" and axis is None:
+        n1 = int(n_species1(jax.tree_util.tree_map(np.asarray, scene), cfg.n_particles))
+        species = np.where(np.arange(cfg.n_particles) < n1, 1, 2).astype(np.int8)
+    fields = ("log_v0", "velocities", "S", "log_temperature", "impurity_velocities",
+              "impurity_S", "collision_counts", "ecf", "histogram")
+    return GasRun(
+        times=np.array([u / sched.per_t for u in sched.units]),
+        scene=scene,
+        method=method,
+        fraction=cfg.fraction,
+        n_particles=cfg.n_particles,
+        n_impurities=cfg.n_impurities,
+        dtype=cfg.dtype,
+        config=cfg,
+        species=species,
+        ecf_k=None if ecf_k is None else np.asarray(ecf_k),
+        hist_edges=None if hist_edges is None else np.asarray(hist_edges),
+        backend=backend,
+        **{name: stacked(name) for name in fields},
+    )
 
 
 def simulate(
@@ -302,189 +353,49 @@ def simulate(
         >>> run.velocities.shape
         (1, 2, 1024)
     """
-    cfg = make_config(
-        scene,
-        n_particles=n_particles,
-        method=method,
-        fraction=fraction,
-        n_impurities=n_impurities,
-        dtype=dtype,
-        observe=observe,
-    )
-    check_key("key", key)
+    cfg = make_config(scene, n_particles=n_particles, method=method, fraction=fraction,
+                      n_impurities=n_impurities, dtype=dtype, observe=observe)
     names = (observe,) if isinstance(observe, str) else tuple(observe)
-    n_e = check_int("n_ensembles", n_ensembles, 1, 2**31 - 1)
-    check_choice("init_state", init_state, ("gaussian",))
-    backend = _resolve_backend(backend, cfg)
-    t_arr = check_array("times", times, ndim=1)
-    if np.any(t_arr < 0):
-        raise ValueError("times must be non-negative")
-    if np.any(np.diff(t_arr) < 0):
-        raise ValueError("times must be sorted in increasing order")
-    dtype_j = jnp.dtype(cfg.dtype)
-    if "ecf" in names:
-        if ecf_k is None:
-            raise ValueError("ecf_k must be given when observing 'ecf'")
-        ecf_k = check_array("ecf_k", ecf_k, ndim=1)
-    if "histogram" in names:
-        if hist_edges is None:
-            raise ValueError("hist_edges must be given when observing 'histogram'")
-        hist_edges = check_array("hist_edges", hist_edges, ndim=1, min_size=2)
-        if np.any(np.diff(hist_edges) <= 0):
-            raise ValueError("hist_edges must be strictly increasing")
-    check_positive("checkpoint_every", checkpoint_every)
-    if not isinstance(resume, (bool, np.bool_)):
-        raise ValueError(f"resume must be True or False, got {resume!r}")
-    if checkpoint is not None:
-        checkpoint = _check_checkpoint_path(checkpoint)
-    scene_axis = _scene_axis(scene, n_e)
+    n_e, backend, t_arr, ecf_k, hist_edges, checkpoint = _check_inputs(
+        cfg, key, names, n_ensembles=n_ensembles, init_state=init_state, backend=backend,
+        times=times, ecf_k=ecf_k, hist_edges=hist_edges, checkpoint=checkpoint,
+        checkpoint_every=checkpoint_every, resume=resume,
+    )
+    axis = scene_axis(scene, n_e)
     _check_species(cfg, scene, cfg.n_particles)
     check_choice("processes", processes, ("auto", "local"))
     if processes == "auto" and jax.process_count() > 1:
         from superstat.collisions.multiprocess import simulate_across_processes
 
         return simulate_across_processes(
-            simulate, _member_keys(key, n_e), scene, scene_axis, n_ensembles=n_e,
+            simulate, member_keys(key, n_e), scene, axis, n_ensembles=n_e,
             checkpoint=checkpoint, n_particles=n_particles, times=times, method=method,
             fraction=fraction, n_impurities=n_impurities, dtype=dtype, observe=observe,
             init_state=init_state, ecf_k=ecf_k, hist_edges=hist_edges, progress=progress,
             checkpoint_every=checkpoint_every, resume=resume, sharding=sharding,
             backend=backend,
         )
-    sharding = None if backend == "numba" else _resolve_sharding(sharding, n_e)
-    per_obs = {"velocities": cfg.n_rows, "S": cfg.n_rows, "temperature": 2, "counts": cfg.n_rows,
-               "ecf": 0 if ecf_k is None else np.size(ecf_k),
-               "histogram": 0 if hist_edges is None else np.size(hist_edges)}
-    check_memory(
-        f"n_ensembles={n_e} x n_particles={cfg.n_rows} with {t_arr.size} observation times",
-        np.dtype(cfg.dtype).itemsize * n_e
-        * (4.0 * cfg.n_rows * (cfg.n_cols + 2) + t_arr.size * (1 + sum(per_obs[n] for n in set(names)))),
-        "reduce n_particles, n_ensembles, the number of times or what is observed",
-    )
-
-    per_t = cfg.units_per_t
-    big = cfg.units_per_block
-    units = [int(round(float(t) * per_t)) for t in t_arr]
-    if units[-1] >= big * (2**31 - 1):
-        raise ValueError(
-            f"times must be below {big * (2**31 - 1) / per_t:g} (the int32 block counter), "
-            f"got {float(t_arr[-1]):g}"
-        )
-    chunk = max(1, int(round(checkpoint_every))) * big if checkpoint is not None else None
-    stops = set(units)
-    if chunk:
-        stops |= set(range(chunk, units[-1], chunk))
-    stops = sorted(stops)
-    obs_set = set(units)
-
-    keys = _member_keys(key, n_e)
-    scene_j = jax.tree_util.tree_map(lambda v: jnp.asarray(v, dtype_j), scene)
-    if scene_axis is None:
-        states = jax.vmap(lambda k: init(k, scene_j, cfg))(keys)
-    else:
-        states = jax.vmap(lambda k, sc: init(k, sc, cfg))(keys, scene_j)
-    if sharding is not None:
-        states = _place(states, sharding)
-        keys = _place(keys, sharding)
-        if scene_axis is not None:
-            scene_j = _place(scene_j, sharding)
-    ek = jnp.asarray(np.zeros((0,)) if ecf_k is None else ecf_k, dtype_j)
-    he = jnp.asarray(np.zeros((2,)) if hist_edges is None else hist_edges, dtype_j)
-    vobs = jax.jit(
-        jax.vmap(lambda s, sc: observe_member(s, sc, cfg, names, ek, he), in_axes=(0, scene_axis))
-    )
-
-    key_data = np.asarray(jax.random.key_data(keys))
-    fp = _checkpoint.fingerprint(cfg, scene, units, n_e, key_data, names)
+    sharding = None if backend == "numba" else resolve_sharding(sharding, n_e)
+    _check_size(cfg, n_e, t_arr.size, names, ecf_k, hist_edges)
+    sched = stop_schedule(cfg, t_arr, checkpoint_every=None if checkpoint is None
+                          else checkpoint_every)
+    ens = init_ensemble(key, scene, cfg, n_e, sharding)
+    observer = make_observer(cfg, names, ens.scene_axis, ecf_k, hist_edges)
+    key_data = np.asarray(jax.random.key_data(ens.keys))
+    fp = _checkpoint.fingerprint(cfg, scene, sched.units, n_e, key_data, names)
     if backend == "numba":  # another stream: a JAX-backend checkpoint must not resume here
         fp.settings["backend"] = repr(backend)
-    obs: dict[str, list] = {}
-    done = 0
-    if checkpoint is not None and resume:
-        if os.path.exists(checkpoint):
-            obs_like = jax.eval_shape(vobs, states, scene_j)
-            states, done, obs = _load(checkpoint, states, obs_like, fp, units=units, stops=stops,
-                                      big=big)
-            if sharding is not None:
-                states = _place(states, sharding)
-        else:
-            warnings.warn(
-                f"resume=True but checkpoint {checkpoint!r} does not exist: starting from t = 0",
-                UserWarning,
-                stacklevel=2,
-            )
-
-    todo = [u for u in stops if u > done] if done else stops
+    states, done, obs = _resume(checkpoint if resume else None, ens, observer, fp, sched,
+                                sharding)
     if backend == "numba":
-        from superstat.collisions import numba_exact
-
-        states = _host_states(states)
-        seeds = numba_exact.member_seeds(key_data)
-        tables = numba_exact.coefficient_tables(scene, cfg, n_e)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(stops), initial=len(stops) - len(todo), desc="collisions", unit="stop")
-    n_seen = len(next(iter(obs.values()), []))
-    for u in todo:
-        if backend == "numba":
-            numba_exact.advance_host(states, seeds, tables, u, cfg)
-        else:
-            states = advance(
-                states,
-                keys,
-                scene_j,
-                np.int32(u // big),
-                np.int32(u % big),
-                cfg=cfg,
-                scene_axis=scene_axis,
-            )
-        if u in obs_set:
-            o = jax.device_get(vobs(states, scene_j))
-            repeats = units.count(u) if n_seen < len(units) else 0
-            for _ in range(repeats):
-                for name, val in o.items():
-                    obs.setdefault(name, []).append(np.asarray(val))
-                n_seen += 1
-        done = u
-        if bar is not None:
-            bar.update(1)
-        if checkpoint is not None and (u % chunk == 0 or u == stops[-1]):
-            _save(checkpoint, states, key_data, done, obs, fp)
-    if bar is not None:
-        bar.close()
-
-    def stacked(name):
-        if name not in obs:
-            return None
-        return np.moveaxis(np.stack(obs[name]), 0, 1)
-
-    t_reached = np.array([u / per_t for u in units])
-    species = None
-    if cfg.kind == "mixture" and scene_axis is None:
-        n1 = int(n_species1(jax.tree_util.tree_map(np.asarray, scene), n_particles))
-        species = np.where(np.arange(n_particles) < n1, 1, 2).astype(np.int8)
-    return GasRun(
-        times=t_reached,
-        log_v0=stacked("log_v0"),
-        scene=scene,
-        method=method,
-        fraction=cfg.fraction,
-        n_particles=cfg.n_particles,
-        n_impurities=cfg.n_impurities,
-        dtype=cfg.dtype,
-        config=cfg,
-        velocities=stacked("velocities"),
-        S=stacked("S"),
-        log_temperature=stacked("log_temperature"),
-        species=species,
-        impurity_velocities=stacked("impurity_velocities"),
-        impurity_S=stacked("impurity_S"),
-        collision_counts=stacked("collision_counts"),
-        ecf=stacked("ecf"),
-        ecf_k=None if ecf_k is None else np.asarray(ecf_k),
-        histogram=stacked("histogram"),
-        hist_edges=None if hist_edges is None else np.asarray(hist_edges),
-        backend=backend,
-    )
+        states, step_to = host_states(states), numba_stepper(scene, cfg, key_data, n_e)
+    else:
+        step_to = jax_stepper(ens, cfg, sched.big)
+    save = None
+    if checkpoint is not None:
+        def save(s, u, o):
+            _save(checkpoint, s, key_data, u, o, fp)
+    _, obs = run_loop(states, step_to, observer, ens.scene, sched, done=done, obs=obs,
+                      save=save, progress=progress)
+    return _assemble(obs, sched, cfg, scene, ens.scene_axis, method=method, backend=backend,
+                     ecf_k=ecf_k, hist_edges=hist_edges)
