@@ -44,8 +44,8 @@ import numpy as np
 
 
 def _time_method(method, v, seed):
-    from models import beck_marginal
     from superstat.inference import fit
+    from superstat.models import beck_marginal
 
     samples = 500
     total = 0.0
@@ -91,7 +91,7 @@ import superstat
 superstat.enable_x64()
 if sys.argv[1]:
     superstat.enable_compilation_cache(sys.argv[1])
-from models import beck_marginal
+from superstat.models import beck_marginal
 from superstat.inference import fit
 v = np.load(sys.argv[2])
 t0 = time.perf_counter()

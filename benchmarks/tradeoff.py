@@ -118,8 +118,8 @@ def sweep_langevin(quick):
 # ---------------------------------------------------------------- inference
 def sweep_inference(quick):
     import superstat
-    from models import beck_marginal
     from superstat.inference import fit
+    from superstat.models import beck_marginal
 
     superstat.enable_x64()
     n_data = 10_000 if quick else 100_000

@@ -44,9 +44,9 @@ def main(argv=None) -> dict:
 
     import jax
 
-    from models import generalised_lorentzian, lorentzian_sum, power_law_tail
     from superstat.collisions import simulate
     from superstat.inference import fit, independent_snapshots, tail_data
+    from superstat.models import generalised_lorentzian, lorentzian_sum, power_law_tail
     from superstat.scenes import Impurity
 
     setup()

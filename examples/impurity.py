@@ -41,9 +41,9 @@ def main(argv=None) -> dict:
     import jax
 
     import superstat
-    from models import power_law_tail
     from superstat.collisions import simulate
     from superstat.inference import fit, independent_snapshots, tail_data
+    from superstat.models import power_law_tail
     from superstat.scenes import Impurity
 
     superstat.enable_x64()

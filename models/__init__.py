@@ -1,13 +1,21 @@
 """numpyro model functions for the superstatistics of granular gases.
 
 One family per module; every model takes its observed data as the first
-argument (a plain array, or the binned / subsampled forms of :mod:`models._obs`)
-and keyword-only options, and carries two attributes used by
+argument (a plain array, or the binned / subsampled / weighted forms of
+:mod:`superstat.models.observations`) and keyword-only options, and carries two attributes used by
 :func:`superstat.inference.fit`: ``support`` (``"real"``, ``"positive"`` or
 ``"tail"``) and ``headline`` (the sites whose diagnostics are checked).
 """
 
-from models._obs import (
+from .beck import beck_marginal, gaussian
+from .beta import chi2_beta, inv_chi2_beta, lognormal_beta, small_beta_power_law
+from .ensembles import (
+    beck_marginal_ensembles,
+    chi2_beta_ensembles,
+    lorentzian_tail_ensembles,
+)
+from .lorentzian_sum import lorentzian_norm, lorentzian_sum
+from .observations import (
     Binned,
     EnsembleBinned,
     Subsample,
@@ -17,16 +25,8 @@ from models._obs import (
     observe,
     observe_ensembles,
 )
-from models.beck import beck_marginal, gaussian
-from models.beta import chi2_beta, inv_chi2_beta, lognormal_beta, small_beta_power_law
-from models.ensembles import (
-    beck_marginal_ensembles,
-    chi2_beta_ensembles,
-    lorentzian_tail_ensembles,
-)
-from models.lorentzian_sum import lorentzian_norm, lorentzian_sum
-from models.priors import PRIORS, PCStudentTDof, n_prior, pc_distance
-from models.tail import (
+from .priors import PRIORS, PCStudentTDof, n_prior, pc_distance
+from .tail import (
     LorentzianTail,
     ParetoTail,
     generalised_lorentzian,

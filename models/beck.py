@@ -28,8 +28,8 @@ import jax.numpy as jnp
 import numpyro
 import numpyro.distributions as dist
 
-from models._obs import observe
-from models.priors import n_prior
+from .observations import observe
+from .priors import n_prior
 
 __all__ = ["beck_marginal", "gaussian"]
 

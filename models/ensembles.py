@@ -29,7 +29,7 @@ inside one gas. With ``tau -> 0`` it is the pooled model.
   shared; sites ``sigma``, ``b``, ``tau``.
 
 Data: an ``(E, N)`` array (full likelihood), or the per-ensemble histograms of
-:func:`models._obs.make_binned_ensembles` (cost per gradient ``O(E n_bins)``).
+:func:`superstat.models.observations.make_binned_ensembles` (cost per gradient ``O(E n_bins)``).
 Priors: n from :func:`models.priors.n_prior`; ``log s_e ~ Normal(log guess, 3)``;
 ``tau ~ HalfNormal(0.1)`` (a 10% spread of n between ensembles is already
 far above what is measured; the data decide below it).
@@ -41,9 +41,9 @@ import jax.numpy as jnp
 import numpyro
 import numpyro.distributions as dist
 
-from models._obs import observe_ensembles
-from models.priors import n_prior
-from models.tail import LorentzianTail
+from .observations import observe_ensembles
+from .priors import n_prior
+from .tail import LorentzianTail
 
 __all__ = [
     "beck_marginal_ensembles",

@@ -22,7 +22,7 @@ import numpyro
 import numpyro.distributions as dist
 from jax.scipy.special import gammaln
 
-from models._obs import observe
+from .observations import observe
 
 __all__ = ["lorentzian_sum", "lorentzian_norm"]
 

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpyro
 import numpyro.distributions as dist
 
-from models._obs import observe
+from .observations import observe
 
 __all__ = [
     "power_law_tail",

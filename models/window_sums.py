@@ -23,7 +23,7 @@ Priors as in :mod:`models.beta`: ``n ~`` :func:`models.priors.n_prior`,
 Example::
 
     >>> import math
-    >>> from models.window_sums import window_sum_chi2_logpdf
+    >>> from superstat.models.window_sums import window_sum_chi2_logpdf
     >>> round(float(window_sum_chi2_logpdf(10.0, 10.0, 3.0, 1.0)), 6)  # doctest: +SKIP
 """
 
@@ -38,8 +38,8 @@ import numpyro.distributions as dist
 from jax.scipy.special import gammaln, logsumexp
 from numpyro.distributions import constraints
 
-from models._obs import observe
-from models.priors import n_prior
+from .observations import observe
+from .priors import n_prior
 
 __all__ = [
     "window_sum_chi2_logpdf",

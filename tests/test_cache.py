@@ -28,7 +28,7 @@ import numpy as np
 import superstat
 superstat.enable_x64()
 superstat.enable_compilation_cache(sys.argv[1], min_compile_seconds=0.0)
-from models import beck_marginal
+from superstat.models import beck_marginal
 from superstat.inference import fit
 v = np.random.default_rng(0).standard_t(3.0, 2000) / np.sqrt(3.0)
 r = fit(beck_marginal, v, method="binned", num_warmup=100, num_samples=100, seed=1,

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from models import beck_marginal, chi2_beta
 from superstat.inference import fit, tail_data
+from superstat.models import beck_marginal, chi2_beta
 
 
 @pytest.mark.parametrize(
@@ -42,6 +42,6 @@ def test_bad_options():
     with pytest.raises(ValueError, match="method"):
         fit(beck_marginal, v, method="gibbs")
     with pytest.raises(ValueError, match="binned"):
-        from models import power_law_tail
+        from superstat.models import power_law_tail
 
         fit(power_law_tail, np.abs(v) + 1, method="binned", model_kwargs={"xmin": 1.0})

@@ -14,7 +14,7 @@ from superstat.inference.pure_gas import ensemble_tail
 def test_lorentzian_tail_norm_matches_quadrature(sigma, b, xmin):
     """The 64-term Pfaff series of the normaliser against adaptive quadrature
     (deterministic; the series error is below 2^-64 for b <= xmin^2)."""
-    from models.tail import lorentzian_tail_log_norm
+    from superstat.models.tail import lorentzian_tail_log_norm
 
     ref = math.log(integrate.quad(lambda x: (1 + x * x / b) ** -sigma, xmin, np.inf)[0])
     assert float(lorentzian_tail_log_norm(sigma, b, xmin)) == pytest.approx(ref, abs=1e-10)
@@ -86,8 +86,8 @@ def test_stage2_density_is_the_numpyro_model(site, offset):
     import jax.numpy as jnp
     from numpyro.infer.util import log_density
 
-    from models.ensembles import random_effects
     from superstat.inference.ensemble_fit import stage2_log_density
+    from superstat.models.ensembles import random_effects
 
     y = np.log(np.array([3.1, 2.9, 3.0, 3.2]) - offset)
     se = np.array([0.05, 0.06, 0.05, 0.04])
@@ -115,8 +115,8 @@ def test_two_stage_matches_full_hierarchical_nuts():
     standard errors of the NUTS mean (1e-4), sds within 25% (the Laplace
     approximation of each ensemble's likelihood and the HalfNormal tau prior
     on log n in both)."""
-    from models import beck_marginal_ensembles
     from superstat.inference import fit
+    from superstat.models import beck_marginal_ensembles
 
     rng = np.random.default_rng(21)
     v = rng.standard_t(3.0, (16, 5000)) / math.sqrt(3.0) * np.exp(rng.normal(0, 0.1, (16, 1)))

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from models import beck_marginal
 from superstat.inference import DiagnosticsWarning, PrecisionWarning, beck_test, fit
+from superstat.models import beck_marginal
 
 
 def test_gaussian_data_excludes_n3():

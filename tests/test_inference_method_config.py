@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import superstat
-from models import beck_marginal
 from superstat.inference import Auto, BinnedNUTS, FullNUTS, GaussianSVI, SubsampleHMC, fit
 from superstat.inference.methods import resolve_method
+from superstat.models import beck_marginal
 
 
 def test_names_are_shortcuts_for_default_objects():

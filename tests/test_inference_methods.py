@@ -51,8 +51,8 @@ import pytest
 from numpyro.infer.util import log_density
 from scipy import optimize
 
-from models import beck_marginal, chi2_beta, make_binned
 from superstat.inference import fit
+from superstat.models import beck_marginal, chi2_beta, make_binned
 
 Z = 3.89  # two-sided normal quantile for a false-alarm rate of 1e-4 per comparison
 N = 2000

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from models import beck_marginal
 from superstat.inference import prior_sensitivity
+from superstat.models import beck_marginal
 
 # two-sided false-alarm rate of each statistical check below, and its normal quantile
 ALPHA = 1e-4

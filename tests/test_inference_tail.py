@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from models import power_law_tail
 from superstat.inference import fit, pareto_conjugate, tail_data, threshold_scan
+from superstat.models import power_law_tail
 
 
 def _pareto_with_bulk(rng, n, a, xmin):

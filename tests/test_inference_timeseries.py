@@ -15,13 +15,6 @@ import pytest
 import scipy.integrate as si
 import scipy.stats as st
 
-from models.window_sums import (
-    _chi2_u,
-    _inv_chi2_u,
-    _lognormal_u,
-    window_sum_chi2_logpdf,
-    window_sum_logpdf_quadrature,
-)
 from superstat.inference import long_time_scale, superstat_analysis
 from superstat.inference.timeseries import (
     _chi2_window_terms,
@@ -31,6 +24,13 @@ from superstat.inference.timeseries import (
     local_kurtosis,
     window_autocorrelation,
     window_sums,
+)
+from superstat.models.window_sums import (
+    _chi2_u,
+    _inv_chi2_u,
+    _lognormal_u,
+    window_sum_chi2_logpdf,
+    window_sum_logpdf_quadrature,
 )
 
 CASES = [

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from models.priors import PCStudentTDof, n_prior, pc_distance
+from superstat.models.priors import PCStudentTDof, n_prior, pc_distance
 
 
 def test_pc_prior_normalised():

@@ -83,7 +83,7 @@ def test_thresholds_and_power_law_fails_fast():
     power law failing the checks at 1e5 (a few seconds: nothing is compiled)."""
     import jax.numpy as jnp
 
-    from models.tail import LorentzianTail
+    from superstat.models.tail import LorentzianTail
 
     assert coverage_floor(20) == 12
     assert stats.binom.cdf(12, 20, 0.95) <= ALPHA_EACH < stats.binom.cdf(13, 20, 0.95)

@@ -53,8 +53,8 @@ def _neg_loglik(kind, coord):
     import jax.numpy as jnp
     import numpyro.distributions as dist
 
-    from models._obs import EnsembleBinned, _ensemble_bin_log_probs
-    from models.tail import LorentzianTail
+    from superstat.models.observations import EnsembleBinned, ensemble_bin_log_probs
+    from superstat.models.tail import LorentzianTail
 
     if kind == "tail":
 
@@ -74,7 +74,7 @@ def _neg_loglik(kind, coord):
             d = dist.StudentT(n, 0.0, jnp.exp(th[1]))
         else:
             d = dist.Gamma(0.5 * n, 0.5 * n / jnp.exp(th[1]))
-        lp = _ensemble_bin_log_probs(d, b)[0]
+        lp = ensemble_bin_log_probs(d, b)[0]
         return -jnp.sum(jnp.where(counts > 0, counts * lp, 0.0))
 
     return f
@@ -128,7 +128,7 @@ def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int 
     """
     import jax.numpy as jnp
 
-    from models._obs import make_binned_ensembles
+    from superstat.models.observations import make_binned_ensembles
 
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
@@ -177,8 +177,8 @@ def stage2_log_density(mu, tau, y, se, *, site="n", prior="gamma", offset=0.0):
     """
     import numpyro.distributions as dist
 
-    from models.ensembles import TAU0
-    from models.priors import n_prior
+    from superstat.models.ensembles import TAU0
+    from superstat.models.priors import n_prior
 
     mu = np.asarray(mu, dtype=np.float64)
     tau = np.asarray(tau, dtype=np.float64)

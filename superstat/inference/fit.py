@@ -40,7 +40,6 @@ from numpyro.infer import HMCECS, MCMC, NUTS, SVI, Predictive, Trace_ELBO
 from numpyro.infer import log_likelihood as _log_likelihood
 from numpyro.infer.autoguide import AutoDelta, AutoMultivariateNormal
 
-from models._obs import Subsample, Weighted, make_binned, make_binned_ensembles
 from superstat._precision import resolve_dtype
 from superstat._validation import check_choice, check_int, check_range
 from superstat.inference._arviz import to_idata
@@ -50,6 +49,7 @@ from superstat.inference.methods import (
     Auto,
     resolve_method,
 )
+from superstat.models.observations import Subsample, Weighted, make_binned, make_binned_ensembles
 
 __all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N"]
 
@@ -220,7 +220,7 @@ def fit(
 
     Example:
         >>> import numpy as np, superstat
-        >>> from models import beck_marginal
+        >>> from superstat.models import beck_marginal
         >>> superstat.enable_x64()
         >>> v = np.random.default_rng(0).standard_t(3, 5000) / np.sqrt(3)
         >>> res = fit(beck_marginal, v, seed=1)   # doctest: +SKIP

@@ -110,11 +110,11 @@ def beck_analysis(
         >>> res = beck_analysis(c, q=0.1)        # doctest: +SKIP
         >>> res.summary("n_velocities").hdi95    # doctest: +SKIP
     """
-    from models import beck_marginal, chi2_beta, lorentzian_tail
-    from superstat.inference.ensemble_fit import fit_ensembles
-    from models.priors import n_prior
     from superstat.inference.beck_test import beck_test
+    from superstat.inference.ensemble_fit import fit_ensembles
     from superstat.inference.fit import fit
+    from superstat.models import beck_marginal, chi2_beta, lorentzian_tail
+    from superstat.models.priors import n_prior
 
     c = np.asarray(c, dtype=np.float64)
     if c.ndim != 2:

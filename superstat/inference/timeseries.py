@@ -332,9 +332,13 @@ def superstat_analysis(
 
     Returns a :class:`SuperstatAnalysis`; ``n`` is the posterior summary of n.
     """
-    from models.window_sums import chi2_window_sums, inv_chi2_window_sums, lognormal_window_sums
     from superstat.inference.compare import compare_models
     from superstat.inference.fit import fit
+    from superstat.models.window_sums import (
+        chi2_window_sums,
+        inv_chi2_window_sums,
+        lognormal_window_sums,
+    )
 
     check_choice("correlation", correlation, CORRELATION)
     classes = tuple(classes)

@@ -36,6 +36,8 @@ __all__ = [
     "make_binned",
     "make_binned_ensembles",
     "data_size",
+    "bin_log_probs",
+    "ensemble_bin_log_probs",
 ]
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(6)
@@ -153,7 +155,7 @@ def make_binned_ensembles(x, *, n_bins: int = 200, support: str = "real", xmin=N
     )
 
 
-def _ensemble_bin_log_probs(d, b: EnsembleBinned):
+def ensemble_bin_log_probs(d, b: EnsembleBinned):
     """(E, n_bins) log model probability of each bin; ``d`` has batch shape (E, 1)."""
     a, c = b.edges[:-1], b.edges[1:]
     half = 0.5 * (c - a)
@@ -183,7 +185,7 @@ def observe_ensembles(name: str, d, data):
         with numpyro.handlers.scale(scale=data.factor):
             return observe_ensembles(name, d, data.data)
     if isinstance(data, EnsembleBinned):
-        lp = _ensemble_bin_log_probs(d, data)
+        lp = ensemble_bin_log_probs(d, data)
         numpyro.factor(name, jnp.sum(jnp.where(data.counts > 0, data.counts * lp, 0.0)))
         return None
     x = jnp.asarray(data)
@@ -193,7 +195,7 @@ def observe_ensembles(name: str, d, data):
     return None
 
 
-def _bin_log_probs(dist, b: Binned):
+def bin_log_probs(dist, b: Binned):
     """log of the model probability of each bin, by Gauss-Legendre in u."""
     a, c = b.edges_u[:-1], b.edges_u[1:]
     half = 0.5 * (c - a)
@@ -220,7 +222,7 @@ def observe(name: str, dist, data):
         with numpyro.handlers.scale(scale=data.factor):
             return observe(name, dist, data.data)
     if isinstance(data, Binned):
-        lp = _bin_log_probs(dist, data)
+        lp = bin_log_probs(dist, data)
         numpyro.factor(name, jnp.sum(jnp.where(data.counts > 0, data.counts * lp, 0.0)))
     elif isinstance(data, Subsample):
         with numpyro.plate(name + "_plate", data.values.shape[0], subsample_size=data.size):
