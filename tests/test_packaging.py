@@ -1,27 +1,31 @@
 """Packaging: the numpyro models in models/ install as ``superstat.models``.
 
-pyproject.toml lists the packages by hand (setuptools cannot discover a
-package whose folder is mapped elsewhere), so this checks that the list names
-every package folder, and that nothing installs as a top-level ``models``.
+setup.py maps the folder models/ onto ``superstat.models`` and adds it to the
+discovered ``superstat`` packages; nothing installs as a top-level ``models``.
 """
 
+import importlib.util
 from pathlib import Path
-
-import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_pyproject_lists_every_package_folder():
-    tomllib = pytest.importorskip("tomllib")
-    conf = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    assert conf["package-dir"] == {"superstat.models": "models"}
+def _setup_module():
+    spec = importlib.util.spec_from_file_location("superstat_setup", ROOT / "setup.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # not __main__: setup() is not called
+    return mod
+
+
+def test_every_package_folder_is_installed_under_superstat():
+    setup = _setup_module()
     folders = {".".join(p.parent.relative_to(ROOT).parts)
                for p in ROOT.glob("superstat/**/__init__.py")}
-    folders |= {"superstat.models." + ".".join(p.parent.relative_to(ROOT / "models").parts)
-                for p in ROOT.glob("models/*/**/__init__.py")}
-    assert set(conf["packages"]) == folders | {"superstat.models"}
-    assert not any(p == "models" or p.startswith("models.") for p in conf["packages"])
+    folders |= {"superstat." + ".".join(p.parent.relative_to(ROOT).parts)
+                for p in ROOT.glob("models/**/__init__.py")}
+    assert set(setup.PACKAGES) == folders
+    assert setup.PACKAGE_DIR == {"superstat.models": "models"}
+    assert all(p == "superstat" or p.startswith("superstat.") for p in setup.PACKAGES)
 
 
 def test_models_import_under_the_package_name():

@@ -12,7 +12,7 @@ needed; otherwise each walk is needed with probability ``< 1/2``.
 
 Eight rounds: with four, the pairs formed by neighbouring positions are
 measurably non-uniform for small ``N`` (chi-square p ~ 1e-47 at N = 12 over
-6000 keys); with eight no bias was detected (tests/test_collisions_feistel.py).
+6000 keys); with eight no bias was detected (tests/collisions/test_collisions_feistel.py).
 The round function has two 32-bit multiplies and returns the high bits of the
 second product; it replaced a three-multiply murmur3 finaliser (a third less
 time for the network; both pass pair chi-square tests at N = 12 over three

@@ -38,7 +38,7 @@ __all__ = [
 AUTO_BINNED_MIN_N = 20_000
 """``Auto`` bins the data from this many points on: the binned posterior equals
 the full-data one within a small fraction of its width there
-(tests/test_inference_methods.py) and costs O(n_bins) per gradient instead of O(N)."""
+(tests/inference/test_inference_methods.py) and costs O(n_bins) per gradient instead of O(N)."""
 
 _CHAIN_METHODS = ("vectorized", "sequential", "parallel")
 

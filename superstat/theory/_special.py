@@ -14,7 +14,7 @@ Method for ``K0`` (a new fit, not copied code): for ``x <= 2`` the convergent se
 ``k0e(x) = sqrt(pi / (2 x)) h(t)``, ``t = 4/x - 1``, with ``h`` a Chebyshev series
 whose coefficients were computed here by interpolating ``h`` at 31 Chebyshev
 nodes with mpmath at 40 digits (relative error below 5e-16 on ``[2, 1e12]``
-against ``scipy.special.k0e``; see ``tests/test_theory_special.py``).
+against ``scipy.special.k0e``; see ``tests/theory/test_theory_special.py``).
 """
 
 from __future__ import annotations

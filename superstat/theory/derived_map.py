@@ -14,7 +14,7 @@ density ``P(v)``,
 Equivalently ``v' = sqrt(c) |v_rel| Z`` with ``Z`` standard normal -- the
 population-dynamics form (:func:`superstat.sampling.derived_map_population_step`).
 
-Facts established here (tests in ``tests/test_theory_derived_map.py``):
+Facts established here (tests in ``tests/theory/test_theory_derived_map.py``):
 
 (a) a tail ``P ~ A |v|^(-2 sigma)`` maps to ``A' |v|^(-2 sigma)`` for every
     ``sigma > 1/2``, Eq. (16)-(18), with ``A' = 2 A c^(sigma - 1/2) E|Z|^(2 sigma - 1)``;

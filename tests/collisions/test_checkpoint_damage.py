@@ -322,7 +322,7 @@ def test_member_alone_equals_member_in_a_batch_to_rounding(scene, dtype):
     N = 300, E = 4 is a shape where XLA contracts the S update differently for E = 1
     and E = 4 (the last bit of some S differs), so the bound, not equality, is tested.
     (Slow: four compilations; the default suite tests the same promise at a smaller
-    size in tests/test_collisions_api.py.)
+    size in tests/collisions/test_collisions_api.py.)
     """
     kw = dict(n_particles=300, times=[0.0, 2.0, 20.0], dtype=dtype,
               observe=("velocities", "S", "temperature", "counts"))

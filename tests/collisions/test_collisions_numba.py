@@ -112,7 +112,7 @@ def test_stream_is_iid_uniform():
 @needs_numba
 def test_cooling_law():
     """E[T(t)/T0] = (1 - (1 - r^2)/(N - 1))^n after n collisions (exact finite-N
-    law, see tests/test_collisions_physics.py::test_pure_gas_cooling_rate), in
+    law, see tests/collisions/test_collisions_physics.py::test_pure_gas_cooling_rate), in
     units of its standard error over 64 members of N = 512, at t = 0.5, 1, 2."""
     r, n, m = 0.3, 512, 64
     run = simulate(jax.random.key(11), PureGas(r=r), n_particles=n, times=[0.5, 1.0, 2.0],

@@ -3,7 +3,7 @@
 Statistical tests use fixed seeds and compare in units of the Monte Carlo
 standard error across independent ensemble members. With m members the error
 estimate has m - 1 degrees of freedom, so the bound is the Student-t quantile
-for a two-sided false-alarm rate of 1e-5 (``_bound``).
+for a two-sided false-alarm rate of 1e-5 (the ``t_bound`` fixture of conftest.py).
 """
 
 import math
@@ -17,8 +17,6 @@ from scipy.optimize import brentq
 from superstat.collisions import init, make_config, simulate, step
 from superstat.scenes import Impurity, Mixture, PureGas
 from superstat.theory import mixture_cooling_rate, mixture_temperature_ratio
-
-ALPHA = 1e-5
 
 # closed forms of docs/theory.md (kept local to the tests)
 
@@ -49,15 +47,6 @@ def ecf_eq2(k):
     return (1 + k) * np.exp(-k)
 
 
-def _bound(m):
-    return stats.t.ppf(1 - ALPHA / 2, m - 1)
-
-
-def _z(samples, expected):
-    samples = np.asarray(samples)
-    return (samples.mean() - expected) / (samples.std(ddof=1) / np.sqrt(len(samples)))
-
-
 @pytest.mark.parametrize(
     "dtype, tol", [("float64", 1e-12), pytest.param("float32", 1e-5, marks=pytest.mark.slow)]
 )
@@ -65,24 +54,23 @@ def test_raw_collision_step_conserves_momentum(dtype, tol):
     """Total momentum sum m c after 200 raw steps (no renormalisation): round-off only."""
     mix = Mixture(m1=1e3, m2=1.0, p=0.3, r11=0.1, r22=0.5, r12=0.0)
     for scene, method in ((PureGas(r=0.2), "batch"), (mix, "exact"), (mix, "batch")):
-        if True:
-            cfg = make_config(scene, n_particles=300, method=method, fraction=0.5, dtype=dtype)
-            st = init(jax.random.key(0), scene, cfg)
-            m = np.where(np.arange(300) < 90, 1e3, 1.0) if isinstance(scene, Mixture) else 1.0
-            p0 = np.sum(m * np.asarray(st.x[:, 0], np.float64))
-            scale = np.sum(m * np.abs(np.asarray(st.x[:, 0], np.float64)))
+        cfg = make_config(scene, n_particles=300, method=method, fraction=0.5, dtype=dtype)
+        st = init(jax.random.key(0), scene, cfg)
+        m = np.where(np.arange(300) < 90, 1e3, 1.0) if isinstance(scene, Mixture) else 1.0
+        p0 = np.sum(m * np.asarray(st.x[:, 0], np.float64))
+        scale = np.sum(m * np.abs(np.asarray(st.x[:, 0], np.float64)))
 
-            def body(i, s, scene=scene, cfg=cfg):
-                return step(jax.random.key(i), s, scene, cfg)[0]
+        def body(i, s, scene=scene, cfg=cfg):
+            return step(jax.random.key(i), s, scene, cfg)[0]
 
-            run = jax.jit(lambda s, body=body: jax.lax.fori_loop(0, 200, body, s))
-            st = run(st)
-            p1 = np.sum(m * np.asarray(st.x[:, 0], np.float64))
-            assert abs(p1 - p0) < tol * scale, (scene, method, p0, p1)
+        run = jax.jit(lambda s, body=body: jax.lax.fori_loop(0, 200, body, s))
+        st = run(st)
+        p1 = np.sum(m * np.asarray(st.x[:, 0], np.float64))
+        assert abs(p1 - p0) < tol * scale, (scene, method, p0, p1)
 
 
 @pytest.mark.parametrize("method", ["exact", pytest.param("batch", marks=pytest.mark.slow)])
-def test_pure_gas_cooling_rate(method):
+def test_pure_gas_cooling_rate(method, t_bound, z_score):
     """E[T(t)/T0] for the pure gas (r = 0.3) at t = 0.5, 1, 2.
 
     Exact finite-N result: a collision changes the energy by -(1 - r^2) d^2/2
@@ -112,8 +100,8 @@ def test_pure_gas_cooling_rate(method):
             expected = (1 - (1 - r * r) / (n - 1)) ** events
         else:
             expected = (1 - cfg.n_pairs * (1 - r * r) / (n - 1)) ** events
-        z = _z(np.exp(run.log_temperature[:, it]), expected)
-        assert abs(z) < _bound(m), (t, z)
+        z = z_score(np.exp(run.log_temperature[:, it]), expected)
+        assert abs(z) < t_bound(m), (t, z)
     # and the rate (1 - r^2)/2 itself, from the exact scheme's mean, in units of
     # its standard error (delta method: se(lam) = se(mean T) / (mean T t))
     if method == "exact":
@@ -121,20 +109,10 @@ def test_pure_gas_cooling_rate(method):
         lam = -np.log(temp.mean()) / run.times[-1]
         se = temp.std(ddof=1) / np.sqrt(m) / (temp.mean() * run.times[-1])
         rate = (1 - r * r) / 2 * n / (n - 1)
-        assert abs(lam - rate) < _bound(m) * se, (lam, rate, se)
+        assert abs(lam - rate) < t_bound(m) * se, (lam, rate, se)
 
 
-def _mixture_matrix(m1, m2, p, r11, r22, r12):
-    g12 = (1 + r12) * m2 / (m1 + m2)
-    g21 = (1 + r12) * m1 / (m1 + m2)
-    a11 = p * (1 - r11**2) / 2 + (1 - p) * g12 * (2 - g12)
-    a12 = (1 - p) * g12**2 * m1 / m2
-    a22 = (1 - p) * (1 - r22**2) / 2 + p * g21 * (2 - g21)
-    a21 = p * g21**2 * m2 / m1
-    return np.array([[-a11, a12], [a21, -a22]])
-
-
-def test_mixture_temperatures_follow_the_exact_moment_equations():
+def test_mixture_temperatures_follow_the_exact_moment_equations(t_bound, z_score, mixture_matrix):
     """Species temperatures T1, T2 of a mixture (exact scheme), docs/theory.md §3.2.
 
     The second moments obey dT/dt = A T exactly (infinite N), so
@@ -146,7 +124,7 @@ def test_mixture_temperatures_follow_the_exact_moment_equations():
     Finite-N partner-selection corrections are O(1/N) = 5e-4 relative.
     """
     pars = dict(m1=3.0, m2=1.0, p=0.4, r11=0.9, r22=0.6, r12=0.8)
-    a = _mixture_matrix(**pars)
+    a = mixture_matrix(**pars)
     m = 16
     run = simulate(
         jax.random.key(12),
@@ -161,8 +139,8 @@ def test_mixture_temperatures_follow_the_exact_moment_equations():
     for it in range(1, 4):
         pred = np.einsum("ij,ej->ei", linalg.expm(a * run.times[it]), T[:, 0])
         for s in range(2):
-            z = _z(T[:, it, s] - pred[:, s], 0.0)
-            assert abs(z) < _bound(m), (it, s, z)
+            z = z_score(T[:, it, s] - pred[:, s], 0.0)
+            assert abs(z) < t_bound(m), (it, s, z)
     # the fixed point (R, lambda) is the leading eigenpair of A: deterministic, to round-off
     R, lam = mixture_rates(**pars)
     w, vec = np.linalg.eig(a)
@@ -175,17 +153,17 @@ def test_mixture_temperatures_follow_the_exact_moment_equations():
     # conditional prediction -log(1' expm(3A) T(3) / 1' T(3)) / 3 (which holds the
     # transient towards lambda exactly, no slack). X = 1'T(6) / 1' expm(3A) T(3)
     # has mean 1; E[-log X] = var(X)/2 + O(var^{3/2}) (Jensen, delta method) is
-    # added to the expectation. Bound: Student-t, two-sided false alarm ALPHA = 1e-5.
+    # added to the expectation. Bound: Student-t, two-sided false alarm 1e-5.
     s3 = T[:, 2].sum(-1)
     pred_s6 = np.einsum("ij,ej->e", linalg.expm(a * 3.0), T[:, 2])
     rate = -np.log(T[:, 3].sum(-1) / s3) / 3.0
     pred_rate = -np.log(pred_s6 / s3) / 3.0
     x = T[:, 3].sum(-1) / pred_s6
     jensen = x.var(ddof=1) / 2 / 3.0
-    assert abs(_z(rate - pred_rate, jensen)) < _bound(m), (rate.mean(), pred_rate.mean(), lam)
+    assert abs(z_score(rate - pred_rate, jensen)) < t_bound(m), (rate.mean(), pred_rate.mean(), lam)
 
 
-def test_impurity_temperature_ratio():
+def test_impurity_temperature_ratio(t_bound, z_score):
     """Impurity temperature (exact scheme), docs/theory.md §4.4.
 
     theta = <w^2>/<v^2> obeys the exact moment equation
@@ -215,8 +193,8 @@ def test_impurity_temperature_ratio():
         ratio = np.exp(lt[:, it, 1] - lt[:, it, 0]) / M  # theta measured
         th0 = np.exp(lt[:, 0, 1] - lt[:, 0, 0]) / M
         pred = th_inf + (th0 - th_inf) * np.exp(-gam * run.times[it])
-        z = _z(ratio - pred, 0.0)
-        assert abs(z) < _bound(m), (it, z)
+        z = z_score(ratio - pred, 0.0)
+        assert abs(z) < t_bound(m), (it, z)
 
 
 def _median_abs_eq2():
@@ -235,7 +213,7 @@ def _scale_free(run, it):
     return phi - ecf_eq2(ks), beta.mean(-1), (beta**2).mean(-1)
 
 
-def test_pure_gas_approaches_eq2_and_chi_square_3():
+def test_pure_gas_approaches_eq2_and_chi_square_3(t_bound, z_score):
     """Exact scheme, r = 0.5, N = 4096, 16 members, at t = 40 (from a Gaussian).
 
     Scale-free statistics: the empirical characteristic function at k (in
@@ -259,16 +237,16 @@ def test_pure_gas_approaches_eq2_and_chi_square_3():
     )
     dphi, b1, b2 = _scale_free(run, 1)
     for j in range(3):
-        assert abs(_z(dphi[:, j], 0.0)) < _bound(m), (j, dphi.mean(0))
-    assert abs(_z(b1, 3.0)) < _bound(m), b1.mean()
-    assert abs(_z(b2, 15.0)) < _bound(m), b2.mean()
+        assert abs(z_score(dphi[:, j], 0.0)) < t_bound(m), (j, dphi.mean(0))
+    assert abs(z_score(b1, 3.0)) < t_bound(m), b1.mean()
+    assert abs(z_score(b2, 15.0)) < t_bound(m), b2.mean()
     # at t = 10 the approach is measurably incomplete (the test can fail):
     dphi10, _, _ = _scale_free(run, 0)
-    assert _z(dphi10[:, 0], 0.0) > _bound(m)
+    assert z_score(dphi10[:, 0], 0.0) > t_bound(m)
 
 
 @pytest.mark.slow
-def test_batch_f1_keeps_a_gaussian():
+def test_batch_f1_keeps_a_gaussian(t_bound, z_score):
     """f = 1: every particle collides once per step; a Gaussian stays Gaussian.
 
     The ECF at k = 1 in median units stays at the Gaussian's value
@@ -290,5 +268,5 @@ def test_batch_f1_keeps_a_gaussian():
     q = np.median(np.abs(c), axis=-1, keepdims=True)
     phi = np.cos(c / q * q0).mean(-1)
     gauss = np.exp(-((q0 / stats.norm.ppf(0.75)) ** 2) / 2)
-    assert abs(_z(phi, gauss)) < _bound(m)
+    assert abs(z_score(phi, gauss)) < t_bound(m)
     assert abs(phi.mean() - ecf_eq2(1.0)) > 0.05

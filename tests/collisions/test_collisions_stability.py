@@ -4,50 +4,20 @@ per particle, mass ratio 1e6, p in {0, 1}: finite results and the right limits."
 import jax
 import numpy as np
 import pytest
-from scipy import stats
 
 from superstat.collisions import simulate
 from superstat.scenes import Mixture, PureGas
 
-T_LONG = 1e4
-# two-sided false-alarm rate of each statistical check in this file, and its normal quantile
-ALPHA = 1e-5
-Z_MAX = stats.norm.ppf(1 - ALPHA / 2)  # 4.42
-STOPS = np.linspace(0.0, T_LONG, 1001)  # observe every 10 units of t
-
-
-def cooling_martingale_z(run, r):
-    """z-score of the per-interval cooling factors of one long run against their exact mean.
-
-    With zero momentum, every batch step multiplies the conditional mean of the
-    sample temperature by exactly ``1 - K (1 - r^2)/(N - 1)`` (every exact-scheme
-    collision by ``1 - (1 - r^2)/(N - 1)``). So between successive stops the
-    ratio ``Y_i = T(t_(i+1)) / T(t_i) / factor^(units)`` has ``E[Y_i | past] = 1``:
-    the ``Y_i - 1`` are martingale differences (uncorrelated, bounded at r = 0),
-    and their mean over the 1000 intervals of the run, in units of its standard
-    error, is asymptotically N(0, 1) (martingale central limit theorem). This
-    tests the whole 10^4 collisions per particle at finite N, exactly, where
-    ``log T(t)`` itself has no closed-form mean (E[log T] < log E[T]).
-    """
-    cfg = run.config
-    n = cfg.n_particles
-    units = np.round(np.asarray(run.times, np.float64) * cfg.units_per_t)
-    k = cfg.n_pairs if cfg.method == "batch" else 1
-    log_f = np.log1p(-k * (1 - r * r) / (n - 1))
-    lt = np.asarray(run.log_temperature[0], np.float64)
-    y = np.exp(np.diff(lt) - np.diff(units) * log_f)
-    return (y.mean() - 1) / (y.std(ddof=1) / np.sqrt(y.size))
-
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("r", [0.0, 1.0])
-def test_long_runs_at_r_0_and_1(dtype, r):
+def test_long_runs_at_r_0_and_1(dtype, r, long_stops, z_max, cooling_martingale_z):
     """1e4 collisions per particle (batch, N = 256, f = 0.5).
 
     r = 0: T falls by exp(-5000) (underflows any float), yet the scaled state is
     finite, keeps unit temperature and zero momentum, does not collapse onto
     the centre-of-mass velocity, and its cooling follows the exact finite-N law
-    over the whole run (:func:`cooling_martingale_z`, |z| < 4.42: two-sided
+    over the whole run (``cooling_martingale_z`` in conftest.py, |z| < 4.42: two-sided
     false alarm 1e-5 per case).
     r = 1: T conserved (log T ~ 0).
     """
@@ -56,7 +26,7 @@ def test_long_runs_at_r_0_and_1(dtype, r):
         jax.random.key(21),
         PureGas(r=r),
         n_particles=n,
-        times=STOPS,
+        times=long_stops,
         fraction=0.5,
         dtype=dtype,
         observe=("velocities", "S", "temperature"),
@@ -72,13 +42,13 @@ def test_long_runs_at_r_0_and_1(dtype, r):
         assert abs(lt) < (1e-2 if dtype == "float32" else 1e-8)
     else:
         z = cooling_martingale_z(run, r)
-        assert abs(z) < Z_MAX, z
+        assert abs(z) < z_max, z
         assert np.exp(lt) == 0.0 or dtype == "float64" and np.exp(lt) < 1e-300
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_exact_long_run_r0(dtype):
+def test_exact_long_run_r0(dtype, long_stops, z_max, cooling_martingale_z):
     """Exact scheme, 1e4 collisions per particle at r = 0 (N = 512): finite, no collapse.
 
     S is the mean-field (N -> inf) conditional variance; its sum decays at the
@@ -86,7 +56,7 @@ def test_exact_long_run_r0(dtype):
     units of the sample temperature S drifts like exp(t / (2 (N-1))) at r = 0:
     e^9.8 here (at N = 64 it would be e^79 and overflow float32).
     The cooling follows the exact finite-N law, E[T] x (1 - 1/(N-1)) per
-    collision, over the whole run (:func:`cooling_martingale_z`, |z| < 4.42:
+    collision, over the whole run (``cooling_martingale_z`` in conftest.py, |z| < 4.42:
     two-sided false alarm 1e-5 per case).
     """
     n = 512
@@ -94,7 +64,7 @@ def test_exact_long_run_r0(dtype):
         jax.random.key(22),
         PureGas(r=0.0),
         n_particles=n,
-        times=STOPS,
+        times=long_stops,
         method="exact",
         dtype=dtype,
         observe=("velocities", "S", "temperature"),
@@ -103,11 +73,11 @@ def test_exact_long_run_r0(dtype):
     assert np.isfinite(c).all() and np.isfinite(run.S).all()
     assert np.std(c) > 0.99 and len(np.unique(c)) > n // 2
     z = cooling_martingale_z(run, 0.0)
-    assert abs(z) < Z_MAX, z
+    assert abs(z) < z_max, z
 
 
 @pytest.mark.parametrize("dtype", [pytest.param("float32", marks=pytest.mark.slow), "float64"])
-def test_mass_ratio_1e6(dtype):
+def test_mass_ratio_1e6(dtype, t_bound, z_score, mixture_matrix):
     """m1/m2 = 1e6: finite results, momentum zero, and the heavy species'
     temperature relative to the light one follows the moment equations
     (light particles cool on heavy ones with g ~ 1 + r; heavy ones barely move).
@@ -119,7 +89,6 @@ def test_mass_ratio_1e6(dtype):
     of 1e-5 (15 degrees of freedom: 6.50).
     """
     from scipy import linalg
-    from test_collisions_physics import _bound, _mixture_matrix, _z
 
     pars = dict(m1=1e6, m2=1.0, p=0.5, r11=0.9, r22=0.9, r12=0.9)
     m = 16
@@ -138,10 +107,10 @@ def test_mass_ratio_1e6(dtype):
     mom = (mass * run.velocities.astype(np.float64)).sum(-1)
     assert np.abs(mom).max() < (1e-2 if dtype == "float32" else 1e-9) * np.sqrt(1e6 * 1024)
     T = np.exp(run.log_temperature.astype(np.float64))  # (member, time, species)
-    pred = np.einsum("ij,ej->ei", linalg.expm(_mixture_matrix(**pars) * 2.0), T[:, 0])
+    pred = np.einsum("ij,ej->ei", linalg.expm(mixture_matrix(**pars) * 2.0), T[:, 0])
     for s in range(2):
-        z = _z(T[:, 1, s] - pred[:, s], 0.0)
-        assert abs(z) < _bound(m), (s, z, T[:, 1, s].mean(), pred[:, s].mean())
+        z = z_score(T[:, 1, s] - pred[:, s], 0.0)
+        assert abs(z) < t_bound(m), (s, z, T[:, 1, s].mean(), pred[:, s].mean())
 
 
 @pytest.mark.parametrize("p, empty", [(0.0, 1), (1.0, 2)])

@@ -2,8 +2,8 @@
 
 Each case is run and checked to be finite and, where a limit is known, equal
 to it. Engine-specific stability tests with more detail live beside each
-engine (tests/test_collisions_stability.py, tests/test_langevin_ou.py,
-tests/test_theory_*.py); this file sweeps the corners listed together:
+engine (tests/collisions/test_collisions_stability.py, tests/langevin/test_langevin_ou.py,
+tests/theory/test_theory_*.py); this file sweeps the corners listed together:
 r in {0, 1e-12, 1 - 1e-12, 1}, mass ratio up to 1e6, p in {0, 1e-6, 1},
 n from 0.5 + 1e-6 to 1e8, 10^4 collisions per particle, gamma dt from 1e-8 to
 1e3, float32 and float64, N = 2 and N = 2^22.
@@ -55,25 +55,24 @@ def test_pure_gas_restitution_corners(r, dtype):
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_ten_thousand_collisions_per_particle(dtype):
+def test_ten_thousand_collisions_per_particle(dtype, long_stops, z_max, cooling_martingale_z):
     """10^4 collisions per particle at r = 0: no underflow, no collapse onto the centre of mass.
 
     The cooling follows the exact finite-N law over the whole run: the mean of
     the 1000 per-interval factors T(t + 10)/T(t) over their exact conditional
     mean, in units of its standard error (martingale differences; see
-    tests/test_collisions_stability.py::cooling_martingale_z), |z| < 4.42
+    tests/collisions/conftest.py::cooling_martingale_z), |z| < 4.42
     (two-sided false alarm 1e-5 per dtype).
     """
-    from test_collisions_stability import STOPS, Z_MAX, cooling_martingale_z
-
-    run = simulate(jax.random.key(1), PureGas(r=0.0), n_particles=1024, times=STOPS, method="batch",
-                   fraction=0.5, dtype=dtype, observe=("velocities", "temperature"))
+    run = simulate(jax.random.key(1), PureGas(r=0.0), n_particles=1024, times=long_stops,
+                   method="batch", fraction=0.5, dtype=dtype,
+                   observe=("velocities", "temperature"))
     c = run.velocities[0, -1]
     assert _finite(c, run.log_temperature)
     assert np.std(c) > 0.9  # not collapsed
     assert abs(np.mean(c)) < 1e-3
     z = cooling_martingale_z(run, 0.0)
-    assert abs(z) < Z_MAX, z
+    assert abs(z) < z_max, z
 
 
 @pytest.mark.parametrize("mass_ratio", [1e-6, 1e6])

@@ -31,7 +31,7 @@ from scipy import stats
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 _spec = importlib.util.spec_from_file_location(
-    "tail_sweep", os.path.join(HERE, "..", "benchmarks", "tail_sweep.py"))
+    "tail_sweep", os.path.join(HERE, "..", "..", "benchmarks", "tail_sweep.py"))
 tail_sweep = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(tail_sweep)
 

@@ -6,7 +6,7 @@ import pathlib
 
 
 def test_theory_tour_runs(tmp_path):
-    path = pathlib.Path(__file__).resolve().parents[1] / "examples" / "theory_tour.py"
+    path = pathlib.Path(__file__).resolve().parents[2] / "examples" / "theory_tour.py"
     spec = importlib.util.spec_from_file_location("theory_tour", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

@@ -172,7 +172,7 @@ def test_proposal_meets_its_target_when_run(r, target):
     The planner's margin is asked for at z = 3.9 standard errors per k, so a
     correct model fails a k with probability below 1e-4; the seed is fixed.
     (The tail exponent is checked against simulations in
-    tests/test_planning_estimands.py and benchmarks/calibration.py.)
+    tests/planning/test_planning_estimands.py and benchmarks/calibration.py.)
     """
     from superstat.collisions import simulate
     from superstat.scenes import PureGas

@@ -24,7 +24,7 @@ from superstat.planning.species_cf import species_cf
 from superstat.planning.species_plan import plan_species_run, scene_theory
 from superstat.scenes import Impurity, Mixture, PureGas
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ALPHA = 1e-4
 
 

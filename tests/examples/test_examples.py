@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EX = ROOT / "examples"
 
 
@@ -65,7 +65,7 @@ def test_beck_n3_default_scene(tmp_path):
     pass, and each of the four posterior means lies within 3.9 posterior sd of
     its truth (1e-4 each for a calibrated posterior, 4e-4 for the four). The
     coverage itself is measured over replicas in benchmarks/calibration.py and
-    tests/test_inference_calibration.py."""
+    tests/inference/test_inference_calibration.py."""
     res, _ = _run("beck_n3.py", ["--no-figures", "--seed", "3"], tmp_path)
     assert res["bias_warning"] is False
     assert res["diagnostics_ok"]

@@ -29,7 +29,7 @@ def test_pipeline_coverage_pure_gas():
     import os
     import sys
 
-    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "..", "benchmarks"))
     import calibration as cal
 
     import superstat

@@ -177,7 +177,7 @@ def test_example_gaussian_not_fixed_point_tiny(tmp_path):
     import json
     import pathlib
 
-    path = pathlib.Path(__file__).parents[1] / "examples" / "gaussian_not_fixed_point.py"
+    path = pathlib.Path(__file__).parents[2] / "examples" / "gaussian_not_fixed_point.py"
     spec = importlib.util.spec_from_file_location("gaussian_not_fixed_point", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

@@ -1,0 +1,92 @@
+"""Statistics shared by the collision tests, as fixtures.
+
+Every statistical check here compares a measured value with its exact
+expectation in units of its Monte Carlo standard error, at a two-sided
+false-alarm rate of ``ALPHA = 1e-5`` per check.
+"""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+ALPHA = 1e-5
+T_LONG = 1e4
+
+
+@pytest.fixture
+def t_bound():
+    """``t_bound(m)``: the Student-t quantile for m members (m - 1 degrees of freedom)."""
+
+    def t_bound(m):
+        return stats.t.ppf(1 - ALPHA / 2, m - 1)
+
+    return t_bound
+
+
+@pytest.fixture
+def z_score():
+    """``z_score(samples, expected)``: the mean's distance from ``expected`` in standard errors."""
+
+    def z_score(samples, expected):
+        samples = np.asarray(samples)
+        return (samples.mean() - expected) / (samples.std(ddof=1) / np.sqrt(len(samples)))
+
+    return z_score
+
+
+@pytest.fixture
+def mixture_matrix():
+    """``mixture_matrix(m1, m2, p, r11, r22, r12)``: the matrix A of dT/dt = A T for the
+    species temperatures of a binary mixture (docs/theory.md §3.2), exact at infinite N."""
+
+    def mixture_matrix(m1, m2, p, r11, r22, r12):
+        g12 = (1 + r12) * m2 / (m1 + m2)
+        g21 = (1 + r12) * m1 / (m1 + m2)
+        a11 = p * (1 - r11**2) / 2 + (1 - p) * g12 * (2 - g12)
+        a12 = (1 - p) * g12**2 * m1 / m2
+        a22 = (1 - p) * (1 - r22**2) / 2 + p * g21 * (2 - g21)
+        a21 = p * g21**2 * m2 / m1
+        return np.array([[-a11, a12], [a21, -a22]])
+
+    return mixture_matrix
+
+
+@pytest.fixture
+def z_max():
+    """The normal quantile of a two-sided false alarm ``ALPHA``: 4.42."""
+    return stats.norm.ppf(1 - ALPHA / 2)
+
+
+@pytest.fixture
+def long_stops():
+    """Stops of a long run: t = 0 to 1e4 collisions per particle, every 10 units of t."""
+    return np.linspace(0.0, T_LONG, 1001)
+
+
+@pytest.fixture
+def cooling_martingale_z():
+    """``cooling_martingale_z(run, r)``: z-score of the per-interval cooling factors of one
+    long run against their exact mean.
+
+    With zero momentum, every batch step multiplies the conditional mean of the
+    sample temperature by exactly ``1 - K (1 - r^2)/(N - 1)`` (every exact-scheme
+    collision by ``1 - (1 - r^2)/(N - 1)``). So between successive stops the
+    ratio ``Y_i = T(t_(i+1)) / T(t_i) / factor^(units)`` has ``E[Y_i | past] = 1``:
+    the ``Y_i - 1`` are martingale differences (uncorrelated, bounded at r = 0),
+    and their mean over the 1000 intervals of the run, in units of its standard
+    error, is asymptotically N(0, 1) (martingale central limit theorem). This
+    tests the whole 10^4 collisions per particle at finite N, exactly, where
+    ``log T(t)`` itself has no closed-form mean (E[log T] < log E[T]).
+    """
+
+    def cooling_martingale_z(run, r):
+        cfg = run.config
+        n = cfg.n_particles
+        units = np.round(np.asarray(run.times, np.float64) * cfg.units_per_t)
+        k = cfg.n_pairs if cfg.method == "batch" else 1
+        log_f = np.log1p(-k * (1 - r * r) / (n - 1))
+        lt = np.asarray(run.log_temperature[0], np.float64)
+        y = np.exp(np.diff(lt) - np.diff(units) * log_f)
+        return (y.mean() - 1) / (y.std(ddof=1) / np.sqrt(y.size))
+
+    return cooling_martingale_z
