@@ -66,11 +66,12 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
     from superstat.scenes import PureGas
 
     E, N = SIZES[size]
-    plan = plan_beck_run(r, method=method, n_particles=N, n_ensembles=E)
+    plan = plan_beck_run(r, method=method, n_particles=N, n_ensembles=E, backend="auto")
     keys = jax.random.split(jax.random.PRNGKey(seed0), R * E)
     t0 = time.perf_counter()
     run = simulate(keys, PureGas(r=r), n_particles=N, times=[plan.t], n_ensembles=R * E,
-                   method=method, fraction=plan.fraction, observe=("velocities", "S"))
+                   method=method, fraction=plan.fraction, observe=("velocities", "S"),
+                   backend="auto")
     t_sim = time.perf_counter() - t0
     c_all = np.asarray(run.velocities)[:, -1, :]
     b_all = 1.0 / np.asarray(run.S)[:, -1, :]
@@ -140,9 +141,10 @@ def _resummarise(key, row):
 
 def table(rows: dict) -> str:
     lines = [
-        "| r | scheme | velocities | t (planned) | R | n (vel) | n (beta) | sigma | n - (2 sigma - 1) "
+        "| r | scheme | backend | velocities | t (planned) | R | n (vel) | n (beta) | sigma "
+        "| n - (2 sigma - 1) "
         "| sd ratio (vel / beta / sigma / diff) | 99% band | inside |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     def order(key):
         r, size, method = key.split("|")
@@ -154,7 +156,8 @@ def table(rows: dict) -> str:
         cov = " | ".join(f"{row[k]['covered']}/{row['R']}" for k in QUANT)
         ratios = " / ".join(f"{row[k]['sd_ratio']:.2f}" for k in QUANT)
         lines.append(
-            f"| {r} | {method} | {size} | {row['t']:.4g} | {row['R']} | {cov} | {ratios} "
+            f"| {r} | {method} | {row.get('backend', 'jax')} | {size} | {row['t']:.4g} | {row['R']} "
+            f"| {cov} | {ratios} "
             f"| [{row['band'][0]}, {row['band'][1]}] | {'yes' if row['inside_band'] else 'NO'} |"
         )
     return "\n".join(lines)
@@ -197,6 +200,7 @@ def main(argv=None):
     import platform
 
     import superstat
+    from superstat.collisions.numba_exact import choose_backend
 
     superstat.enable_x64()
     cache = json.load(open(args.cache)) if os.path.exists(args.cache) else {}
@@ -216,6 +220,7 @@ def main(argv=None):
                 row["seconds"] = time.perf_counter() - t0
                 row["replicas"] = recs
                 row["command"] = cmd
+                row["backend"] = choose_backend("auto", method)
                 cache[key] = row
                 with open(args.cache, "w") as fh:
                     json.dump(cache, fh, indent=1)

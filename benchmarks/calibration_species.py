@@ -70,6 +70,7 @@ def run_case(label, scene, *, replicas, n_particles, n_ensembles, seed, q):
         n_ensembles=replicas * n_ensembles,
         method="exact",
         observe=("velocities", "S"),
+        backend="auto",
         **kw,
     )
     t_sim = time.perf_counter() - t0 - t_plan
@@ -307,7 +308,8 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--replicas", type=int, default=20)
-    p.add_argument("--particles", type=int, default=5000)
+    p.add_argument("--particles", type=int, default=None,
+                   help="particles per ensemble (default: the job's own choice, the planner's)")
     p.add_argument("--ensembles", type=int, default=8)
     p.add_argument("--tail-q", type=float, default=0.1)
     p.add_argument("--seed", type=int, default=1000)

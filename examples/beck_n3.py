@@ -153,6 +153,9 @@ def _parse(argv):
                    help="time in collisions per particle (default: planned from the theory)")
     p.add_argument("--method", default="exact", choices=["exact", "batch"],
                    help="collision scheme (exact continuous time, or the batch scheme)")
+    p.add_argument("--backend", default="auto", choices=["auto", "jax", "numba"],
+                   help="collision backend: auto = the compiled CPU loop (numba) for the exact "
+                        "scheme on a CPU, JAX otherwise (equal in law; seeded results differ)")
     p.add_argument("--fraction", type=_fraction, default=None,
                    help="batch scheme: fraction per step (default 0.02)")
     p.add_argument("--tail-q", type=_open_unit, default=0.1,
@@ -183,6 +186,7 @@ def main(argv=None) -> dict:
 
     import superstat
     from superstat.collisions import simulate
+    from superstat.collisions.numba_exact import choose_backend
     from superstat.inference import beck_analysis
     from superstat.planning import plan_beck_run
     from superstat.reporting import covers, entry
@@ -200,6 +204,7 @@ def main(argv=None) -> dict:
         t=args.t,
         q=args.tail_q,
         budget_s=args.budget,
+        backend=args.backend,
     )
     t_plan = time.perf_counter() - t0
     run = simulate(
@@ -211,6 +216,7 @@ def main(argv=None) -> dict:
         method=args.method,
         fraction=plan.fraction,
         observe=("velocities", "S"),
+        backend=args.backend,
     )
     c = np.asarray(run.velocities)[:, -1, :]
     beta = 1.0 / np.asarray(run.S)[:, -1, :]
@@ -316,6 +322,7 @@ def main(argv=None) -> dict:
         "t": plan.t,
         "planned": list(plan.chosen),
         "method": run.method,
+        "backend": choose_backend(args.backend, run.method),
         "fraction": run.fraction if run.method == "batch" else None,
         "snapshots": "one per ensemble (last time)",
         "n_velocities": int(c.size),
@@ -346,6 +353,7 @@ def _main_species(args) -> dict:
 
     import superstat
     from superstat.collisions import simulate
+    from superstat.collisions.numba_exact import choose_backend
     from superstat.inference.species import species_beck
     from superstat.planning.species_plan import plan_species_run
     from superstat.scenes import Impurity, Mixture
@@ -374,7 +382,8 @@ def _main_species(args) -> dict:
     t_plan = time.perf_counter() - t0
     run = simulate(jax.random.PRNGKey(args.seed), scene, n_particles=plan.n_particles,
                    times=[plan.t], n_ensembles=plan.n_ensembles, method=args.method,
-                   fraction=plan.fraction, observe=("velocities", "S"), **extra_kw)
+                   fraction=plan.fraction, observe=("velocities", "S"), backend=args.backend,
+                   **extra_kw)
     t_sim = time.perf_counter() - t0 - t_plan
     res = species_beck(run, plan, q=args.tail_q, method=args.inference, prior=args.prior,
                        num_warmup=args.warmup, num_samples=args.samples,
@@ -450,6 +459,7 @@ def _main_species(args) -> dict:
             "t": plan.t,
             "planned": list(plan.chosen),
             "method": run.method,
+            "backend": choose_backend(args.backend, run.method),
             "fraction": run.fraction if run.method == "batch" else None,
             "snapshots": "one per ensemble (last time)",
             "num_samples": args.samples,

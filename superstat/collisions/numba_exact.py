@@ -38,7 +38,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["available", "advance_host", "events", "member_seeds", "coefficient_tables"]
+__all__ = [
+    "available", "choose_backend", "advance_host", "events", "member_seeds", "coefficient_tables",
+]
 
 try:  # optional: the package installs and runs without numba
     import numba
@@ -64,6 +66,21 @@ def available() -> bool:
 # --- the stream in plain Python (tests, and the specification) --------------
 
 _MASK = (1 << 64) - 1
+
+
+def choose_backend(backend: str, method: str) -> str:
+    """``"jax"`` or ``"numba"`` for a requested ``backend`` (``"auto"``, ``"jax"``, ``"numba"``).
+
+    ``"auto"`` is ``"numba"`` for ``method="exact"`` when numba is installed and
+    JAX's default device is the CPU, ``"jax"`` otherwise (the same rule as
+    :func:`superstat.collisions.simulate`).
+    """
+    if backend != "auto":
+        return backend
+    import jax
+
+    use = method == "exact" and jax.default_backend() == "cpu" and available()
+    return "numba" if use else "jax"
 
 
 def _mix_py(z):

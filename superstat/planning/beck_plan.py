@@ -46,8 +46,13 @@ from superstat.planning import stationary as st
 
 __all__ = ["BeckPlan", "plan_beck_run", "expected_bias", "truth", "NOMINAL_RATE", "QUANTITIES"]
 
-NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6}
-"""Pair collisions per second of ``simulate`` at ``N ~ 5000``, ``E = 16`` (float64, 2 cores)."""
+NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7}
+"""Pair collisions per second of ``simulate`` at ``N ~ 5000 - 40000``, ``E = 8 - 16`` (float64, 2 cores).
+
+``"exact-numba"``: the exact scheme on the compiled CPU backend
+(``backend="numba"``), measured at 4.6e7/s (16 x 40000 particles to t = 160,
+load 3.4) and 3.5e7-6.4e7/s in benchmarks/collisions.md; the nominal rate is
+below it to leave room for compilation and shared cores."""
 
 QUANTITIES = ("n_velocities", "n_beta", "sigma_tail", "difference")
 MIN_PARTICLES = 2000
@@ -262,6 +267,7 @@ def plan_beck_run(
     rho: float = 0.2,
     budget_s: float = 40.0,
     target_points: int = 80_000,
+    backend: str = "jax",
 ) -> BeckPlan:
     """Choose the settings the user did not give, and predict what they give.
 
@@ -275,6 +281,9 @@ def plan_beck_run(
         geometric grid (ratio ``2^(1/4)``) meeting the bias rule.
       q: tail fraction of the speeds for ``sigma``.
       rho: the bias rule's ratio.
+      backend: the collision backend the run will use (``"jax"``, ``"numba"``
+        or ``"auto"``, as in :func:`superstat.collisions.simulate`); it sets
+        the nominal rate of the budget.
 
     Example::
 
@@ -299,7 +308,10 @@ def plan_beck_run(
     budget_s = check_positive("budget_s", budget_s)
     f_eff = 0.02 if fraction is None else fraction
     tv = dict(_truth_cached(float(r), method, float(f_eff), float(q)))
-    rate = NOMINAL_RATE[method]
+    from superstat.collisions.numba_exact import choose_backend
+
+    check_choice("backend", backend, ("jax", "numba", "auto"))
+    rate = NOMINAL_RATE["exact-numba" if choose_backend(backend, method) == "numba" else method]
     chosen = []
     E = n_ensembles
     if E is None:
