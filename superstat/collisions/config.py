@@ -18,7 +18,7 @@ import math
 
 from superstat._precision import resolve_dtype
 from superstat._validation import check_choice, check_int, check_range
-from superstat.scenes import Impurity, Mixture, PureGas
+from superstat.collisions.rules import rules_for
 
 __all__ = ["CollisionConfig", "make_config", "DEFAULT_FRACTION", "OBSERVABLES", "METHODS"]
 
@@ -76,13 +76,8 @@ class CollisionConfig:
 
 
 def scene_kind(scene) -> str:
-    if isinstance(scene, PureGas):
-        return "pure"
-    if isinstance(scene, Mixture):
-        return "mixture"
-    if isinstance(scene, Impurity):
-        return "impurity"
-    raise ValueError(f"scene must be a PureGas, Mixture or Impurity, got {type(scene).__name__}")
+    """The ``kind`` of the scene's rules (:mod:`superstat.collisions.rules`), or ValueError."""
+    return rules_for(scene).kind
 
 
 def make_config(
@@ -103,7 +98,8 @@ def make_config(
     pair anyone, an unknown method, dtype or observable, impurities in a scene
     without them.
     """
-    kind = scene_kind(scene)
+    rules = rules_for(scene)
+    kind = rules.kind
     n = check_int("n_particles", n_particles, 2, 2**30)
     check_choice("method", method, METHODS)
     if fraction is None:  # the default, but at least one pair per step
@@ -114,7 +110,7 @@ def make_config(
         observe = (observe,)
     for name in observe:
         check_choice("observe", name, OBSERVABLES)
-    if kind == "impurity":
+    if rules.has_impurities:
         n_imp = check_int("n_impurities", n_impurities, 1, 2**30)
     else:
         n_imp = check_int("n_impurities", n_impurities, 0, 0)

@@ -27,26 +27,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from superstat.collisions.events import SENTINEL, draw_events
 from superstat.collisions.kernels import collide, member_scene, pair_coefficients
-from superstat.collisions.state import SENTINEL, Info, State
+from superstat.collisions.state import Info, State
 
 __all__ = ["exact_step_members", "draw_events", "sequential_reference"]
-
-
-def draw_events(key, cfg, size):
-    """``size`` i.i.d. events of the exact stream, int32 (size, 2)."""
-    n, m = cfg.n_particles, cfg.n_impurities
-    ki, kj, kt, kk, kw = jax.random.split(key, 5)
-    i = jax.random.randint(ki, (size,), 0, n, dtype=jnp.int32)
-    j = (i + 1 + jax.random.randint(kj, (size,), 0, n - 1, dtype=jnp.int32)) % n
-    if m:
-        p_imp = m / (n / 2.0 + m)
-        imp = jax.random.uniform(kt, (size,), jnp.float32) < p_imp
-        k = jax.random.randint(kk, (size,), 0, m, dtype=jnp.int32)
-        w = jax.random.randint(kw, (size,), 0, n, dtype=jnp.int32)
-        i = jnp.where(imp, n + k, i)
-        j = jnp.where(imp, w, j)
-    return jnp.stack([i, j], axis=1)
 
 
 def exact_step_members(keys, states: State, scene, cfg, limit, scene_axis=None):

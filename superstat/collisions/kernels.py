@@ -13,24 +13,19 @@ an impurity event (impurity ``a``, fluid ``b``) has ``g_ab = 1 - Q``,
 ``g_ba = 0`` (the fluid is unaffected). Momentum ``m_a c_a + m_b c_b`` is
 conserved because ``m_a g_ab = m_b g_ba``.
 
-The pure gas uses scalar coefficients and touches no species data.
+The pure gas uses scalar coefficients and touches no species data. What is
+particular to each scene lives in its module of :mod:`superstat.collisions.rules`.
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 
-__all__ = ["pair_coefficients", "collide", "masses", "impurity_gain"]
+from superstat.collisions.rules import rules_for
+from superstat.collisions.rules.impurity import impurity_gain
+from superstat.collisions.rules.mixture import n_species1
 
-
-def impurity_gain(scene):
-    """``1 - Q = (1 + r0) m / (m + M)`` with ``m = 1``, ``M = mass_ratio``."""
-    return (1.0 + scene.r0) / (1.0 + scene.mass_ratio)
-
-
-def n_species1(scene, n):
-    """Number of species-1 particles, ``round(p N)`` (traced if p is)."""
-    return jnp.round(scene.p * n).astype(jnp.int32)
+__all__ = ["pair_coefficients", "collide", "masses", "impurity_gain", "n_species1"]
 
 
 def member_scene(scene, scene_axis):
@@ -45,30 +40,11 @@ def member_scene(scene, scene_axis):
 def pair_coefficients(scene, cfg, a, b, dtype):
     """``(g_ab, g_ba)`` for rows ``a``, ``b`` (int32 arrays of member-local rows).
 
-    Scalars for the pure gas (no species data). Scene fields broadcast against
-    ``a`` (see :func:`member_scene`).
+    From the scene's rules (:mod:`superstat.collisions.rules`); scalars for the
+    pure gas (no species data). Scene fields broadcast against ``a`` (see
+    :func:`member_scene`).
     """
-    if cfg.kind == "pure":
-        eps = jnp.asarray((1.0 + scene.r) / 2.0, dtype)
-        return eps, eps
-    if cfg.kind == "mixture":
-        n1 = n_species1(scene, cfg.n_particles)
-        m1 = jnp.asarray(scene.m1, dtype)
-        m2 = jnp.asarray(scene.m2, dtype)
-        one_a = a < n1
-        one_b = b < n1
-        r = jnp.where(one_a & one_b, scene.r11, jnp.where(one_a | one_b, scene.r12, scene.r22))
-        r = r.astype(dtype)
-        ma = jnp.where(one_a, m1, m2)
-        mb = jnp.where(one_b, m1, m2)
-        gab = (1.0 + r) * mb / (ma + mb)
-        gba = (1.0 + r) * ma / (ma + mb)
-        return gab, gba
-    # impurity scene: rows >= N are impurities (a is the impurity in an impurity event)
-    eps = jnp.asarray((1.0 + scene.r) / 2.0, dtype)
-    gi = jnp.asarray(impurity_gain(scene), dtype)
-    imp = a >= cfg.n_particles
-    return jnp.where(imp, gi, eps), jnp.where(imp, jnp.zeros((), dtype), eps)
+    return rules_for(scene).pair_coefficients(scene, cfg, a, b, dtype)
 
 
 def collide(xa, xb, gab, gba, track_S: bool):
@@ -91,11 +67,4 @@ def collide(xa, xb, gab, gba, track_S: bool):
 
 def masses(scene, cfg, dtype):
     """Mass of every row (fluid then impurities), or a scalar 1 for the pure gas."""
-    n = cfg.n_particles
-    if cfg.kind == "pure":
-        return jnp.ones((), dtype)
-    if cfg.kind == "mixture":
-        idx = jnp.arange(n, dtype=jnp.int32)
-        return jnp.where(idx < n_species1(scene, n), scene.m1, scene.m2).astype(dtype)
-    m = jnp.ones((cfg.n_rows,), dtype)
-    return m.at[n:].set(jnp.asarray(scene.mass_ratio, dtype))
+    return rules_for(scene).masses(scene, cfg, dtype)

@@ -4,7 +4,8 @@ All in the units of :mod:`superstat.collisions.state`: velocities scaled by
 ``v0(t)`` and temperatures in units of the initial temperature ``T0``.
 Species temperatures are ``T_a = m_a <v_a^2>`` (docs/theory.md §3.1); for
 the Impurity scene the two "species" are the fluid and the impurities
-(``T_imp = M <w^2>``). A mixture with an empty species (``round(p N)`` equal
+(``T_imp = M <w^2>``); each scene's measurement is in its module of
+:mod:`superstat.collisions.rules`. A mixture with an empty species (``round(p N)`` equal
 to 0 or N) is refused by :func:`~superstat.collisions.simulate` before it runs.
 """
 
@@ -12,29 +13,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from superstat.collisions.kernels import masses, n_species1
+from superstat.collisions.rules import rules_for
 
 __all__ = ["observe_member"]
-
-
-def _log_species_temperatures(state, scene, cfg):
-    dtype = state.x.dtype
-    n = cfg.n_particles
-    c = state.x[:, 0]
-    two = 2.0 * state.log_v0
-    if cfg.kind == "pure":
-        return two + jnp.log(jnp.mean(c * c))
-    if cfg.kind == "mixture":
-        n1 = n_species1(scene, n)
-        m = masses(scene, cfg, dtype)
-        e = m * c * c
-        one = jnp.arange(n) < n1
-        t1 = jnp.sum(jnp.where(one, e, 0.0)) / n1
-        t2 = jnp.sum(jnp.where(one, 0.0, e)) / (n - n1)
-        return two + jnp.log(jnp.stack([t1, t2]))
-    tf = jnp.mean(c[:n] ** 2)
-    ti = scene.mass_ratio * jnp.mean(c[n:] ** 2)
-    return two + jnp.log(jnp.stack([tf, ti]).astype(dtype))
 
 
 def observe_member(state, scene, cfg, names, ecf_k, hist_edges):
@@ -51,7 +32,7 @@ def observe_member(state, scene, cfg, names, ecf_k, hist_edges):
         if cfg.n_impurities:
             out["impurity_S"] = state.x[n:, 1]
     if "temperature" in names:
-        out["log_temperature"] = _log_species_temperatures(state, scene, cfg)
+        out["log_temperature"] = rules_for(scene).log_temperatures(state, scene, cfg)
     if "counts" in names:
         out["collision_counts"] = state.counts
     if "ecf" in names:

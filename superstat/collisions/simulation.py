@@ -39,7 +39,7 @@ from superstat.collisions._ensemble import (
 from superstat.collisions._loop import host_states, jax_stepper, numba_stepper, run_loop
 from superstat.collisions._schedule import stop_schedule
 from superstat.collisions.config import DEFAULT_FRACTION, CollisionConfig, make_config
-from superstat.collisions.kernels import n_species1
+from superstat.collisions.rules import rules_for
 
 __all__ = ["GasRun", "simulate", "DEFAULT_FRACTION"]
 
@@ -105,24 +105,6 @@ def _save(path, states, keys_data, done, obs, fp):
 
 def _load(path, states_like, obs_like, fp, *, units, stops, big):
     return _checkpoint.load(path, states_like, obs_like, fp, units=units, stops=stops, big=big)
-
-
-def _check_species(cfg, scene, n_particles):
-    """A mixture needs both species present: ``1 <= round(p N) <= N - 1`` (each member)."""
-    if cfg.kind != "mixture":
-        return
-    p = np.ravel(np.asarray(scene.p, dtype=np.float64)).astype(cfg.dtype)
-    n1 = np.round(p * np.asarray(n_particles, cfg.dtype)).astype(np.int64)
-    bad = (n1 < 1) | (n1 > n_particles - 1)
-    if np.any(bad):
-        i = int(np.argmax(bad))
-        empty = 1 if n1[i] < 1 else 2
-        raise ValueError(
-            f"p = {float(p[i])!r} with n_particles={n_particles} leaves species {empty} empty "
-            f"(round(p N) = {int(n1[i])}); p must be in [{0.5 / n_particles:.3g}, "
-            f"{1 - 0.5 / n_particles:.3g}] so that each species has at least one particle "
-            "(for a single species use PureGas; for a vanishing fraction, Impurity)"
-        )
 
 
 def _check_checkpoint_path(checkpoint):
@@ -238,10 +220,7 @@ def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edge
             return None
         return np.moveaxis(np.stack(obs[name]), 0, 1)
 
-    species = None
-    if cfg.kind == "mixture" and axis is None:
-        n1 = int(n_species1(jax.tree_util.tree_map(np.asarray, scene), cfg.n_particles))
-        species = np.where(np.arange(cfg.n_particles) < n1, 1, 2).astype(np.int8)
+    species = rules_for(scene).species(scene, cfg) if axis is None else None
     fields = ("log_v0", "velocities", "S", "log_temperature", "impurity_velocities",
               "impurity_S", "collision_counts", "ecf", "histogram")
     return GasRun(
@@ -362,7 +341,7 @@ def simulate(
         checkpoint_every=checkpoint_every, resume=resume,
     )
     axis = scene_axis(scene, n_e)
-    _check_species(cfg, scene, cfg.n_particles)
+    rules_for(scene).check(scene, cfg)
     check_choice("processes", processes, ("auto", "local"))
     if processes == "auto" and jax.process_count() > 1:
         from superstat.collisions.multiprocess import simulate_across_processes

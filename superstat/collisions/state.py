@@ -23,7 +23,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from superstat.collisions.events import SENTINEL, draw_events
 from superstat.collisions.kernels import masses
+from superstat.collisions.rules import rules_for
 
 __all__ = ["State", "Info", "init", "renormalise"]
 
@@ -62,13 +64,8 @@ class Info(NamedTuple):
     events: jax.Array
 
 
-SENTINEL = 2**31 - 1
-
-
 def random_pair(key, cfg):
-    """One event of the exact stream (see :mod:`superstat.collisions.exact`)."""
-    from superstat.collisions.exact import draw_events
-
+    """One event of the exact stream (see :mod:`superstat.collisions.events`)."""
     return draw_events(key, cfg, 1)[0]
 
 
@@ -111,20 +108,8 @@ def fluid_moments(state, scene, cfg):
     (collisions conserve the fluid's momentum) and ``|u| << sqrt(T)`` at
     initialisation.
     """
-    dtype = state.x.dtype
-    n = cfg.n_particles
-    c = state.x[:n, 0]
-    if cfg.kind == "mixture":
-        m = masses(scene, cfg, dtype)
-        mc = m * c
-        s1 = jnp.sum(mc)
-        u = s1 / jnp.sum(m)
-        t = (jnp.sum(mc * c) - u * s1) / n
-    else:  # unit fluid masses (pure gas, fluid of the impurity scene)
-        s1 = jnp.sum(c)
-        u = s1 / n
-        t = (jnp.sum(c * c) - u * s1) / n
-    return u, t
+    c = state.x[: cfg.n_particles, 0]
+    return rules_for(scene).fluid_moments(c, scene, cfg)
 
 
 def renormalise(state, scene, cfg) -> State:

@@ -34,9 +34,15 @@ from superstat.langevin.derived import FromSamples
 __all__ = ["FromCollisions", "from_collision_run"]
 
 
-def _pool(arr, keep):
-    a = np.asarray(arr)
-    return a[:, keep].reshape(-1)
+def _rules(scene):
+    """The scene's rules (:mod:`superstat.collisions.rules`): which velocities it pools.
+
+    Found by the scene's class, or its class name (any object with the fields
+    of a scene will do).
+    """
+    from superstat.collisions.rules import rules_for
+
+    return rules_for(scene, article="", by_name=True)
 
 
 def from_collision_run(run, scene, *, tau, species=None, keep=None, scale=None, gamma=None):
@@ -45,43 +51,14 @@ def from_collision_run(run, scene, *, tau, species=None, keep=None, scale=None, 
     ``run.velocities`` has shape (n_ensembles, n_times, N); ``keep`` selects
     snapshot indices along the time axis (default: all). For a mixture,
     ``species`` is the label (as it appears in ``run.species``) of the test
-    particle; labels sorted ascending are taken as species 1, 2.
+    particle; labels sorted ascending are taken as species 1, 2. What is pooled
+    for each scene is its rules' ``pools`` (the list in the module docstring).
     """
-    name = type(scene).__name__
+    rules = _rules(scene)
     n_times = np.asarray(run.velocities).shape[1]
     keep = np.arange(n_times) if keep is None else np.atleast_1d(np.arange(n_times)[keep])
-    common = dict(tau=tau, scale=scale, gamma=gamma)
-    if name == "PureGas":
-        return FromSamples(_pool(run.velocities, keep), f_ab=(1 + float(scene.r)) / 2, **common)
-    if name == "Impurity":
-        f = (1 + float(scene.r0)) / (1 + float(scene.mass_ratio))
-        return FromSamples(
-            _pool(run.impurity_velocities, keep),
-            partner_velocities=_pool(run.velocities, keep),
-            f_ab=f,
-            **common,
-        )
-    if name == "Mixture":
-        labels = np.asarray(run.species)
-        uniq = np.unique(labels)
-        if species is None or species not in uniq:
-            raise ValueError(f"species must be one of the labels {uniq.tolist()}, got {species!r}")
-        mass = {uniq[0]: float(scene.m1), uniq[-1]: float(scene.m2)}
-        r = {
-            (uniq[0], uniq[0]): float(scene.r11),
-            (uniq[-1], uniq[-1]): float(scene.r22),
-            (uniq[0], uniq[-1]): float(scene.r12),
-            (uniq[-1], uniq[0]): float(scene.r12),
-        }
-        vel = np.asarray(run.velocities)[:, keep]  # (E, K, N)
-        own = vel[..., labels == species].reshape(-1)
-        partners = vel.reshape(-1)
-        lab = np.broadcast_to(labels, vel.shape).reshape(-1)
-        ma = mass[species]
-        f = np.array([(1 + r[(species, b)]) * mass[b] / (ma + mass[b]) for b in uniq])
-        f_per = f[np.searchsorted(uniq, lab)]
-        return FromSamples(own, partner_velocities=partners, partner_f=f_per, **common)
-    raise ValueError(f"scene must be PureGas, Mixture or Impurity, got {name}")
+    pools = rules.pools(run, scene, keep, species)
+    return FromSamples(pools.pop("samples"), **pools, tau=tau, scale=scale, gamma=gamma)
 
 
 def _check_before_run(scene, times, *, tau, species, keep, scale, gamma):
@@ -92,11 +69,7 @@ def _check_before_run(scene, times, *, tau, species, keep, scale, gamma):
         positive_if_number("scale", scale)
     if gamma is not None:
         positive_if_number("gamma", gamma)
-    name = type(scene).__name__
-    if name not in ("PureGas", "Mixture", "Impurity"):
-        raise ValueError(f"scene must be PureGas, Mixture or Impurity, got {name}")
-    if name == "Mixture" and species not in (1, 2):
-        raise ValueError(f"species must be one of the labels [1, 2] for a Mixture, got {species!r}")
+    _rules(scene).check_source(scene, species)
     if keep is not None:
         n_times = int(np.size(check_array("times", times, ndim=(0, 1))))
         try:

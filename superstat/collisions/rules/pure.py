@@ -1,0 +1,68 @@
+"""The pure gas (:class:`~superstat.scenes.PureGas`): one species of unit mass.
+
+Seed Eq. (1) with ``m_a = m_b = 1``: ``g_ab = g_ba = eps = (1 + r)/2``, so
+``S' = p^2 S_i + q^2 S_j`` with ``p = 1 - eps``, ``q = eps``. Scalar
+coefficients, no species data. Its temperature is ``<c^2>`` in units of
+``v0^2`` (docs/theory.md §3.1).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from superstat.collisions.rules._registry import register
+from superstat.scenes import PureGas
+
+__all__ = ["PureRules"]
+
+
+@register(PureGas)
+class PureRules:
+    kind = "pure"
+    has_impurities = False
+
+    @staticmethod
+    def pair_coefficients(scene, cfg, a, b, dtype):
+        """``(eps, eps)``, scalars."""
+        eps = jnp.asarray((1.0 + scene.r) / 2.0, dtype)
+        return eps, eps
+
+    @staticmethod
+    def masses(scene, cfg, dtype):
+        """A scalar 1 (every row has unit mass)."""
+        return jnp.ones((), dtype)
+
+    @staticmethod
+    def fluid_moments(c, scene, cfg):
+        """``(u, T)`` with unit masses (see :func:`~superstat.collisions.state.fluid_moments`)."""
+        n = cfg.n_particles
+        s1 = jnp.sum(c)
+        u = s1 / n
+        t = (jnp.sum(c * c) - u * s1) / n
+        return u, t
+
+    @staticmethod
+    def log_temperatures(state, scene, cfg):
+        """``log T / T0``, a scalar."""
+        c = state.x[:, 0]
+        return 2.0 * state.log_v0 + jnp.log(jnp.mean(c * c))
+
+    @staticmethod
+    def check(scene, cfg):
+        """Nothing to refuse."""
+
+    @staticmethod
+    def species(scene, cfg):
+        """No species labels."""
+        return None
+
+    @staticmethod
+    def check_source(scene, species):
+        """Nothing to refuse (``species`` is not used)."""
+
+    @staticmethod
+    def pools(run, scene, keep, species):
+        """``v_rel = c_i - c_j`` within the gas, ``f = (1 + r)/2``."""
+        vel = np.asarray(run.velocities)[:, keep].reshape(-1)
+        return dict(samples=vel, f_ab=(1 + float(scene.r)) / 2)
