@@ -178,6 +178,22 @@ def _parse(argv):
     return args
 
 
+def _run_settings(plan, run, args) -> dict:
+    """The JSON ``settings`` every scene shares: sizes, time, what was planned, the scheme."""
+    from superstat.collisions.numba_exact import choose_backend
+
+    return {
+        "n_particles": plan.n_particles,
+        "n_ensembles": plan.n_ensembles,
+        "t": plan.t,
+        "planned": list(plan.chosen),
+        "method": run.method,
+        "backend": choose_backend(args.backend, run.method),
+        "fraction": run.fraction if run.method == "batch" else None,
+        "snapshots": "one per ensemble (last time)",
+    }
+
+
 def main(argv=None) -> dict:
     args = _parse(argv)
     if args.scene != "pure":
@@ -186,7 +202,6 @@ def main(argv=None) -> dict:
 
     import superstat
     from superstat.collisions import simulate
-    from superstat.collisions.numba_exact import choose_backend
     from superstat.inference import beck_analysis
     from superstat.planning import plan_beck_run
     from superstat.reporting import covers, entry
@@ -317,14 +332,7 @@ def main(argv=None) -> dict:
     out["runtime_s"] = runtime
     out["scene"] = {"kind": "PureGas", "r": args.r, "t": plan.t}
     out["settings"] = {
-        "n_particles": plan.n_particles,
-        "n_ensembles": plan.n_ensembles,
-        "t": plan.t,
-        "planned": list(plan.chosen),
-        "method": run.method,
-        "backend": choose_backend(args.backend, run.method),
-        "fraction": run.fraction if run.method == "batch" else None,
-        "snapshots": "one per ensemble (last time)",
+        **_run_settings(plan, run, args),
         "n_velocities": int(c.size),
         "inference": fv.info["method"],
         "model": "two-stage hierarchical (scale and shape per ensemble)" if res.hierarchical else "pooled",
@@ -353,7 +361,6 @@ def _main_species(args) -> dict:
 
     import superstat
     from superstat.collisions import simulate
-    from superstat.collisions.numba_exact import choose_backend
     from superstat.inference.species import species_beck
     from superstat.planning.species_plan import plan_species_run
     from superstat.scenes import Impurity, Mixture
@@ -453,15 +460,8 @@ def _main_species(args) -> dict:
         "runtime_s": runtime,
         "scene": {"kind": kind, **fields, "t": plan.t},
         "settings": {
-            "n_particles": plan.n_particles,
+            **_run_settings(plan, run, args),
             "n_impurities": plan.n_impurities,
-            "n_ensembles": plan.n_ensembles,
-            "t": plan.t,
-            "planned": list(plan.chosen),
-            "method": run.method,
-            "backend": choose_backend(args.backend, run.method),
-            "fraction": run.fraction if run.method == "batch" else None,
-            "snapshots": "one per ensemble (last time)",
             "num_samples": args.samples,
             "num_warmup": args.warmup,
             "num_chains": args.chains,

@@ -21,14 +21,11 @@ from superstat.theory import mixture_cooling_rate, mixture_temperature_ratio
 # closed forms of docs/theory.md (kept local to the tests)
 
 
-def mixture_rates(m1, m2, p, r11, r22, r12):
-    """``(R, lam)``: fixed ratio ``T1/T2`` and common cooling rate (docs/theory.md §3.2)."""
-    g12 = (1 + r12) * m2 / (m1 + m2)
-    g21 = (1 + r12) * m1 / (m1 + m2)
-    a11 = p * (1 - r11**2) / 2 + (1 - p) * g12 * (2 - g12)
-    a12 = (1 - p) * g12**2 * m1 / m2
-    a22 = (1 - p) * (1 - r22**2) / 2 + p * g21 * (2 - g21)
-    a21 = p * g21**2 * m2 / m1
+def mixture_rates(matrix):
+    """``(R, lam)``: fixed ratio ``T1/T2`` and common cooling rate of ``dT/dt = A T``
+    (docs/theory.md §3.2), from the matrix ``A = [[-a11, a12], [a21, -a22]]``."""
+    (m11, a12), (a21, m22) = matrix
+    a11, a22 = -m11, -m22
     A, B, C = a21, a11 - a22, -a12
     R = (-B + math.sqrt(B * B - 4 * A * C)) / (2 * A)
     return R, a11 - a12 / R
@@ -142,7 +139,7 @@ def test_mixture_temperatures_follow_the_exact_moment_equations(t_bound, z_score
             z = z_score(T[:, it, s] - pred[:, s], 0.0)
             assert abs(z) < t_bound(m), (it, s, z)
     # the fixed point (R, lambda) is the leading eigenpair of A: deterministic, to round-off
-    R, lam = mixture_rates(**pars)
+    R, lam = mixture_rates(a)
     w, vec = np.linalg.eig(a)
     lead = np.argmax(w.real)
     assert -w[lead].real == pytest.approx(lam, rel=1e-12)

@@ -40,6 +40,8 @@ def test_beck_n3_tiny(tmp_path):
     assert res["expected_bias"]["n_beta"] > 0.1
     assert "WARNING" in stdout
     assert res["settings"]["t"] == 20.0 and res["settings"]["planned"] == []
+    # numba is a dependency: on a CPU the exact scheme runs the compiled loop
+    assert res["settings"]["backend"] == "numba"
     assert res["runtime_s"] > 0 and "scene" in res
     assert (tmp_path / "figs" / "pdf_loglog.png").exists()
     assert (tmp_path / "figs" / "posteriors.png").exists()
@@ -49,7 +51,8 @@ def test_beck_n3_tiny(tmp_path):
 @pytest.mark.parametrize(
     "flag, value, words",
     [("--r", "1.0", "[0, 1)"), ("--r", "-0.5", "[0, 1)"), ("--particles", "1", ">= 2"),
-     ("--t", "-3", "> 0"), ("--ensembles", "0", ">= 1"), ("--tail-q", "1.5", "(0, 1)")],
+     ("--t", "-3", "> 0"), ("--ensembles", "0", ">= 1"), ("--tail-q", "1.5", "(0, 1)"),
+     ("--backend", "gpu", "auto")],
 )
 def test_beck_n3_bad_flags(flag, value, words):
     """Bad flags get an argparse error naming the flag and its range, before any work."""
