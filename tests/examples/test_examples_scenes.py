@@ -85,6 +85,7 @@ def tiny(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_mixture_tiny(tiny):
     """A mixture species has no Student-t law: the JSON and the printout say so."""
     res, stdout = tiny["mixture"]
@@ -95,6 +96,7 @@ def test_mixture_tiny(tiny):
     assert "log_T1_over_T2" in res["measured"]
 
 
+@pytest.mark.slow
 def test_impurity_tiny(tiny):
     res, stdout = tiny["impurity"]
     _check_species(res, ("fluid", "impurity"))

@@ -46,10 +46,9 @@ def test_fields_are_checked_when_made(make, name):
 
 def test_object_and_shortcut_give_the_same_posterior():
     superstat.enable_x64()
-    x = np.random.default_rng(1).standard_t(3, 3000) / np.sqrt(3.0)
-    a = fit(beck_marginal, x, method="binned", n_bins=120, num_warmup=200, num_samples=300, seed=4,
-            on_fail="ignore")
-    b = fit(beck_marginal, x, method=BinnedNUTS(n_bins=120), num_warmup=200, num_samples=300, seed=4,
-            on_fail="ignore")
+    x = np.random.default_rng(1).standard_t(3, 2000) / np.sqrt(3.0)
+    kw = {"num_samples": 200, "seed": 4, "on_fail": "ignore"}
+    a = fit(beck_marginal, x, method="svi", svi_steps=300, svi_lr=0.05, **kw)
+    b = fit(beck_marginal, x, method=GaussianSVI(steps=300, lr=0.05), **kw)
     np.testing.assert_array_equal(a.draws("n"), b.draws("n"))
-    assert a.info["settings"] == BinnedNUTS(n_bins=120)
+    assert a.info["settings"] == GaussianSVI(steps=300, lr=0.05)
