@@ -90,3 +90,32 @@ def cooling_martingale_z():
         return (y.mean() - 1) / (y.std(ddof=1) / np.sqrt(y.size))
 
     return cooling_martingale_z
+
+
+@pytest.fixture
+def pair_coefficients():
+    """``pair_coefficients(scene, n)``: the seed Eq. (1) gains ``(g_ab, g_ba)`` of an ordered
+    pair of rows ``(a, b)``, written out independently of the package (the sequential
+    reference applies them one event at a time)."""
+    from superstat.scenes import Mixture, PureGas
+
+    def coefficients(scene, n):
+        if isinstance(scene, PureGas):
+            e = (1 + scene.r) / 2
+            return lambda a, b: (e, e)
+        if isinstance(scene, Mixture):
+            n1 = round(scene.p * n)
+            m = lambda i: scene.m1 if i < n1 else scene.m2  # noqa: E731
+            s = lambda i: 1 if i < n1 else 2  # noqa: E731
+            r = {(1, 1): scene.r11, (2, 2): scene.r22, (1, 2): scene.r12, (2, 1): scene.r12}
+
+            def g(a, b):
+                rr = r[(s(a), s(b))]
+                return (1 + rr) * m(b) / (m(a) + m(b)), (1 + rr) * m(a) / (m(a) + m(b))
+
+            return g
+        gi = (1 + scene.r0) / (1 + scene.mass_ratio)
+        e = (1 + scene.r) / 2
+        return lambda a, b: (gi, 0.0) if a >= n else (e, e)
+
+    return coefficients

@@ -15,24 +15,6 @@ SCENES = {
 }
 
 
-def _coefficients(scene, n):
-    if isinstance(scene, PureGas):
-        e = (1 + scene.r) / 2
-        return lambda a, b: (e, e)
-    if isinstance(scene, Mixture):
-        n1 = round(scene.p * n)
-        m = lambda i: scene.m1 if i < n1 else scene.m2  # noqa: E731
-        s = lambda i: 1 if i < n1 else 2  # noqa: E731
-        r = {(1, 1): scene.r11, (2, 2): scene.r22, (1, 2): scene.r12, (2, 1): scene.r12}
-
-        def g(a, b):
-            rr = r[(s(a), s(b))]
-            return (1 + rr) * m(b) / (m(a) + m(b)), (1 + rr) * m(a) / (m(a) + m(b))
-
-        return g
-    gi = (1 + scene.r0) / (1 + scene.mass_ratio)
-    e = (1 + scene.r) / 2
-    return lambda a, b: (gi, 0.0) if a >= n else (e, e)
 
 
 @pytest.mark.parametrize(
@@ -43,7 +25,7 @@ def _coefficients(scene, n):
         pytest.param("impurity", marks=pytest.mark.slow),
     ],
 )
-def test_parallel_runs_equal_sequential_application(kind):
+def test_parallel_runs_equal_sequential_application(kind, pair_coefficients):
     """Same event stream, applied one event at a time in NumPy: same result (1e-12)."""
     scene, n_imp = SCENES[kind]
     n = 20
@@ -61,7 +43,7 @@ def test_parallel_runs_equal_sequential_application(kind):
         total += n_app
     events = np.concatenate(applied)
     assert int(state.within) == total == len(events)
-    c_ref, s_ref = sequential_reference(c0, s0, events, _coefficients(scene, n))
+    c_ref, s_ref = sequential_reference(c0, s0, events, pair_coefficients(scene, n))
     np.testing.assert_allclose(np.asarray(state.x[:, 0]), c_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.asarray(state.x[:, 1]), s_ref, rtol=1e-12, atol=1e-14)
     # runs are maximal: the event after a run (the new pending one) conflicts with it

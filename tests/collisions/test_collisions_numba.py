@@ -22,24 +22,6 @@ SCENES = {
 ALPHA = 1e-4  # false-alarm rate of each statistical check
 
 
-def _coefficients(scene, n):
-    if isinstance(scene, PureGas):
-        e = (1 + scene.r) / 2
-        return lambda a, b: (e, e)
-    if isinstance(scene, Mixture):
-        n1 = round(scene.p * n)
-        m = lambda i: scene.m1 if i < n1 else scene.m2  # noqa: E731
-        s = lambda i: 1 if i < n1 else 2  # noqa: E731
-        r = {(1, 1): scene.r11, (2, 2): scene.r22, (1, 2): scene.r12, (2, 1): scene.r12}
-
-        def g(a, b):
-            rr = r[(s(a), s(b))]
-            return (1 + rr) * m(b) / (m(a) + m(b)), (1 + rr) * m(a) / (m(a) + m(b))
-
-        return g
-    gi = (1 + scene.r0) / (1 + scene.mass_ratio)
-    e = (1 + scene.r) / 2
-    return lambda a, b: (gi, 0.0) if a >= n else (e, e)
 
 
 def _renormalise(c, s, scene, n):
@@ -57,7 +39,7 @@ def _renormalise(c, s, scene, n):
 
 @needs_numba
 @pytest.mark.parametrize("kind", ["pure", "mixture", "impurity"])
-def test_compiled_loop_equals_one_at_a_time_application(kind):
+def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients):
     """Same seed, same stream (numba_exact.events), applied one event at a time
     in NumPy with the renormalisations at the same points: same state (1e-12).
     Three blocks and a part, so block boundaries and a mid-block stop count."""
@@ -82,7 +64,7 @@ def test_compiled_loop_equals_one_at_a_time_application(kind):
     for start in range(0, target, big):
         stop = min(start + big, target)
         ev = numba_exact.events(seed, start, stop - start, n, n_imp)
-        c, s = sequential_reference(c, s, ev, _coefficients(scene, n))
+        c, s = sequential_reference(c, s, ev, pair_coefficients(scene, n))
         c, s, dl = _renormalise(c, s, scene, n)
         lv += dl
     np.testing.assert_allclose(st.x[0, :, 0], c, rtol=1e-12, atol=1e-12)

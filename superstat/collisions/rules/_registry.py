@@ -2,9 +2,41 @@
 
 from __future__ import annotations
 
-__all__ = ["register", "registered", "rules_for"]
+import jax.numpy as jnp
+
+__all__ = ["register", "registered", "rules_for", "OneSpeciesRules"]
 
 _RULES: dict = {}
+
+
+class OneSpeciesRules:
+    """Defaults of a scene whose fluid is one species of unit mass (pure gas, impurity limit).
+
+    Subclasses supply ``pair_coefficients``, ``masses``, ``log_temperatures``
+    and ``pools``; these defaults refuse nothing and label no species.
+    """
+
+    @staticmethod
+    def fluid_moments(c, scene, cfg):
+        """``(u, T)`` of the fluid rows ``c`` with unit masses (impurities not counted)."""
+        n = cfg.n_particles
+        s1 = jnp.sum(c)
+        u = s1 / n
+        t = (jnp.sum(c * c) - u * s1) / n
+        return u, t
+
+    @staticmethod
+    def check(scene, cfg):
+        """Nothing to refuse."""
+
+    @staticmethod
+    def species(scene, cfg):
+        """No species labels."""
+        return None
+
+    @staticmethod
+    def check_source(scene, species):
+        """Nothing to refuse (``species`` is not used)."""
 
 
 def register(scene_cls):

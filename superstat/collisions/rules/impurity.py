@@ -13,7 +13,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from superstat.collisions.rules._registry import register
+from superstat.collisions.rules._registry import OneSpeciesRules, register
 from superstat.scenes import Impurity
 
 __all__ = ["ImpurityRules", "impurity_gain"]
@@ -25,7 +25,7 @@ def impurity_gain(scene):
 
 
 @register(Impurity)
-class ImpurityRules:
+class ImpurityRules(OneSpeciesRules):
     kind = "impurity"
     has_impurities = True
 
@@ -44,15 +44,6 @@ class ImpurityRules:
         return m.at[cfg.n_particles:].set(jnp.asarray(scene.mass_ratio, dtype))
 
     @staticmethod
-    def fluid_moments(c, scene, cfg):
-        """``(u, T)`` of the fluid (unit masses; impurities not counted)."""
-        n = cfg.n_particles
-        s1 = jnp.sum(c)
-        u = s1 / n
-        t = (jnp.sum(c * c) - u * s1) / n
-        return u, t
-
-    @staticmethod
     def log_temperatures(state, scene, cfg):
         """``log T / T0`` of (fluid, impurities), shape (2,)."""
         n = cfg.n_particles
@@ -60,19 +51,6 @@ class ImpurityRules:
         tf = jnp.mean(c[:n] ** 2)
         ti = scene.mass_ratio * jnp.mean(c[n:] ** 2)
         return 2.0 * state.log_v0 + jnp.log(jnp.stack([tf, ti]).astype(state.x.dtype))
-
-    @staticmethod
-    def check(scene, cfg):
-        """Nothing to refuse (``n_impurities >= 1`` is checked by the config)."""
-
-    @staticmethod
-    def species(scene, cfg):
-        """No species labels (impurities are returned apart)."""
-        return None
-
-    @staticmethod
-    def check_source(scene, species):
-        """Nothing to refuse (``species`` is not used)."""
 
     @staticmethod
     def pools(run, scene, keep, species):

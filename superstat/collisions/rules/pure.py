@@ -11,14 +11,14 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from superstat.collisions.rules._registry import register
+from superstat.collisions.rules._registry import OneSpeciesRules, register
 from superstat.scenes import PureGas
 
 __all__ = ["PureRules"]
 
 
 @register(PureGas)
-class PureRules:
+class PureRules(OneSpeciesRules):
     kind = "pure"
     has_impurities = False
 
@@ -34,32 +34,10 @@ class PureRules:
         return jnp.ones((), dtype)
 
     @staticmethod
-    def fluid_moments(c, scene, cfg):
-        """``(u, T)`` with unit masses (see :func:`~superstat.collisions.state.fluid_moments`)."""
-        n = cfg.n_particles
-        s1 = jnp.sum(c)
-        u = s1 / n
-        t = (jnp.sum(c * c) - u * s1) / n
-        return u, t
-
-    @staticmethod
     def log_temperatures(state, scene, cfg):
         """``log T / T0``, a scalar."""
         c = state.x[:, 0]
         return 2.0 * state.log_v0 + jnp.log(jnp.mean(c * c))
-
-    @staticmethod
-    def check(scene, cfg):
-        """Nothing to refuse."""
-
-    @staticmethod
-    def species(scene, cfg):
-        """No species labels."""
-        return None
-
-    @staticmethod
-    def check_source(scene, species):
-        """Nothing to refuse (``species`` is not used)."""
 
     @staticmethod
     def pools(run, scene, keep, species):
