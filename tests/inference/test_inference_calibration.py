@@ -41,7 +41,7 @@ def test_pipeline_coverage_pure_gas():
     finally:
         cal.SIZES.pop("test")
     assert plan.ok, plan.problems
-    row = cal.summarise(plan, recs)
+    row = cal.summarise(recs, truth=plan.truth, t=plan.t, expected_bias=plan.bias)
     assert stats.binom.cdf(11, R, 0.90) < 1e-4
     assert row["failed_diagnostics"] <= 1, [r["problems"] for r in recs]
     lo = np.sqrt((R - 1) / stats.chi2.isf(5e-5, R - 1))
