@@ -69,12 +69,16 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
     plan = plan_beck_run(r, method=method, n_particles=N, n_ensembles=E, backend="auto")
     keys = jax.random.split(jax.random.PRNGKey(seed0), R * E)
     t0 = time.perf_counter()
-    run = simulate(keys, PureGas(r=r), n_particles=N, times=[plan.t], n_ensembles=R * E,
-                   method=method, fraction=plan.fraction, observe=("velocities", "S"),
-                   backend="auto")
+    c_parts, b_parts = [], []
+    for j in range(R):  # one replica's members per call: the same member keys as one batch
+        run = simulate(keys[j * E:(j + 1) * E], PureGas(r=r), n_particles=N, times=[plan.t],
+                       n_ensembles=E, method=method, fraction=plan.fraction,
+                       observe=("velocities", "S"), backend="auto")
+        c_parts.append(np.asarray(run.velocities)[:, -1, :])
+        b_parts.append(1.0 / np.asarray(run.S)[:, -1, :])
     t_sim = time.perf_counter() - t0
-    c_all = np.asarray(run.velocities)[:, -1, :]
-    b_all = 1.0 / np.asarray(run.S)[:, -1, :]
+    c_all = np.concatenate(c_parts)
+    b_all = np.concatenate(b_parts)
     out = []
     for j in range(R):
         sl = slice(j * E, (j + 1) * E)
