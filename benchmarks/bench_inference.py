@@ -27,7 +27,9 @@ call to the returned posterior (compilation included), against scipy's
 the default settings (500 warm-up, 1000 draws) with an empty persistent
 compilation cache (``superstat.enable_compilation_cache`` on a fresh folder)
 and with the cache filled by the previous row, and fewer draws (250 warm-up,
-500 draws) with the filled cache. ``--quick`` uses 10^5 velocities.
+500 draws) with the filled cache; and ``fit(method="grid")`` (quadrature of
+the binned posterior on 81 x 81 nodes, 2 x 1000 i.i.d. draws) with an empty
+and a filled cache. ``--quick`` uses 10^5 velocities.
 
     python benchmarks/bench_inference.py --posterior-1e6
 """
@@ -95,7 +97,7 @@ from superstat.models import beck_marginal
 from superstat.inference import fit
 v = np.load(sys.argv[2])
 t0 = time.perf_counter()
-r = fit(beck_marginal, v, method="binned", num_warmup=int(sys.argv[3]),
+r = fit(beck_marginal, v, method=sys.argv[5], num_warmup=int(sys.argv[3]),
         num_samples=int(sys.argv[4]), seed=1, on_fail="ignore")
 wall = time.perf_counter() - t0
 s = r.summary["n"]
@@ -121,15 +123,18 @@ def posterior_1e6(args, argv):
     np.save(data, v)
     env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
 
-    def child(cache, warmup, draws):
-        out = subprocess.run([sys.executable, "-c", _CHILD, cache, data, str(warmup), str(draws)],
+    def child(cache, warmup, draws, method="binned"):
+        out = subprocess.run([sys.executable, "-c", _CHILD, cache, data, str(warmup), str(draws),
+                              method],
                              capture_output=True, text=True, env=env, cwd=root, check=True)
         return json.loads(out.stdout.strip().splitlines()[-1])
 
     rows = {"scipy stats.t.fit (this process)": [],
             "binned 500+1000, empty cache": [],
             "binned 500+1000, filled cache": [],
-            "binned 250+500, filled cache": []}
+            "binned 250+500, filled cache": [],
+            "grid (81 x 81 nodes, 2000 draws), empty cache": [],
+            "grid (81 x 81 nodes, 2000 draws), filled cache": []}
     load_before = os.getloadavg()
     for rep in range(args.repeats):
         t0 = time.perf_counter()
@@ -141,6 +146,9 @@ def posterior_1e6(args, argv):
         rows["binned 500+1000, empty cache"].append(child(cache, 500, 1000))
         rows["binned 500+1000, filled cache"].append(child(cache, 500, 1000))
         rows["binned 250+500, filled cache"].append(child(cache, 250, 500))
+        gcache = os.path.join(tmp, f"gcache{rep}")
+        rows["grid (81 x 81 nodes, 2000 draws), empty cache"].append(child(gcache, 1, 1000, "grid"))
+        rows["grid (81 x 81 nodes, 2000 draws), filled cache"].append(child(gcache, 1, 1000, "grid"))
         print({k: round(v[-1]["wall"], 2) for k, v in rows.items()}, flush=True)
     load_after = os.getloadavg()
     given = argv if argv is not None else sys.argv[1:]

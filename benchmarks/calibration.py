@@ -76,6 +76,8 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
                        observe=("velocities", "S"), backend="auto")
         c_parts.append(np.asarray(run.velocities)[:, -1, :])
         b_parts.append(1.0 / np.asarray(run.S)[:, -1, :])
+        if not quiet:
+            print(f"  simulated replica {j} ({time.perf_counter() - t0:.0f} s so far)", flush=True)
     t_sim = time.perf_counter() - t0
     c_all = np.concatenate(c_parts)
     b_all = np.concatenate(b_parts)

@@ -150,7 +150,7 @@ def tail_check(scene, *, n_particles, n_ensembles, t, qs, seed):
 
 
 def extreme_theory(ts):
-    """The issue's setting p = 1/2, r = 0.95, m2/m1 = 1000: theory only (no simulation)."""
+    """The extreme mixture p = 1/2, r = 0.95, m2/m1 = 1000: theory only (no simulation)."""
     from superstat.planning.species_plan import pseudo_true_species, scene_theory
     from superstat.scenes import Mixture
 
@@ -174,6 +174,15 @@ def _fmt_cov(k, R, band):
     return f"{k}/{R}{flag}"
 
 
+def _finite_n_laws():
+    """The fitted finite-N laws of benchmarks/finite_n_species.json ({} when absent)."""
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "finite_n_species.json")
+    if not os.path.exists(path):
+        return {}
+    with open(path) as fh:
+        return json.load(fh)
+
+
 def write_markdown(path, cases, tail, extreme, command, machine, replicas):
     band = _band(replicas)
     L = []
@@ -189,15 +198,20 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
         "to); `mean` the average posterior mean over replicas (its standard error `se`); "
         "`sd ratio` the mean posterior sd over the scatter of posterior means (1 when "
         "calibrated); `exp.bias` the planner's pseudo-true value at t minus the theory value; "
-        "`cov(pseudo)`, `cov(theory)` the number of 95% HDIs covering each. "
+        "`cov(pseudo)`, `cov(theory)` the number of 95% HDIs covering each; "
+        "`fin.N` the finite-N excess over the pseudo-true value expected at this N, "
+        "`C (5000/N)^(2/3)` with C fitted on independent runs at N = 5000 .. 40000 "
+        "(`benchmarks/finite_n_species.md`, written by `python benchmarks/finite_n_species.py`), "
+        "and `cov(pseudo+fin.N)` the HDIs covering the pseudo-true value plus it. "
         "`Student-t`: whether the theory gives the species a Student-t law.\n"
     )
     L.append("## Coverage\n")
     L.append(
         "| case | t | N x E | species | Student-t | quantity | theory | pseudo | mean | se | "
-        "sd ratio | exp.bias | cov(pseudo) | cov(theory) |"
+        "sd ratio | exp.bias | cov(pseudo) | cov(theory) | fin.N | cov(pseudo+fin.N) |"
     )
-    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    laws = _finite_n_laws()
     for c in cases:
         plan, res = c["plan"], c["results"]
         R = len(res)
@@ -218,12 +232,21 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
                 kt = sum(r["species"][a]["covers_theory"][k] for r in res)
                 d = res[0]["species"][a]
                 th = d["sigma_theory"] if k == "sigma_tail" else d["n_theory"]
+                law = laws.get(c["label"], {}).get(a, {}).get(k)
+                if law is None:
+                    fin, kf = "n/a", "n/a"
+                else:
+                    ex = law["C"] * (5000.0 / plan.n_particles) ** (2.0 / 3.0)
+                    tv = d["pseudo_true"][k] + ex
+                    hits = sum(r["species"][a][k]["hdi95"][0] <= tv <= r["species"][a][k]["hdi95"][1]
+                               for r in res)
+                    fin, kf = f"{ex:+.4f}", _fmt_cov(hits, R, band)
                 L.append(
                     f"| {c['label']} | {plan.t:.4g} | {size} | {a} | "
                     f"{'yes' if d['student_t_law'] else 'no'} | {k} | {th:.4f} | "
                     f"{d['pseudo_true'][k]:.4f} | {means.mean():.4f} | {scat / np.sqrt(R):.4f} | "
                     f"{sd_post / scat:.2f} | {d['expected_bias'][k]:+.4f} | "
-                    f"{_fmt_cov(kp, R, band)} | {_fmt_cov(kt, R, band)} |"
+                    f"{_fmt_cov(kp, R, band)} | {_fmt_cov(kt, R, band)} | {fin} | {kf} |"
                 )
     L.append("")
     L.append("## Species quantities the theory predicts exactly (same runs)\n")
@@ -286,7 +309,7 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
             )
         L.append("")
     if extreme is not None:
-        L.append("## The issue's setting p = 1/2, r = 0.95, m2/m1 = 1000 (theory only)\n")
+        L.append("## The extreme mixture p = 1/2, r = 0.95, m2/m1 = 1000 (theory only)\n")
         e = extreme["extra"]
         L.append(
             f"s = {extreme['s']:.4f}; temperature relaxation rate mu2 - mu1 = "

@@ -24,12 +24,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
-import re
-import sys
 import time
 
 import numpy as np
+from _blocks import write_generated
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -82,22 +80,13 @@ def main(argv=None):
     for N, E, cells, law, sec in rows:
         c = " | ".join(f"{m:+.4f} ± {s:.4f}" for m, s in cells)
         lines.append(f"| {N} | {E} | {c} | {law['n_velocities']:+.4f}, {law['sigma_tail']:+.4f} | {sec:.0f} |")
-    tag = f"r={args.r:g}"
-    begin, end = f"<!-- BEGIN finite_n {tag} -->", f"<!-- END finite_n {tag} -->"
-    cmd = "python benchmarks/finite_n.py" + "".join(" " + a for a in (sys.argv[1:] if argv is None else argv))
-    machine = f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, CPU"
-    body = (f"{begin}\nCommand: `{cmd}`; exact scheme, r = {args.r:g}, t = {args.t:g}.  \n"
-            f"Machine: {machine}\n\n" + "\n".join(lines) + f"\n{end}")
     head = ("# Finite-N bias of the Beck-test estimates\n\n"
             "Mean excess of the per-ensemble maximum-likelihood estimates over the mean-field "
             "values at the run's time, ± its standard error over ensembles, against the planner's "
             "law `C(r) (5000/N)^(2/3)` (`superstat.planning.beck_plan.FINITE_N_BIAS`). "
             "One table per restitution r.\n\n")
-    text = open(args.out).read() if os.path.exists(args.out) else head
-    pat = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.S)
-    text = pat.sub(lambda _m: body, text) if pat.search(text) else text.rstrip("\n") + "\n\n" + body + "\n"
-    with open(args.out, "w") as fh:
-        fh.write(text)
+    write_generated(args.out, f"finite_n r={args.r:g}", "finite_n.py", argv,
+                    f"exact scheme, r = {args.r:g}, t = {args.t:g}", lines, head)
     print("\n".join(lines))
 
 

@@ -45,7 +45,6 @@ Run: ``python examples/beck_n3.py [--r R] [--seed S] [--json out.json]``;
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -53,50 +52,14 @@ import time
 
 import numpy as np
 
+from superstat.reporting import integer, number, parser
 
-def _restitution(s):
-    v = float(s)
-    if not 0.0 <= v < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1) (r = 1 is elastic: no cooling), got {v}")
-    return v
-
-
-def _int_at_least(lo):
-    def conv(s):
-        v = int(s)
-        if v < lo:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {v}")
-        return v
-
-    return conv
-
-
-def _positive(s):
-    v = float(s)
-    if not (v > 0 and np.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {v}")
-    return v
-
-
-def _fraction(s):
-    v = float(s)
-    if not 0.0 < v <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1], got {v}")
-    return v
-
-
-def _open_unit(s):
-    v = float(s)
-    if not 0.0 < v < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1), got {v}")
-    return v
-
-
-def _unit_closed(s):
-    v = float(s)
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {v}")
-    return v
+_restitution = number(0.0, 1.0, hi_open=True)  # r = 1 is elastic: no cooling
+_positive = number(0.0, None, lo_open=True)
+_fraction = number(0.0, 1.0, lo_open=True)
+_open_unit = number(0.0, 1.0, lo_open=True, hi_open=True)
+_unit_closed = number(0.0, 1.0)
+_int_at_least = integer
 
 
 _MIXTURE_FLAGS = ("mass_ratio", "p", "r11", "r22", "r12")
@@ -126,11 +89,11 @@ def _check_scene_flags(p, args):
 
 
 def _parse(argv):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = parser(__doc__)
     p.add_argument("--scene", default="pure", choices=["pure", "mixture", "impurity"],
                    help="pure gas (default), binary mixture, or fluid with impurities")
     p.add_argument("--r", type=_restitution, default=0.5,
-                   help="restitution coefficient, [0, 1) (mixture: default of r11, r22, r12; "
+                   help="restitution coefficient, [0, 1) (r = 1 is elastic: no cooling; mixture: default of r11, r22, r12; "
                         "impurity: the fluid's)")
     p.add_argument("--mass-ratio", type=_positive, default=None,
                    help="mixture: m2/m1 > 0 (default 4)")
@@ -363,6 +326,7 @@ def _main_species(args) -> dict:
     from superstat.collisions import simulate
     from superstat.inference.species import species_beck
     from superstat.planning.species_plan import plan_species_run
+    from superstat.reporting import print_species_report
     from superstat.scenes import Impurity, Mixture
 
     superstat.enable_x64()
@@ -404,44 +368,8 @@ def _main_species(args) -> dict:
         + f", t = {plan.t:.4g} (planned: {', '.join(plan.chosen) or 'none'}; late-time state "
         f"of the mean-field law by t = {plan.t_stationary:g}); plan {t_plan:.1f} s, "
         f"simulation {t_sim:.1f} s")
-    names = {"n_velocities": "n (velocities)", "sigma_tail": f"sigma (tail, q={args.tail_q:g})",
-             "n_beta": "n (beta = 1/S)"}
-    for a, d in res["species"].items():
-        say(f"species {a}: {d['n_particles']} particles per ensemble; tail exponent s = "
-            f"{d['tail_exponent_theory']:.4f} -> n_theory {d['n_theory']:.4f}, sigma_theory "
-            f"{d['sigma_theory']:.4f}")
-        if not d["student_t_law"]:
-            print(f"!! species {a}: NO STUDENT-T LAW. {d['note']}")
-        say(f"  {'quantity':<24}{'mean':>8}{'hdi95_lo':>10}{'hdi95_hi':>10}{'theory':>8}{'cov':>5}"
-            f"{'pseudo':>8}{'cov':>5}{'exp.bias':>10}{'(time)':>9}{'r_hat':>7}{'ess':>6}")
-        for k in ("n_velocities", "sigma_tail", "n_beta"):
-            e = d[k]
-            th = d["sigma_theory"] if k == "sigma_tail" else d["n_theory"]
-            say(f"  {names[k]:<24}{e['mean']:8.4f}{e['hdi95'][0]:10.4f}{e['hdi95'][1]:10.4f}"
-                f"{th:8.4f}{'yes' if d['covers_theory'][k] else 'NO':>5}"
-                f"{d['pseudo_true'][k]:8.4f}{'yes' if d['covers_pseudo_true'][k] else 'NO':>5}"
-                f"{d['expected_bias'][k]:+10.4f}{d['expected_bias_time'][k]:+9.4f}"
-                f"{e['r_hat']:7.3f}{e['ess']:6.0f}")
-    say("exp.bias: pseudo-true value at t minus the theory value; (time): pseudo-true at t "
-        "minus late-time pseudo-true. Not predicted: " + "; ".join(plan.not_predicted))
+    print_species_report(res, plan, tail_q=args.tail_q, say=say)
     meas = res["measured"]
-    if "theta" in meas:
-        say(f"theta = <w^2>/<v^2>: {meas['theta']:.4f} +- {meas['theta_se'] or float('nan'):.4f} "
-            f"(theory {meas['theta_theory']:.4f}); exceedance ratio above "
-            f"{meas['exceedance_ratio_x0']:g}"
-            f" fluid rms: {meas['exceedance_ratio']:.3f} +- {meas['exceedance_ratio_se']:.3f} "
-            f"(mean-field law {meas['exceedance_ratio_theory']:.3f}; c^-4 amplitude as x -> inf: "
-            f"{meas['tail_amplitude_theory']:.3f})")
-    if "log_T1_over_T2" in meas:
-        se = meas["log_T1_over_T2_se"] or float("nan")
-        say(f"log(T1/T2): {meas['log_T1_over_T2']:.4f} +- {se:.4f}"
-            f" (theory {meas['log_T1_over_T2_theory']:.4f})")
-    for note in res["notes"]:
-        print("!! NOTE:", note)
-    if not plan.ok:
-        print("!! WARNING: the expected finite-time bias is not small against the interval width:")
-        for pr in plan.problems:
-            print("!!   " + pr)
     say(f"runtime {runtime:.1f} s")
     out = {
         "species": res["species"],

@@ -37,6 +37,7 @@ __all__ = [
     "print_table",
     "print_intervals",
     "write_json",
+    "print_species_report",
 ]
 
 
@@ -153,3 +154,52 @@ def write_json(path, obj) -> None:
     if path:
         with open(path, "w") as fh:
             json.dump(obj, fh, indent=2)
+
+
+def print_species_report(res, plan, *, tail_q: float, say=print) -> None:
+    """The species Beck test as a table per species, against theory and the mean-field law.
+
+    ``res`` from :func:`superstat.inference.species.species_beck`, ``plan``
+    from :func:`superstat.planning.species_plan.plan_species_run`. ``say``
+    prints the table (``lambda *a: None`` to keep quiet); the lines that must
+    be seen (a species without a Student-t law, notes, a bias warning) are
+    printed whatever ``say`` is.
+    """
+    names = {"n_velocities": "n (velocities)", "sigma_tail": f"sigma (tail, q={tail_q:g})",
+             "n_beta": "n (beta = 1/S)"}
+    for a, d in res["species"].items():
+        say(f"species {a}: {d['n_particles']} particles per ensemble; tail exponent s = "
+            f"{d['tail_exponent_theory']:.4f} -> n_theory {d['n_theory']:.4f}, sigma_theory "
+            f"{d['sigma_theory']:.4f}")
+        if not d["student_t_law"]:
+            print(f"!! species {a}: NO STUDENT-T LAW. {d['note']}")
+        say(f"  {'quantity':<24}{'mean':>8}{'hdi95_lo':>10}{'hdi95_hi':>10}{'theory':>8}{'cov':>5}"
+            f"{'pseudo':>8}{'cov':>5}{'exp.bias':>10}{'(time)':>9}{'r_hat':>7}{'ess':>6}")
+        for k in ("n_velocities", "sigma_tail", "n_beta"):
+            e = d[k]
+            th = d["sigma_theory"] if k == "sigma_tail" else d["n_theory"]
+            say(f"  {names[k]:<24}{e['mean']:8.4f}{e['hdi95'][0]:10.4f}{e['hdi95'][1]:10.4f}"
+                f"{th:8.4f}{'yes' if d['covers_theory'][k] else 'NO':>5}"
+                f"{d['pseudo_true'][k]:8.4f}{'yes' if d['covers_pseudo_true'][k] else 'NO':>5}"
+                f"{d['expected_bias'][k]:+10.4f}{d['expected_bias_time'][k]:+9.4f}"
+                f"{e['r_hat']:7.3f}{e['ess']:6.0f}")
+    say("exp.bias: pseudo-true value at t minus the theory value; (time): pseudo-true at t "
+        "minus late-time pseudo-true. Not predicted: " + "; ".join(plan.not_predicted))
+    meas = res["measured"]
+    if "theta" in meas:
+        say(f"theta = <w^2>/<v^2>: {meas['theta']:.4f} +- {meas['theta_se'] or float('nan'):.4f} "
+            f"(theory {meas['theta_theory']:.4f}); exceedance ratio above "
+            f"{meas['exceedance_ratio_x0']:g}"
+            f" fluid rms: {meas['exceedance_ratio']:.3f} +- {meas['exceedance_ratio_se']:.3f} "
+            f"(mean-field law {meas['exceedance_ratio_theory']:.3f}; c^-4 amplitude as x -> inf: "
+            f"{meas['tail_amplitude_theory']:.3f})")
+    if "log_T1_over_T2" in meas:
+        se = meas["log_T1_over_T2_se"] or float("nan")
+        say(f"log(T1/T2): {meas['log_T1_over_T2']:.4f} +- {se:.4f}"
+            f" (theory {meas['log_T1_over_T2_theory']:.4f})")
+    for note in res["notes"]:
+        print("!! NOTE:", note)
+    if not plan.ok:
+        print("!! WARNING: the expected finite-time bias is not small against the interval width:")
+        for pr in plan.problems:
+            print("!!   " + pr)

@@ -8,20 +8,26 @@ particle carries its conditional variance ``S`` so that ``beta = 1/S`` is
 Beck's fluctuating inverse temperature (docs/theory.md §2.7).
 
 Public API: :func:`simulate` / :class:`GasRun`, and underneath the pure pair
-:func:`init` / :func:`step` on a :class:`State` built from a
-:class:`CollisionConfig` (:func:`make_config`).
+:func:`init` / :func:`step` on the scheme's own state (:class:`BatchState`,
+:class:`ExactState`) built from a :class:`CollisionConfig` (:func:`make_config`).
 """
 
-from superstat.collisions.batch import batch_step_members
+from superstat.collisions.batch import BatchState, batch_step_members
 from superstat.collisions.config import DEFAULT_FRACTION, CollisionConfig, make_config
-from superstat.collisions.exact import draw_events, exact_step_members, sequential_reference
+from superstat.collisions.exact import (
+    ExactState,
+    draw_events,
+    exact_step_members,
+    sequential_reference,
+)
 from superstat.collisions.feistel import feistel_indices
+from superstat.collisions.schemes import init
 from superstat.collisions.simulation import GasRun, simulate
-from superstat.collisions.state import Info, State, init, renormalise
+from superstat.collisions.state import Info, renormalise
 
 
 def step(key, state, scene, cfg, limit=None):
-    """One step of the scheme in ``cfg`` for one member: ``(State, Info)``.
+    """One step of the scheme in ``cfg`` for one member: ``(state, Info)``.
 
     Batch: ``K`` disjoint pairs. Exact: the next run of disjoint events, at most
     ``limit`` (default: no cap beyond ``cfg.n_candidates``). Not jitted; wrap it
@@ -46,7 +52,8 @@ __all__ = [
     "init",
     "step",
     "renormalise",
-    "State",
+    "BatchState",
+    "ExactState",
     "Info",
     "CollisionConfig",
     "make_config",

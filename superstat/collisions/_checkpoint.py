@@ -174,7 +174,7 @@ def _check_contents(z, states_like, obs_like, done, n_obs, *, units, stops, big)
     if st["x"].shape[-1] == 2 and np.any(st["x"][..., 1] < 0):
         raise _Bad("state 'x' holds negative conditional variances S")
     for name in ("block", "within", "n_steps", "counts", "pending"):
-        if np.any(st[name] < 0):
+        if name in st and np.any(st[name] < 0):
             raise _Bad(f"state counter '{name}' is negative")
     if done != 0 and done not in stops:
         raise _Bad(f"'done' = {done} is not one of this run's stops (units of the scheme)")

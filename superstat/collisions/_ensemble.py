@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from superstat.collisions.observe import observe_member
-from superstat.collisions.state import init
+from superstat.collisions.schemes import init
 
 __all__ = ["Ensemble", "scene_axis", "member_keys", "resolve_sharding", "place",
            "init_ensemble", "make_observer"]

@@ -20,19 +20,51 @@ with a uniformly chosen fluid particle (after the fluid's step).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 
 from superstat.collisions.feistel import feistel_indices
 from superstat.collisions.kernels import collide, impurity_gain, member_scene, pair_coefficients
-from superstat.collisions.state import Info, State
+from superstat.collisions.state import Info, initial_fields, start
 
-__all__ = ["batch_step_members"]
+__all__ = ["BatchState", "init", "batch_step_members"]
+
+
+class BatchState(NamedTuple):
+    """One member's state in the batch scheme.
+
+    x: (N + n_imp, n_cols) rows ``[c, S]`` (fluid first, then impurities).
+    log_v0: scalar, ``log v0(t)`` (``v0(0) = 1``).
+    block, within: int32 counters; steps done = ``block * B + within`` with
+        ``B = cfg.units_per_block`` steps between renormalisations.
+    n_steps: int32, steps taken (the per-step key is ``fold_in(key, n_steps)``).
+    counts: (N + n_imp,) int32 collisions per particle, or shape (0,) when
+        ``cfg.track_counts`` is off (a fixed pytree whatever the options).
+    """
+
+    x: jax.Array
+    log_v0: jax.Array
+    block: jax.Array
+    within: jax.Array
+    n_steps: jax.Array
+    counts: jax.Array
+
+
+def init(key, scene, cfg) -> BatchState:
+    """Gaussian initial state (:func:`~superstat.collisions.state.initial_rows`), renormalised.
+
+    The key is split as in :func:`superstat.collisions.exact.init` (the second
+    half unused here), so both schemes start from the same velocities.
+    """
+    kv, _ = jax.random.split(key)
+    return start(BatchState(**initial_fields(kv, scene, cfg)), scene, cfg)
 
 _PROMISE = "promise_in_bounds"
 
 
-def batch_step_members(keys, states: State, scene, cfg, scene_axis=None) -> tuple[State, Info]:
+def batch_step_members(keys, states: BatchState, scene, cfg, scene_axis=None):
     """One batch step of every member (states batched along axis 0).
 
     ``keys`` (members,) are this step's keys; the driver uses

@@ -23,18 +23,54 @@ in NumPy (small N, for tests).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from superstat.collisions.events import SENTINEL, draw_events
 from superstat.collisions.kernels import collide, member_scene, pair_coefficients
-from superstat.collisions.state import Info, State
+from superstat.collisions.state import Info, initial_fields, start
 
-__all__ = ["exact_step_members", "draw_events", "sequential_reference"]
+__all__ = ["ExactState", "init", "exact_step_members", "draw_events", "sequential_reference"]
 
 
-def exact_step_members(keys, states: State, scene, cfg, limit, scene_axis=None):
+class ExactState(NamedTuple):
+    """One member's state in the exact scheme.
+
+    x: (N + n_imp, n_cols) rows ``[c, S]`` (fluid first, then impurities).
+    log_v0: scalar, ``log v0(t)`` (``v0(0) = 1``).
+    block, within: int32 counters; events done = ``block * B + within`` with
+        ``B = cfg.units_per_block`` events between renormalisations.
+    n_steps: int32, vectorised steps taken (the per-step key is
+        ``fold_in(key, n_steps)``).
+    counts: (N + n_imp,) int32 collisions per particle, or shape (0,) when
+        ``cfg.track_counts`` is off.
+    pending: (2,) int32, the event deferred from the last step (applied first next).
+    table: (N + n_imp,) int32 conflict table (``SENTINEL`` between steps).
+    """
+
+    x: jax.Array
+    log_v0: jax.Array
+    block: jax.Array
+    within: jax.Array
+    n_steps: jax.Array
+    counts: jax.Array
+    pending: jax.Array
+    table: jax.Array
+
+
+def init(key, scene, cfg) -> ExactState:
+    """Gaussian initial state (:func:`~superstat.collisions.state.initial_rows`), renormalised,
+    with the first event of the stream pending."""
+    kv, kp = jax.random.split(key)
+    state = ExactState(**initial_fields(kv, scene, cfg), pending=draw_events(kp, cfg, 1)[0],
+                       table=jnp.full((cfg.n_rows,), SENTINEL, jnp.int32))
+    return start(state, scene, cfg)
+
+
+def exact_step_members(keys, states: ExactState, scene, cfg, limit, scene_axis=None):
     """Apply the next run of disjoint events of every member (batched states).
 
     ``limit`` (members,) caps the events applied per member; a member with

@@ -14,8 +14,10 @@ The stream. Event ``u`` (``u = 0, 1, ...`` counts the member's events since
 member's seed (its two JAX key words). The fluid pair is
 ``i = lemire(lo32(h_u), N)``, ``j = (i + 1 + lemire(hi32(h_u), N - 1)) mod N``,
 with Lemire's (2019) multiply-and-reject map to ``[0, n)``, exactly uniform; a
-rejected half (probability ``< n / 2^32``) is redrawn from ``mix`` of the
-word. Impurity scene: a second word ``mix(h_u ^ c)`` chooses an impurity event
+rejected half (probability ``< n / 2^32``) is redrawn from
+``w <- mix(w + phi)``, a bijection without the fixed point that ``mix``
+alone has at ``w = 0`` (a zero half, probability ``2^-32`` per event, would
+otherwise be redrawn forever). Impurity scene: a second word ``mix(h_u ^ c)`` chooses an impurity event
 with probability ``n_imp / (N/2 + n_imp)`` (53-bit uniform) and its impurity
 ``k`` and fluid partner ``w``. Because event ``u`` is a function of
 ``(seed, u)`` alone, a run stopped and resumed (checkpoints) gives
@@ -36,10 +38,13 @@ Example::
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 __all__ = [
     "available", "choose_backend", "advance_host", "events", "member_seeds", "coefficient_tables",
+    "Tables",
 ]
 
 try:  # optional: the package installs and runs without numba
@@ -94,7 +99,7 @@ def _lemire_py(w, n):
     thresh = ((1 << 32) - n) % n
     m = (w & 0xFFFFFFFF) * n
     while (m & 0xFFFFFFFF) < thresh:
-        w = _mix_py(w)
+        w = _mix_py((w + _PHI) & _MASK)
         m = (w & 0xFFFFFFFF) * n
     return m >> 32
 
@@ -132,43 +137,29 @@ def member_seeds(key_data) -> np.ndarray:
     return (kd[:, 0] << np.uint64(32)) | kd[:, 1]
 
 
+class Tables(NamedTuple):
+    """The compiled loop's per-member coefficient tables and the scene's loop code ``kind``."""
+
+    codes: np.ndarray
+    gab: np.ndarray
+    gba: np.ndarray
+    mass: np.ndarray
+    kind: int
+
+
 def coefficient_tables(scene, cfg, n_members):
     """Per member: species code of each row and ``g_ab``, ``g_ba`` by code pair.
 
     Codes: 0 species 1 (or the pure gas), 1 species 2, 2 impurity. Returns
-    ``(codes (members, rows) int8, gab (members, 3, 3), gba (members, 3, 3),
-    mass (members, 3))`` in float64, from seed Eq. (1) as in
-    :func:`superstat.collisions.kernels.pair_coefficients`.
+    :class:`Tables` ``(codes (members, rows) int8, gab (members, 3, 3), gba
+    (members, 3, 3), mass (members, 3), kind)`` in float64, from seed Eq. (1) as in
+    :func:`superstat.collisions.kernels.pair_coefficients`; each scene's rules
+    module builds its own (``compiled_tables``).
     """
-    n, rows = cfg.n_particles, cfg.n_rows
+    from superstat.collisions.rules import rules_for
 
-    def field(name):
-        return np.broadcast_to(np.asarray(getattr(scene, name), np.float64), (n_members,))
-
-    codes = np.zeros((n_members, rows), np.int8)
-    gab = np.zeros((n_members, 3, 3))
-    gba = np.zeros((n_members, 3, 3))
-    mass = np.ones((n_members, 3))
-    if cfg.kind == "mixture":
-        n1 = np.round(field("p").astype(cfg.dtype) * np.asarray(n, cfg.dtype)).astype(np.int64)
-        codes[np.arange(rows)[None, :] >= n1[:, None]] = 1
-        m = np.stack([field("m1"), field("m2")], 1)
-        mass[:, :2] = m
-        r = np.stack([np.stack([field("r11"), field("r12")], 1),
-                      np.stack([field("r12"), field("r22")], 1)], 1)
-        for a in range(2):
-            for b in range(2):
-                tot = m[:, a] + m[:, b]
-                gab[:, a, b] = (1 + r[:, a, b]) * m[:, b] / tot
-                gba[:, a, b] = (1 + r[:, a, b]) * m[:, a] / tot
-    else:
-        eps = (1 + field("r")) / 2
-        gab[:, 0, 0] = gba[:, 0, 0] = eps
-        if cfg.kind == "impurity":
-            codes[:, n:] = 2
-            gab[:, 2, 0] = (1 + field("r0")) / (1 + field("mass_ratio"))
-            mass[:, 2] = field("mass_ratio")
-    return codes, gab, gba, mass
+    rules = rules_for(scene)
+    return Tables(*rules.compiled_tables(scene, cfg, n_members), kind=rules.compiled_kind)
 
 
 # --- the compiled loop -------------------------------------------------------
@@ -209,7 +200,7 @@ if numba is not None:
         if (m & _U64(0xFFFFFFFF)) < nn:  # rare: only then can the draw be rejected
             thresh = (_U64(4294967296) - nn) % nn
             while (m & _U64(0xFFFFFFFF)) < thresh:
-                w = _mix(w)
+                w = _mix(w + _U64(_PHI))
                 m = (w & _U64(0xFFFFFFFF)) * nn
         return np.int64(m >> _U64(32))
 
@@ -325,15 +316,12 @@ if numba is not None:
             within[e] = wit
 
 
-_KINDS = {"pure": 0, "mixture": 1, "impurity": 2}
-
-
 def advance_host(states, seeds, tables, target: int, cfg):
     """Advance host states (NumPy, batched over members, modified in place) to
     unit ``target`` (events since t = 0); renormalises at every block boundary
     and at the stop, like :func:`superstat.collisions.driver.advance`.
 
-    ``states``: a :class:`~superstat.collisions.state.State` of writable NumPy
+    ``states``: an :class:`~superstat.collisions.exact.ExactState` of writable NumPy
     arrays (``x`` float64 or float32, C-contiguous); ``seeds`` from
     :func:`member_seeds`; ``tables`` from :func:`coefficient_tables`.
     """
@@ -341,13 +329,13 @@ def advance_host(states, seeds, tables, target: int, cfg):
         raise RuntimeError(
             "backend='numba' needs numba (pip install numba); use backend='jax'"
         )
-    codes, gab, gba, mass = tables
+    codes, gab, gba, mass, kind = tables
     dt = states.x.dtype
     counts = states.counts if cfg.track_counts else np.zeros((states.x.shape[0], 1), np.int32)
     _advance(
         states.x, counts, states.log_v0, states.block, states.within,
         seeds, np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
-        np.int64(cfg.n_impurities), np.int64(_KINDS[cfg.kind]), codes,
+        np.int64(cfg.n_impurities), np.int64(kind), codes,
         gab.astype(dt), gba.astype(dt), mass.astype(dt), cfg.track_S, cfg.track_counts,
     )
     return states

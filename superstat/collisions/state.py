@@ -1,4 +1,10 @@
-"""State of one ensemble member, its initialisation and its renormalisation.
+"""What both schemes' states share: packed rows, initial data, renormalisation.
+
+Each scheme has its own state (:class:`~superstat.collisions.batch.BatchState`,
+:class:`~superstat.collisions.exact.ExactState`; one
+:func:`~superstat.collisions.schemes.init` picks by ``cfg.method``), and all of
+them carry the fields this module works on: ``x``, the particle table of rows
+``[c, S]``, and ``log_v0``.
 
 Velocities are stored scaled, ``c = v / v0(t)``, with ``log v0`` kept apart,
 so nothing underflows however long the run or however inelastic the
@@ -23,34 +29,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from superstat.collisions.events import SENTINEL, draw_events
 from superstat.collisions.kernels import masses
 from superstat.collisions.rules import rules_for
 
-__all__ = ["State", "Info", "init", "renormalise"]
-
-
-class State(NamedTuple):
-    """One member's state.
-
-    x: (N + n_imp, n_cols) rows ``[c, S]`` (fluid first, then impurities).
-    log_v0: scalar, ``log v0(t)`` (``v0(0) = 1``).
-    block, within: int32 counters; units done = ``block * B + within`` with
-        ``B = cfg.units_per_block`` (units: batch steps or exact events).
-    n_steps: int32, steps taken (the per-step key is ``fold_in(key, n_steps)``).
-    counts: (N + n_imp,) int32 collisions per particle, or shape (0,).
-    pending: (2,) int32, the deferred event of the exact scheme.
-    table: (N + n_imp,) int32 conflict table of the exact scheme, or shape (0,).
-    """
-
-    x: jax.Array
-    log_v0: jax.Array
-    block: jax.Array
-    within: jax.Array
-    n_steps: jax.Array
-    counts: jax.Array
-    pending: jax.Array
-    table: jax.Array
+__all__ = ["Info", "initial_rows", "initial_fields", "start", "renormalise", "fluid_moments"]
 
 
 class Info(NamedTuple):
@@ -64,39 +46,40 @@ class Info(NamedTuple):
     events: jax.Array
 
 
-def random_pair(key, cfg):
-    """One event of the exact stream (see :mod:`superstat.collisions.events`)."""
-    return draw_events(key, cfg, 1)[0]
+def initial_rows(key, scene, cfg) -> jax.Array:
+    """Gaussian initial rows ``[c, S]``: ``v_i ~ N(0, T0 / m_i)``, ``S_i = T0 / m_i``.
 
-
-def init(key, scene, cfg) -> State:
-    """Gaussian initial state: ``v_i ~ N(0, T0 / m_i)``, ``S_i = T0 / m_i``.
-
-    The state is then renormalised (zero fluid momentum, unit temperature) and
-    ``log_v0`` set to 0, so temperatures are in units of this sample's initial
-    temperature ``T0``. ``S`` is the exact conditional variance only for
-    Gaussian initial data.
+    ``S`` is the exact conditional variance only for Gaussian initial data.
     """
     dtype = jnp.dtype(cfg.dtype)
-    kv, kp = jax.random.split(key)
     m = masses(scene, cfg, dtype)
     var = jnp.broadcast_to(1.0 / m, (cfg.n_rows,)).astype(dtype)
-    c = jax.random.normal(kv, (cfg.n_rows,), dtype) * jnp.sqrt(var)
+    c = jax.random.normal(key, (cfg.n_rows,), dtype) * jnp.sqrt(var)
     cols = [c, var] if cfg.track_S else [c]
-    x = jnp.stack(cols, axis=1)
-    exact = cfg.method == "exact"
-    state = State(
-        x=x,
+    return jnp.stack(cols, axis=1)
+
+
+def initial_fields(key, scene, cfg) -> dict:
+    """The fields every scheme's state starts with: ``x`` from :func:`initial_rows`,
+    ``log_v0 = 0``, zero counters, and ``counts`` ((N + n_imp,) zeros, or shape (0,)
+    when ``cfg.track_counts`` is off)."""
+    dtype = jnp.dtype(cfg.dtype)
+    return dict(
+        x=initial_rows(key, scene, cfg),
         log_v0=jnp.zeros((), dtype),
         block=jnp.zeros((), jnp.int32),
         within=jnp.zeros((), jnp.int32),
         n_steps=jnp.zeros((), jnp.int32),
         counts=jnp.zeros((cfg.n_rows if cfg.track_counts else 0,), jnp.int32),
-        pending=random_pair(kp, cfg) if exact else jnp.zeros((2,), jnp.int32),
-        table=jnp.full((cfg.n_rows if exact else 0,), SENTINEL, jnp.int32),
     )
+
+
+def start(state, scene, cfg):
+    """A scheme's fresh state made ready: renormalised (zero fluid momentum, unit
+    temperature) with ``log_v0 = 0``, so temperatures are in units of this
+    sample's initial temperature ``T0``."""
     state = renormalise(state, scene, cfg)
-    return state._replace(log_v0=jnp.zeros((), dtype))
+    return state._replace(log_v0=jnp.zeros((), state.x.dtype))
 
 
 def fluid_moments(state, scene, cfg):
@@ -112,7 +95,7 @@ def fluid_moments(state, scene, cfg):
     return rules_for(scene).fluid_moments(c, scene, cfg)
 
 
-def renormalise(state, scene, cfg) -> State:
+def renormalise(state, scene, cfg):
     """Subtract the fluid's centre-of-mass velocity and rescale to unit temperature.
 
     The centre-of-mass velocity is an unstable mode under rescaling, so it is

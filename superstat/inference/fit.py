@@ -11,7 +11,10 @@ cost and bias are in ``benchmarks/inference.md``):
   the guide);
 - ``"subsample"``: energy-conserving subsampling HMC (HMCECS, Dang et al.
   2019) with a Taylor-expansion control variate around the MAP, each step
-  touching ``subsample_size`` points.
+  touching ``subsample_size`` points;
+- ``"grid"``: the posterior by quadrature on a grid of nodes
+  (:mod:`superstat.inference.grid`), for models of up to three parameters:
+  deterministic, no warm-up, binned likelihood for large data.
 
 Precision. With float32, the potential energy of 10^5..10^6 points is a sum
 whose rounding error (~1e-7 relative, times a potential of order N) exceeds the
@@ -53,7 +56,7 @@ from superstat.models.observations import Subsample, Weighted, make_binned, make
 
 __all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N"]
 
-METHODS = ("nuts", "binned", "svi", "subsample", "auto")
+METHODS = ("nuts", "binned", "svi", "subsample", "grid", "auto")
 FLOAT32_MAX_N = 100_000
 
 
@@ -157,8 +160,14 @@ def _check_headline(model, x, kw, headline, grouped):
     if not headline:
         return
     small = x[:, : min(x.shape[1], 16)] if grouped else x[: min(x.size, 16)]
-    tr = handlers.trace(handlers.seed(model, 0)).get_trace(jnp.asarray(small), **kw)
-    sites = {k for k, v in tr.items() if v["type"] in ("sample", "deterministic")}
+    sites = set()
+
+    def probe(xs):  # traced abstractly (make_jaxpr): the site names, nothing compiled
+        tr = handlers.trace(handlers.seed(model, 0)).get_trace(xs, **kw)
+        sites.update(k for k, v in tr.items() if v["type"] in ("sample", "deterministic"))
+        return jnp.zeros(())
+
+    jax.make_jaxpr(probe)(jnp.asarray(small))
     unknown = [h for h in headline if h not in sites]
     if unknown:
         raise ValueError(
@@ -197,8 +206,9 @@ def fit(
             too-small samples raise ValueError before anything is compiled).
         method: a method object of :mod:`superstat.inference.methods`
             (``FullNUTS``, ``BinnedNUTS``, ``GaussianSVI``, ``SubsampleHMC``,
-            ``Auto``) or its short name ``"nuts"``, ``"binned"``, ``"svi"``,
-            ``"subsample"``, ``"auto"`` (defaults). ``Auto``: binned from
+            ``GridQuadrature``, ``Auto``) or its short name ``"nuts"``,
+            ``"binned"``, ``"svi"``, ``"subsample"``, ``"grid"``, ``"auto"``
+            (defaults). ``Auto``: binned from
             ``AUTO_BINNED_MIN_N`` points on, full NUTS below; models with
             ``support="tail"`` always full NUTS unless grouped. Grouped models
             (``model.grouped``, data of shape ``(ensembles, points)``) take
@@ -216,7 +226,7 @@ def fit(
         ess_factor: N_eff / N in (0, 1]; the log-likelihood is multiplied by it,
             so correlated data (e.g. particles of one finite ensemble sharing its
             fluctuations; :func:`superstat.inference.ensemble_ess_factor`) do not
-            make the posterior over-confident. ``"nuts"``/``"binned"`` only.
+            make the posterior over-confident. ``"nuts"``/``"binned"``/``"grid"`` only.
 
     Example:
         >>> import numpy as np, superstat
@@ -262,8 +272,8 @@ def fit(
     if method == "subsample" and cfg.size >= x.size:
         raise ValueError(f"subsample size={cfg.size} must be < the data size {x.size}")
     check_range("ess_factor", ess_factor, 0.0, 1.0, lo_open=True)
-    if ess_factor != 1.0 and method not in ("nuts", "binned"):
-        raise ValueError("ess_factor needs method='nuts' or 'binned'")
+    if ess_factor != 1.0 and method not in ("nuts", "binned", "grid"):
+        raise ValueError("ess_factor needs method='nuts', 'binned' or 'grid'")
     kw = dict(model_kwargs or {})
     headline = tuple(headline or getattr(model, "headline", ()))
     if grouped and method == "binned" and support == "tail" and "xmin" not in kw:
@@ -300,6 +310,20 @@ def fit(
         n_div = int(np.sum(np.asarray(mcmc.get_extra_fields()["diverging"])))
         info["step_size"] = float(np.mean(np.asarray(mcmc.last_state.adapt_state.step_size)))
         is_mcmc = True
+    elif method == "grid":
+        from superstat.inference.grid import grid_posterior
+
+        if cfg.n_bins is not None and support != "tail":
+            obs = make_binned(x, n_bins=cfg.n_bins, support=support, dtype=dt)
+        else:
+            obs = xj
+        if ess_factor != 1.0:
+            obs = Weighted(obs, jnp.asarray(ess_factor, dt))
+        samples, ginfo = grid_posterior(model, obs, kw, key=k_run, num_chains=num_chains,
+                                        num_samples=num_samples, points=cfg.points, span=cfg.span)
+        info.update(ginfo)
+        n_div = 0
+        is_mcmc = False
     elif method == "subsample":
         k_map, k_run = jax.random.split(k_run)
         guide = AutoDelta(model)

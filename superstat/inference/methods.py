@@ -2,7 +2,7 @@
 
 :func:`superstat.inference.fit` takes ``method=`` either as one of these
 objects or as its short name (``"nuts"``, ``"binned"``, ``"svi"``,
-``"subsample"``, ``"auto"``), which means the object with its defaults. Each
+``"subsample"``, ``"grid"``, ``"auto"``), which means the object with its defaults. Each
 object holds exactly the options its method uses and checks them when it is
 made, so an option that belongs to another method cannot be passed silently::
 
@@ -29,6 +29,7 @@ __all__ = [
     "BinnedNUTS",
     "GaussianSVI",
     "SubsampleHMC",
+    "GridQuadrature",
     "Auto",
     "METHOD_NAMES",
     "resolve_method",
@@ -116,6 +117,31 @@ class SubsampleHMC:
 
 
 @dataclass(frozen=True)
+class GridQuadrature:
+    """The posterior on a grid of nodes (:mod:`superstat.inference.grid`): models of <= 3 parameters.
+
+    Deterministic: the mode and Hessian by Newton's method, then the exact
+    (binned, for ``n_bins`` not None and a whole-range model) log posterior on
+    ``points`` nodes per axis over ``span`` Laplace sds, widened while the
+    grid's faces hold mass; i.i.d. draws from the gridded density. No warm-up,
+    no chains to mix; its log evidence is in ``Fit.info["log_evidence"]``.
+    ``points=None``: 401, 81, 41 nodes per axis in 1, 2, 3 dimensions.
+    """
+
+    n_bins: int | None = 200
+    points: int | None = None
+    span: float = 7.0
+    name = "grid"
+
+    def __post_init__(self):
+        if self.n_bins is not None:
+            check_int("n_bins", self.n_bins, 2, None)
+        if self.points is not None:
+            check_int("points", self.points, 3, 2001)
+        check_range("span", self.span, 2.0, 50.0)
+
+
+@dataclass(frozen=True)
 class Auto:
     """``BinnedNUTS`` from ``min_n`` points on (whole-range models), ``FullNUTS`` below."""
 
@@ -137,12 +163,12 @@ class Auto:
         return FullNUTS(self.target_accept, self.chain_method)
 
 
-_BY_NAME = {c.name: c for c in (FullNUTS, BinnedNUTS, GaussianSVI, SubsampleHMC, Auto)}
+_BY_NAME = {c.name: c for c in (FullNUTS, BinnedNUTS, GaussianSVI, SubsampleHMC, GridQuadrature, Auto)}
 METHOD_NAMES = tuple(_BY_NAME)
 
 # fit()'s older keyword options -> (the methods that take them, the field's name there)
 _LEGACY = {
-    "n_bins": (("binned", "auto"), "n_bins"),
+    "n_bins": (("binned", "grid", "auto"), "n_bins"),
     "subsample_size": (("subsample",), "size"),
     "svi_steps": (("svi", "subsample"), None),
     "svi_lr": (("svi", "subsample"), None),

@@ -36,8 +36,9 @@ between the eigenvalues of the linear equations of §3.2) is reported beside
 it: the time to relax comes from the mean-field equations, not from trial.
 
 Not predicted: the finite-N bias of a species (the pure-gas law of
-``beck_plan.FINITE_N_BIAS`` is measured for one species only), and the
-between-ensemble scatter.
+``beck_plan.FINITE_N_BIAS`` is measured for one species; the impurity's and
+the mixture species' excesses are measured, not modelled, in
+benchmarks/finite_n_species.md), and the between-ensemble scatter.
 """
 
 from __future__ import annotations
@@ -394,8 +395,9 @@ def plan_species_run(
         }
     pairs = (N / 2.0 + n_imp) * t * E
     not_predicted = [
-        "finite-N bias of a species (measured for the pure gas only: +0.04 in n and +0.05 in "
-        "sigma at N = 5000, benchmarks/finite_n.md; a guide, not a prediction, here)",
+        "finite-N bias of a species (not predicted; measured: pure gas +0.04 in n and +0.05 in "
+        "sigma at N = 5000, benchmarks/finite_n.md; impurity sigma +0.05 to +0.09 at N = 5000 "
+        "to 40000, mixture species sigma -0.01 to -0.07, benchmarks/finite_n_species.md)",
         "the between-ensemble scatter (the hierarchical fit learns it)",
     ]
     return SpeciesPlan(

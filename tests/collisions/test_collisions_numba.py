@@ -50,9 +50,9 @@ def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients)
     target = 3 * big + 4
     rng = np.random.default_rng(0)
     c0, s0 = rng.standard_normal(cfg.n_rows), rng.uniform(0.5, 2.0, cfg.n_rows)
-    from superstat.collisions.state import State
+    from superstat.collisions.exact import ExactState
 
-    st = State(
+    st = ExactState(
         x=np.stack([c0, s0], 1)[None].copy(), log_v0=np.zeros(1), block=np.zeros(1, np.int32),
         within=np.zeros(1, np.int32), n_steps=np.zeros(1, np.int32),
         counts=np.zeros((1, 0), np.int32), pending=np.zeros((1, 2), np.int32),
@@ -89,6 +89,22 @@ def test_stream_is_iid_uniform():
     k = np.sum(ev[:, 0] >= n)
     z = (k - 20000 * p) / np.sqrt(20000 * p * (1 - p))
     assert abs(z) < stats.norm.ppf(1 - ALPHA / 2)
+
+
+@needs_numba
+@pytest.mark.parametrize("n", [6, 40000, 2**20 + 7])
+def test_rejected_draws_terminate_and_agree(n):
+    """Lemire's map redraws a rejected half; a zero half (probability 2^-32 per
+    event, met in long runs) used to be redrawn as mix(0) = 0 forever. Words
+    whose low half is 0 or below the rejection threshold must give the same
+    value in [0, n) in the compiled loop and in the reference."""
+    thresh = ((1 << 32) - n) % n
+    words = [0, 1, thresh - 1, (5 << 32), (0xFFFFFFFF << 32), 123456789]
+    for w in words:
+        ref = numba_exact._lemire_py(w, n)
+        got = int(numba_exact._lemire(np.uint64(w), n))
+        assert 0 <= ref < n
+        assert got == ref
 
 
 @needs_numba

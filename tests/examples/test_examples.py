@@ -82,27 +82,27 @@ def test_beck_n3_default_scene(tmp_path):
 
 @pytest.mark.slow
 def test_impurity_tiny(tmp_path):
-    res, _ = _run(
+    """The planned species pipeline on a tiny impurity run: the promised JSON per mass ratio,
+    the impurity flagged as having no Student-t law, and a bad mass ratio refused by name."""
+    res, stdout = _run(
         "impurity.py",
-        [
-            "--particles",
-            "2000",
-            "--impurities",
-            "2000",
-            "--ensembles",
-            "2",
-            "--t",
-            "10",
-            "--mass-ratios",
-            "0.5",
-            "--samples",
-            "200",
-            "--warmup",
-            "200",
-        ],
+        ["--particles", "1500", "--impurities", "1500", "--ensembles", "2", "--t", "10",
+         "--mass-ratios", "0.5", "--samples", "200", "--warmup", "200"],
         tmp_path,
     )
-    assert {"fluid", "impurity"} <= set(res["rows"][0])
+    row = res["rows"][0]
+    assert {"fluid", "impurity"} <= set(row["species"])
+    for name in ("fluid", "impurity"):
+        d = row["species"][name]
+        for k in ("n_velocities", "sigma_tail", "n_beta"):
+            assert d[k]["hdi95"][0] < d[k]["mean"] < d[k]["hdi95"][1]
+        assert d["sigma_theory"] == pytest.approx(2.0)
+    assert row["species"]["fluid"]["student_t_law"] is True
+    assert row["species"]["impurity"]["student_t_law"] is False
+    assert "NO STUDENT-T LAW" in stdout
+    bad = subprocess.run([sys.executable, str(EX / "impurity.py"), "--mass-ratios", "0"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--mass-ratios" in bad.stderr
 
 
 @pytest.mark.slow

@@ -126,6 +126,8 @@ _CACHE = {}
 
 def _fit(model, method, **kw):
     key = (model.__name__, method)
+    if method == "grid-full":
+        return _CACHE[key]
     if key not in _CACHE:
         r = fit(model, _data(model), method=method, seed=1, on_fail="ignore", **kw)
         assert r.ok, (method, r.problems)  # diagnostics counted: every fit here must pass
@@ -150,7 +152,7 @@ def _compare(model, method, band, spread=None, allowance=None, **kw):
         assert lo - Z * se_ratio < ratio < hi + Z * se_ratio, (k, ratio, se_ratio, lo, hi)
 
 
-def _binned_check(model):
+def _binned_check(model, method="binned"):
     x = _data(model)
     ref = _fit(model, "nuts")
     start = [float(np.mean(ref.draws(n))) for n in LATENT[model]]
@@ -163,7 +165,7 @@ def _binned_check(model):
     print("binned Laplace sd ratio", ratio, "lost variance", lost)
     _compare(
         model,
-        "binned",
+        method,
         spread=lambda k, m, s: np.sqrt(lost[k]),
         band=lambda k: (ratio[k], ratio[k]),
         n_bins=200,
@@ -207,3 +209,73 @@ def test_methods_match_nuts_chi2_beta(method):
     else:
         _compare(chi2_beta, "subsample", band=(0.9, 1.2), allowance=lambda k, m, s: 0.1 * s,
                  subsample_size=SUBSAMPLE)
+
+
+# --- grid quadrature -----------------------------------------------------------
+# Its draws come from the piecewise-constant density on cells of width
+# h = 2 * 7 / 80 = 0.175 whitened sds: variance + h^2/12 per whitened axis, so
+# sd ratio in [1, 1.0013] for a linear function of the latent point; the
+# headline quantities are smooth functions of it, band [0.995, 1.005].
+GRID_BAND = (0.995, 1.005)
+
+
+def test_grid_matches_nuts_full_data_student_t():
+    """Grid on the exact likelihood (n_bins=None) vs NUTS, Beck's marginal, N = 2000."""
+    from superstat.inference.methods import GridQuadrature
+
+    ref, r = _fit(beck_marginal, "nuts"), fit(beck_marginal, _data(beck_marginal),
+                                            method=GridQuadrature(n_bins=None), seed=1)
+    assert r.ok, r.problems
+    _CACHE[("beck_marginal", "grid-full")] = r
+    _compare(beck_marginal, "grid-full", band=GRID_BAND)
+
+
+def test_grid_binned_matches_nuts_student_t():
+    """Grid on the 200-bin likelihood vs NUTS: the binned check (lost information)."""
+    _binned_check(beck_marginal, method="grid")
+
+
+def test_grid_log_evidence_against_direct_quadrature():
+    """log p(data) of the grid against scipy's adaptive 2-D quadrature of the same
+    integrand (numpyro's log joint of Beck's marginal, N = 300), to 1e-3."""
+    from scipy import integrate
+
+    from superstat.inference.methods import GridQuadrature
+
+    x = _data(beck_marginal)[:300]
+    r = fit(beck_marginal, x, method=GridQuadrature(n_bins=None), seed=3)
+    xj = jnp.asarray(x)
+    f = jax.jit(lambda n, ls: log_density(beck_marginal, (xj,), {}, {"n": n, "log_scale": ls})[0])
+    n0, l0 = float(np.mean(r.draws("n"))), float(np.mean(r.draws("log_scale")))
+    sn, sl = float(np.std(r.draws("n"))), float(np.std(r.draws("log_scale")))
+    c = float(f(n0, l0))
+    val, err = integrate.dblquad(lambda ls, n: np.exp(float(f(n, ls)) - c),
+                                 max(1e-6, n0 - 12 * sn), n0 + 12 * sn, l0 - 12 * sl, l0 + 12 * sl,
+                                 epsabs=0, epsrel=1e-7)
+    assert r.info["log_evidence"] == pytest.approx(c + np.log(val), abs=1e-3)
+
+
+def test_grid_refusals():
+    """Grouped models, more than three latent dimensions and bad options are refused by name."""
+    import numpyro
+    import numpyro.distributions as dist
+
+    from superstat.inference.methods import GridQuadrature
+    from superstat.models import beck_marginal_ensembles
+
+    def four(v):
+        a = [numpyro.sample(f"a{i}", dist.Normal(0.0, 1.0)) for i in range(4)]
+        numpyro.sample("v", dist.Normal(a[0] + a[1] + a[2] + a[3], 1.0), obs=v)
+
+    four.support = "real"
+    x = _data(beck_marginal)[:200]
+    with pytest.raises(ValueError, match="at most 3 latent dimensions"):
+        fit(four, x, method="grid", n_bins=None)
+    with pytest.raises(ValueError, match="grouped"):
+        fit(beck_marginal_ensembles, x.reshape(4, 50), method="grid")
+    with pytest.raises(ValueError, match="points"):
+        GridQuadrature(points=2)
+    with pytest.raises(ValueError, match="span"):
+        GridQuadrature(span=1.0)
+    with pytest.raises(ValueError, match="subsample_size"):
+        fit(beck_marginal, x, method="grid", subsample_size=10)

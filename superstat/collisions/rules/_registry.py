@@ -3,17 +3,37 @@
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
-__all__ = ["register", "registered", "rules_for", "OneSpeciesRules"]
+__all__ = ["register", "registered", "rules_for", "OneSpeciesRules", "empty_tables", "member_field"]
 
 _RULES: dict = {}
+
+
+def member_field(scene, name, n_members):
+    """The scene field ``name`` as float64, one value per member (a sweep or a broadcast scalar)."""
+    return np.broadcast_to(np.asarray(getattr(scene, name), np.float64), (n_members,))
+
+
+def empty_tables(cfg, n_members):
+    """Zeroed tables of the compiled loop: ``(codes, gab, gba, mass)`` (see ``compiled_tables``)."""
+    return (np.zeros((n_members, cfg.n_rows), np.int8), np.zeros((n_members, 3, 3)),
+            np.zeros((n_members, 3, 3)), np.ones((n_members, 3)))
 
 
 class OneSpeciesRules:
     """Defaults of a scene whose fluid is one species of unit mass (pure gas, impurity limit).
 
-    Subclasses supply ``pair_coefficients``, ``masses``, ``log_temperatures``
-    and ``pools``; these defaults refuse nothing and label no species.
+    Subclasses supply ``pair_coefficients``, ``masses``, ``log_temperatures``,
+    ``pools`` and ``compiled_tables``; these defaults refuse nothing and label
+    no species.
+
+    ``compiled_tables(scene, cfg, n_members)``: the host-side tables of the
+    compiled exact loop (:mod:`superstat.collisions.numba_exact`), per member:
+    a code per row (0 species 1 or the pure gas, 1 species 2, 2 impurity),
+    ``g_ab``, ``g_ba`` by code pair (3 x 3) and the mass by code, float64.
+    ``compiled_kind``: the loop's code of the scene (0 one unit-mass fluid,
+    1 a mass-weighted mixture, 2 a fluid with impurities).
     """
 
     @staticmethod

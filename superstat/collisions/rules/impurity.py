@@ -13,7 +13,12 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from superstat.collisions.rules._registry import OneSpeciesRules, register
+from superstat.collisions.rules._registry import (
+    OneSpeciesRules,
+    empty_tables,
+    member_field,
+    register,
+)
 from superstat.scenes import Impurity
 
 __all__ = ["ImpurityRules", "impurity_gain"]
@@ -27,7 +32,19 @@ def impurity_gain(scene):
 @register(Impurity)
 class ImpurityRules(OneSpeciesRules):
     kind = "impurity"
+    compiled_kind = 2
     has_impurities = True
+
+    @staticmethod
+    def compiled_tables(scene, cfg, n_members):
+        """Fluid rows: code 0, eps. Impurity rows: code 2, mass M, 1 - Q against the fluid."""
+        codes, gab, gba, mass = empty_tables(cfg, n_members)
+        f = lambda name: member_field(scene, name, n_members)  # noqa: E731
+        gab[:, 0, 0] = gba[:, 0, 0] = (1 + f("r")) / 2
+        codes[:, cfg.n_particles:] = 2
+        gab[:, 2, 0] = (1 + f("r0")) / (1 + f("mass_ratio"))
+        mass[:, 2] = f("mass_ratio")
+        return codes, gab, gba, mass
 
     @staticmethod
     def pair_coefficients(scene, cfg, a, b, dtype):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from superstat.collisions.rules._registry import register
+from superstat.collisions.rules._registry import empty_tables, member_field, register
 from superstat.scenes import Mixture
 
 __all__ = ["MixtureRules", "n_species1"]
@@ -26,7 +26,26 @@ def n_species1(scene, n):
 @register(Mixture)
 class MixtureRules:
     kind = "mixture"
+    compiled_kind = 1
     has_impurities = False
+
+    @staticmethod
+    def compiled_tables(scene, cfg, n_members):
+        """Species-2 rows code 1; ``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` by species pair."""
+        codes, gab, gba, mass = empty_tables(cfg, n_members)
+        f = lambda name: member_field(scene, name, n_members)  # noqa: E731
+        n = cfg.n_particles
+        n1 = np.round(f("p").astype(cfg.dtype) * np.asarray(n, cfg.dtype)).astype(np.int64)
+        codes[np.arange(cfg.n_rows)[None, :] >= n1[:, None]] = 1
+        m = np.stack([f("m1"), f("m2")], 1)
+        mass[:, :2] = m
+        r = np.stack([np.stack([f("r11"), f("r12")], 1), np.stack([f("r12"), f("r22")], 1)], 1)
+        for a in range(2):
+            for b in range(2):
+                tot = m[:, a] + m[:, b]
+                gab[:, a, b] = (1 + r[:, a, b]) * m[:, b] / tot
+                gba[:, a, b] = (1 + r[:, a, b]) * m[:, a] / tot
+        return codes, gab, gba, mass
 
     @staticmethod
     def pair_coefficients(scene, cfg, a, b, dtype):

@@ -11,7 +11,12 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from superstat.collisions.rules._registry import OneSpeciesRules, register
+from superstat.collisions.rules._registry import (
+    OneSpeciesRules,
+    empty_tables,
+    member_field,
+    register,
+)
 from superstat.scenes import PureGas
 
 __all__ = ["PureRules"]
@@ -20,7 +25,15 @@ __all__ = ["PureRules"]
 @register(PureGas)
 class PureRules(OneSpeciesRules):
     kind = "pure"
+    compiled_kind = 0
     has_impurities = False
+
+    @staticmethod
+    def compiled_tables(scene, cfg, n_members):
+        """Every row code 0, ``g = eps = (1 + r)/2`` (the compiled loop's tables)."""
+        codes, gab, gba, mass = empty_tables(cfg, n_members)
+        gab[:, 0, 0] = gba[:, 0, 0] = (1 + member_field(scene, "r", n_members)) / 2
+        return codes, gab, gba, mass
 
     @staticmethod
     def pair_coefficients(scene, cfg, a, b, dtype):

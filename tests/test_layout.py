@@ -1,0 +1,84 @@
+"""The package's shape: no import cycles between its modules, one state per scheme."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import jax
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "superstat"
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _top_level_imports(path: Path, name: str, modules: set) -> set:
+    """Project modules imported at module level (not inside functions: those are deferred)."""
+    tree = ast.parse(path.read_text())
+    out = set()
+    pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    for node in tree.body:
+        targets = []
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = pkg.split(".")[: len(pkg.split(".")) - (node.level - 1)]
+                base = ".".join(up + ([base] if base else []))
+            subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in modules]
+            # "from pkg import sub" depends on the submodule; "from mod import f" on mod
+            targets = subs if len(subs) == len(node.names) else [base] + subs
+        for t in targets:
+            # a module's own ancestor packages are always initialised first: not an edge
+            if t in modules and t != name and not name.startswith(t + "."):
+                out.add(t)
+    return out
+
+
+def test_no_import_cycles_between_modules():
+    """Module-level imports inside superstat/ form a DAG. Edges: ``import a.b`` and
+    ``from a import b`` (b a module) to ``a.b``, ``from a import f`` to ``a``; a module's
+    own parent packages are not edges (Python initialises them first), imports inside
+    functions are not counted (deferred on purpose)."""
+    files = [p for p in PKG.rglob("*.py")]
+    modules = {_module_name(p) for p in files}
+    graph = {_module_name(p): _top_level_imports(p, _module_name(p), modules) for p in files}
+    state, stack, cycles = {}, [], []
+
+    def visit(u):
+        state[u] = 1
+        stack.append(u)
+        for v in sorted(graph[u]):
+            if state.get(v) == 1:
+                cycles.append(stack[stack.index(v):] + [v])
+            elif state.get(v) is None:
+                visit(v)
+        stack.pop()
+        state[u] = 2
+
+    for m in sorted(graph):
+        if state.get(m) is None:
+            visit(m)
+    assert not cycles, cycles
+
+
+def test_each_scheme_has_its_own_state():
+    """The batch state carries no exact-scheme fields; both start from the same rows."""
+    from superstat.collisions import BatchState, ExactState, init, make_config
+    from superstat.scenes import PureGas
+
+    assert set(BatchState._fields) == {"x", "log_v0", "block", "within", "n_steps", "counts"}
+    assert set(ExactState._fields) == set(BatchState._fields) | {"pending", "table"}
+    key = jax.random.key(3)
+    sb = init(key, PureGas(r=0.5), make_config(PureGas(r=0.5), n_particles=64, method="batch"))
+    se = init(key, PureGas(r=0.5), make_config(PureGas(r=0.5), n_particles=64, method="exact"))
+    assert isinstance(sb, BatchState) and isinstance(se, ExactState)
+    assert (sb.x == se.x).all()
