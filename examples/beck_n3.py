@@ -136,6 +136,10 @@ def _parse(argv):
     p.add_argument("--json", default=None, help="write the headline numbers here")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--quiet", action="store_true", help="print only warnings")
+    p.add_argument("--compilation-cache", nargs="?", const="", default=None, metavar="DIR",
+                   help="keep JAX's compiled programs between runs (JAX's persistent cache; "
+                        "default folder: ~/.cache/superstat/jax, or $SUPERSTAT_CACHE_DIR), so a second run "
+                        "skips most compilation")
     args = p.parse_args(argv)
     _check_scene_flags(p, args)
     return args
@@ -159,6 +163,10 @@ def _run_settings(plan, run, args) -> dict:
 
 def main(argv=None) -> dict:
     args = _parse(argv)
+    if args.compilation_cache is not None:
+        import superstat
+
+        superstat.enable_compilation_cache(args.compilation_cache or None)
     if args.scene != "pure":
         return _main_species(args)
     import jax

@@ -81,6 +81,21 @@ def test_beck_n3_default_scene(tmp_path):
 
 
 @pytest.mark.slow
+def test_beck_n3_compilation_cache(tmp_path):
+    """--compilation-cache DIR fills DIR on the first run; a second run reads it and gives
+    the same numbers (the cache holds compiled programs, not results)."""
+    cache = tmp_path / "cache"
+    args = ["--particles", "2000", "--ensembles", "4", "--t", "20", "--samples", "200",
+            "--no-figures", "--quiet", "--compilation-cache", str(cache)]
+    first, _ = _run("beck_n3.py", args, tmp_path)
+    assert cache.is_dir() and any(cache.iterdir())
+    second, _ = _run("beck_n3.py", args, tmp_path)
+    for k in ("n_velocities", "sigma_tail", "n_beta"):
+        assert second[k]["mean"] == first[k]["mean"]
+        assert second[k]["hdi95"] == first[k]["hdi95"]
+
+
+@pytest.mark.slow
 def test_impurity_tiny(tmp_path):
     """The planned species pipeline on a tiny impurity run: the promised JSON per mass ratio,
     the impurity flagged as having no Student-t law, and a bad mass ratio refused by name."""
