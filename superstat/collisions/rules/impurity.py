@@ -13,12 +13,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from superstat.collisions.rules._registry import (
-    OneSpeciesRules,
-    empty_tables,
-    member_field,
-    register,
-)
+from superstat.collisions.rules._registry import OneSpeciesRules, member_field, register
+from superstat.collisions.rules.pure import PureRules
 from superstat.scenes import Impurity
 
 __all__ = ["ImpurityRules", "impurity_gain"]
@@ -38,9 +34,8 @@ class ImpurityRules(OneSpeciesRules):
     @staticmethod
     def compiled_tables(scene, cfg, n_members):
         """Fluid rows: code 0, eps. Impurity rows: code 2, mass M, 1 - Q against the fluid."""
-        codes, gab, gba, mass = empty_tables(cfg, n_members)
+        codes, gab, gba, mass = PureRules.compiled_tables(scene, cfg, n_members)  # the fluid
         f = lambda name: member_field(scene, name, n_members)  # noqa: E731
-        gab[:, 0, 0] = gba[:, 0, 0] = (1 + f("r")) / 2
         codes[:, cfg.n_particles:] = 2
         gab[:, 2, 0] = (1 + f("r0")) / (1 + f("mass_ratio"))
         mass[:, 2] = f("mass_ratio")
