@@ -7,9 +7,10 @@ them per unit t) for the pure gas at r = 0.5, velocities and S tracked:
   ``superstat.collisions.driver.advance`` that ``simulate`` runs, on states from
   ``superstat.collisions.init``); the exact scheme also with 0.6 sqrt(N)
   candidates per step instead of the default 1.2 sqrt(N) (another random
-  stream, the same law), and with ``backend="numba"``
-  (``superstat.collisions.numba_exact.advance_host``, what ``simulate`` runs
-  for that backend) for one member and for two members (one per core);
+  stream, the same law), and with ``backend="numba"`` for both schemes
+  (``advance_host`` of ``superstat.collisions.numba_exact`` and
+  ``superstat.collisions.numba_batch``, what ``simulate`` runs for that
+  backend) for one member and for two members (one per core);
 * a dedicated one-species JAX kernel (the same batch step with no driver, no
   species code, no renormalisation) -- the pure-gas scene must run as fast;
 * peers: (a) plain NumPy batch scheme, (b) numba sequential exact loop (one
@@ -170,6 +171,7 @@ def main_cpu(args, argv):
 
     from benchmarks.peers import numba_exact, numpy_batch
     from superstat.collisions import init, make_config
+    from superstat.collisions import numba_batch as host_batch
     from superstat.collisions import numba_exact as host_exact
     from superstat.collisions.feistel import feistel_indices
     from superstat.scenes import PureGas
@@ -181,24 +183,26 @@ def main_cpu(args, argv):
     load_before = os.getloadavg()
     rows = []
 
-    def ns_host(n, members):
-        """superstat's numba backend: advance_host on states from init."""
+    def ns_host(n, members, method="exact", f=None):
+        """superstat's numba backend: ``advance_host`` of the scheme on states from init."""
         if not host_exact.available():
             return None
-        cfg = make_config(scene, n_particles=n, method="exact", observe=("S",))
+        cfg = make_config(scene, n_particles=n, method=method, fraction=f, observe=("S",))
+        advance_host = host_batch.advance_host if method == "batch" else host_exact.advance_host
+        per_coll = cfg.n_pairs if method == "batch" else 1  # collisions per unit of the counter
         keys = jax.random.split(jax.random.key(1), members)
         st0 = jax.vmap(lambda k: init(k, scene, cfg))(keys)
         st0 = jax.tree_util.tree_map(lambda a: np.array(a, order="C"), st0)
         seeds = host_exact.member_seeds(jax.random.key_data(keys))
         tabs = host_exact.coefficient_tables(scene, cfg, members)
-        units = max(1, round(args.work / members))
-        host_exact.advance_host(jax.tree_util.tree_map(np.copy, st0), seeds, tabs, 100, cfg)
+        units = max(1, round(args.work / members / per_coll))
+        advance_host(jax.tree_util.tree_map(np.copy, st0), seeds, tabs, 2, cfg)  # compile
 
         def once():
             st = jax.tree_util.tree_map(np.copy, st0)
             t0 = time.perf_counter()
-            host_exact.advance_host(st, seeds, tabs, units, cfg)
-            return members * units, time.perf_counter() - t0
+            advance_host(st, seeds, tabs, units, cfg)
+            return members * units * per_coll, time.perf_counter() - t0
 
         return once
 
@@ -278,6 +282,8 @@ def main_cpu(args, argv):
         )
         entries["exact backend=numba"] = ns_host(n, e)
         entries["exact backend=numba, 2 members"] = ns_host(n, 2 * e)
+        entries["batch f=0.02 backend=numba"] = ns_host(n, e, "batch", 0.02)
+        entries["batch f=0.02 backend=numba, 2 members"] = ns_host(n, 2 * e, "batch", 0.02)
         entries["numpy batch f=0.02"] = ns_numpy(n, 0.02)
         entries["numba exact loop (peer, 1 core)"] = ns_numba(n)
         row = {"N": f"2^{lg}", **interleaved(entries, args.repeats)}
@@ -295,7 +301,8 @@ def main_cpu(args, argv):
             mem.append((dtype, method, b, int(2**30 / b)))
 
     peer = "numba exact loop (peer, 1 core)"
-    ratio_cols = ["batch f=0.02", "exact", "exact backend=numba", "exact backend=numba, 2 members"]
+    ratio_cols = ["batch f=0.02", "exact", "exact backend=numba", "exact backend=numba, 2 members",
+                  "batch f=0.02 backend=numba", "batch f=0.02 backend=numba, 2 members"]
     ratio_lines = ["| N | " + " | ".join(ratio_cols) + " |", "|" + "---|" * (len(ratio_cols) + 1)]
     for row in rows:
         ref = statistics.median(row[peer])

@@ -21,6 +21,20 @@ cell in ``--cache`` so the study can be extended or resumed.
 Run (writes the table between the markers of benchmarks/calibration.md)::
 
     python benchmarks/calibration.py --replicas 20
+
+Across processes (one per host, JAX's multi-controller runtime): with
+``--coordinator HOST:PORT --num-processes P --process-id p`` the script calls
+``jax.distributed.initialize`` first, and process ``p`` of ``P`` runs the
+contiguous share of every cell's replicas (``superstat.collisions.multiprocess.share``;
+simulation and inference, ``simulate(..., processes="local")``). The replica
+records are gathered to every process (JSON bytes through
+``multihost_utils.process_allgather``) and equal those of a one-process run
+with the same arguments but for their timings: replica ``j`` keeps its member
+keys and its inference seed ``seed + j``. Process 0 reads the cache (and
+passes it to the others) and alone writes the cache and the table.
+``--coordinator auto`` lets ``jax.distributed.initialize()`` find its
+arguments itself (SLURM, Open MPI). A size may also be given as ``ExN``
+(``E`` ensembles of ``N`` particles), for small test cells.
 """
 
 from __future__ import annotations
@@ -36,6 +50,30 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 QUANT = ("n_velocities", "n_beta", "sigma_tail", "difference")
 SIZES = {"8e4": (8, 10000), "6.4e5": (16, 40000)}
+
+
+def size_of(size: str) -> tuple[int, int]:
+    """``(E, N)`` of a size: a key of ``SIZES`` or ``"ExN"`` (E ensembles of N particles)."""
+    if size in SIZES:
+        return SIZES[size]
+    e, sep, n = size.partition("x")
+    if not (sep and e.isdigit() and n.isdigit() and int(e) >= 1 and int(n) >= 2):
+        raise ValueError(f"size {size!r}: one of {list(SIZES)} or 'ExN' with E >= 1, N >= 2")
+    return int(e), int(n)
+
+
+def _size_arg(size: str) -> str:
+    """argparse type of ``--sizes``: the size itself, once checked."""
+    try:
+        size_of(size)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    return size
+
+
+def _size_rank(size: str) -> int:
+    """Position of a size in ``SIZES`` (seeds, table order); ``ExN`` sizes after them."""
+    return list(SIZES).index(size) if size in SIZES else len(SIZES)
 
 
 def binomial_band(R: int, p: float = 0.95, level: float = 0.99) -> tuple[int, int]:
@@ -57,7 +95,49 @@ def sd_ratio_band(R: int, level: float = 0.99) -> tuple[float, float]:
 
 
 def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True):
-    """R replicas of the main job on one cell; returns a list of per-replica dicts."""
+    """R replicas of the main job on one cell; returns (plan, per-replica dicts by replica).
+
+    In a ``jax.distributed`` job of several processes each process runs its
+    contiguous share of the replicas and every process gets all the records.
+    """
+    import jax
+
+    n_p = jax.process_count()
+    if n_p == 1:
+        return run_replicas(r, size, method, R, seed0, range(R), samples=samples,
+                            warmup=warmup, quiet=quiet)
+    from superstat.collisions.multiprocess import share
+
+    lo, hi, _ = share(R, n_p, jax.process_index())
+    print(f"  process {jax.process_index()} of {n_p} runs replicas {list(range(lo, hi))}",
+          flush=True)
+    plan, mine = run_replicas(r, size, method, R, seed0, range(lo, hi), samples=samples,
+                              warmup=warmup, quiet=quiet)
+    recs = [rec for part in allgather_json(mine) for rec in part]
+    return plan, sorted(recs, key=lambda rec: rec["replica"])
+
+
+def allgather_json(obj) -> list:
+    """``obj`` of every process, by process index (JSON bytes through ``process_allgather``)."""
+    import jax
+    from jax.experimental import multihost_utils
+
+    data = np.frombuffer(json.dumps(obj).encode(), np.uint8)
+    sizes = np.asarray(multihost_utils.process_allgather(np.array([data.size], np.int32),
+                                                         tiled=False)).reshape(-1)
+    pad = np.zeros(max(int(sizes.max()), 1), np.uint8)
+    pad[: data.size] = data
+    allp = np.asarray(multihost_utils.process_allgather(pad, tiled=False))  # (P, max size)
+    return [json.loads(allp[q, : sizes[q]].tobytes()) for q in range(jax.process_count())]
+
+
+def run_replicas(r, size, method, R, seed0, replicas, *, samples=1000, warmup=400, quiet=True):
+    """Replicas ``replicas`` (indices in 0 .. R - 1) of a cell of R; returns (plan, records).
+
+    Replica ``j`` simulates from member keys ``keys[j E:(j + 1) E]`` of
+    ``split(PRNGKey(seed0), R E)`` and infers with seed ``seed0 + j``, so its
+    record does not depend on which replicas run beside it (timings apart).
+    """
     import jax
 
     from superstat.collisions import simulate
@@ -65,28 +145,27 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
     from superstat.planning import plan_beck_run
     from superstat.scenes import PureGas
 
-    E, N = SIZES[size]
+    replicas = list(replicas)
+    E, N = size_of(size)
     plan = plan_beck_run(r, method=method, n_particles=N, n_ensembles=E, backend="auto")
     keys = jax.random.split(jax.random.PRNGKey(seed0), R * E)
     t0 = time.perf_counter()
     c_parts, b_parts = [], []
-    for j in range(R):  # one replica's members per call: the same member keys as one batch
+    for j in replicas:  # one replica's members per call: the same member keys as one batch
         run = simulate(keys[j * E:(j + 1) * E], PureGas(r=r), n_particles=N, times=[plan.t],
                        n_ensembles=E, method=method, fraction=plan.fraction,
-                       observe=("velocities", "S"), backend="auto")
-        c_parts.append(np.asarray(run.velocities)[:, -1, :])
+                       observe=("velocities", "S"), backend="auto", processes="local")
+        # contiguous, like the slice of one concatenated array that the fit used to get
+        c_parts.append(np.ascontiguousarray(np.asarray(run.velocities)[:, -1, :]))
         b_parts.append(1.0 / np.asarray(run.S)[:, -1, :])
         if not quiet:
             print(f"  simulated replica {j} ({time.perf_counter() - t0:.0f} s so far)", flush=True)
     t_sim = time.perf_counter() - t0
-    c_all = np.concatenate(c_parts)
-    b_all = np.concatenate(b_parts)
     out = []
-    for j in range(R):
-        sl = slice(j * E, (j + 1) * E)
+    for i, j in enumerate(replicas):
         t1 = time.perf_counter()
         try:
-            res = beck_analysis(c_all[sl], b_all[sl], q=plan.q, num_samples=samples,
+            res = beck_analysis(c_parts[i], b_parts[i], q=plan.q, num_samples=samples,
                                 num_warmup=warmup, seed=seed0 + j, on_fail="ignore")
         except RuntimeError as err:  # a replica whose fit failed counts as not covering
             nan = {"mean": float("nan"), "sd": float("nan"), "hdi95": [float("nan")] * 2}
@@ -95,7 +174,7 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
             print(f"  replica {j}: FAILED ({err})", flush=True)
             continue
         rec = {"replica": j, "t": plan.t, "seconds_inference": time.perf_counter() - t1,
-               "seconds_simulation_share": t_sim / R, "ok": True, "problems": []}
+               "seconds_simulation_share": t_sim / len(replicas), "ok": True, "problems": []}
         for key, site in (("n_velocities", "n"), ("sigma_tail", "sigma"), ("n_beta", "n")):
             f = res.fits[key]
             s = f.summary[site]
@@ -137,7 +216,7 @@ def _resummarise(key, row):
     from superstat.planning.beck_plan import QUANTITIES, finite_n_bias, truth
 
     r, size, method = key.split("|")
-    E, N = SIZES[size]
+    E, N = size_of(size)
     tv = truth(float(r), method=method, fraction=0.02)
     old = {k: row[k]["expected_bias"] for k in QUANTITIES}
     new = summarise(row["replicas"], truth=tv, t=row["t"], expected_bias=old)
@@ -154,7 +233,7 @@ def table(rows: dict) -> str:
     ]
     def order(key):
         r, size, method = key.split("|")
-        return (float(r), list(SIZES).index(size), method)
+        return (float(r), _size_rank(size), size_of(size), method)
 
     for key in sorted(rows, key=order):
         row = rows[key]
@@ -191,25 +270,56 @@ def write_markdown(path, rows, command, machine):
         fh.write(text)
 
 
+def _initialize_runtime(coordinator, num_processes, process_id):
+    """``jax.distributed.initialize`` when ``--coordinator`` is given (``"auto"``: found itself)."""
+    if coordinator is None:
+        return
+    import jax
+
+    if coordinator == "auto":
+        jax.distributed.initialize()
+    else:
+        jax.distributed.initialize(coordinator_address=coordinator, num_processes=num_processes,
+                                   process_id=process_id)
+
+
+def _load_cache(path) -> dict:
+    """The cache file as process 0 reads it, on every process (so all run the same cells)."""
+    import jax
+
+    cache = json.load(open(path)) if jax.process_index() == 0 and os.path.exists(path) else {}
+    return cache if jax.process_count() == 1 else allgather_json(cache)[0]
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--replicas", type=int, default=20)
     p.add_argument("--r", type=float, nargs="+", default=[0.0, 0.5, 0.9])
-    p.add_argument("--sizes", nargs="+", default=list(SIZES), choices=list(SIZES))
+    p.add_argument("--sizes", nargs="+", default=list(SIZES), type=_size_arg,
+                   help=f"{', '.join(SIZES)} or ExN (E ensembles of N particles)")
     p.add_argument("--methods", nargs="+", default=["exact", "batch"], choices=["exact", "batch"])
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--cache", default=os.path.join(HERE, "calibration_results.json"))
     p.add_argument("--out", default=os.path.join(HERE, "calibration.md"))
     p.add_argument("--samples", type=int, default=1000)
     p.add_argument("--warmup", type=int, default=400)
+    p.add_argument("--coordinator", metavar="HOST:PORT",
+                   help="run across processes: jax.distributed.initialize with this coordinator "
+                        "('auto': let JAX find it, e.g. under SLURM); off by default")
+    p.add_argument("--num-processes", type=int, metavar="P")
+    p.add_argument("--process-id", type=int, metavar="p")
     args = p.parse_args(argv)
+    _initialize_runtime(args.coordinator, args.num_processes, args.process_id)
     import platform
+
+    import jax
 
     import superstat
     from superstat.collisions.numba_exact import choose_backend
 
     superstat.enable_x64()
-    cache = json.load(open(args.cache)) if os.path.exists(args.cache) else {}
+    writer = jax.process_index() == 0
+    cache = _load_cache(args.cache)
     cmd = ("python benchmarks/calibration.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
     for size in args.sizes:
         for method in args.methods:
@@ -219,7 +329,7 @@ def main(argv=None):
                     continue
                 t0 = time.perf_counter()
                 print(f"cell r={r} size={size} method={method}", flush=True)
-                seed = args.seed + int(1000 * r) + (0 if method == "exact" else 7) + 131 * list(SIZES).index(size)
+                seed = args.seed + int(1000 * r) + (0 if method == "exact" else 7) + 131 * _size_rank(size)
                 plan, recs = run_cell(r, size, method, args.replicas, seed,
                                       samples=args.samples, warmup=args.warmup, quiet=False)
                 row = summarise(recs, truth=plan.truth, t=plan.t, expected_bias=plan.bias)
@@ -228,11 +338,15 @@ def main(argv=None):
                 row["command"] = cmd
                 row["backend"] = choose_backend("auto", method)
                 cache[key] = row
-                with open(args.cache, "w") as fh:
-                    json.dump(cache, fh, indent=1)
+                if writer:
+                    with open(args.cache, "w") as fh:
+                        json.dump(cache, fh, indent=1)
                 print(f"  {row['seconds']:.0f} s; inside band: {row['inside_band']}", flush=True)
+    if not writer:
+        return
     rows = {k: _resummarise(k, v) for k, v in cache.items()}
-    machine = f"{platform.machine()}, {os.cpu_count()} cores, jax {__import__('jax').__version__}, CPU"
+    procs = f", {jax.process_count()} processes" if jax.process_count() > 1 else ""
+    machine = f"{platform.machine()}, {os.cpu_count()} cores{procs}, jax {jax.__version__}, CPU"
     write_markdown(args.out, rows, cmd, machine)
     print(table(rows))
 

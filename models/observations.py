@@ -35,6 +35,7 @@ __all__ = [
     "observe_ensembles",
     "make_binned",
     "make_binned_ensembles",
+    "ensemble_histograms",
     "data_size",
     "bin_log_probs",
     "ensemble_bin_log_probs",
@@ -112,12 +113,11 @@ def make_binned(x, *, n_bins: int = 200, support: str = "real", dtype=None) -> B
     return Binned(jnp.asarray(edges, dt), jnp.asarray(counts, dt), jnp.asarray(s0, dt))
 
 
-def make_binned_ensembles(x, *, n_bins: int = 200, support: str = "real", xmin=None, dtype=None):
-    """Bin each row of ``x`` (E, N; ``nan`` marks padding) into ``n_bins`` common bins.
+def ensemble_histograms(x, *, n_bins: int = 200, support: str = "real", xmin=None):
+    """NumPy core of :func:`make_binned_ensembles`: ``(edges, counts, scale, coord)``.
 
-    ``support="real"``/``"positive"``: equal bins of ``u = arctan(x / s0_e)``, ``s0_e``
-    the row's median ``|x|``; ``support="tail"``: equal bins of ``w = xmin / x``
-    on (0, 1]. Cost O(E N).
+    The same bins as :func:`make_binned_ensembles`, as float64 NumPy arrays
+    (for likelihoods evaluated without JAX). Cost O(E N).
     """
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 2:
@@ -149,6 +149,17 @@ def make_binned_ensembles(x, *, n_bins: int = 200, support: str = "real", xmin=N
             idx = np.clip(((u - lo) / (np.pi / 2 - lo) * n_bins).astype(np.int64), 0, n_bins - 1)
             counts[e] = np.bincount(idx, minlength=n_bins)
         coord = "arctan"
+    return edges, counts, scale, coord
+
+
+def make_binned_ensembles(x, *, n_bins: int = 200, support: str = "real", xmin=None, dtype=None):
+    """Bin each row of ``x`` (E, N; ``nan`` marks padding) into ``n_bins`` common bins.
+
+    ``support="real"``/``"positive"``: equal bins of ``u = arctan(x / s0_e)``, ``s0_e``
+    the row's median ``|x|``; ``support="tail"``: equal bins of ``w = xmin / x``
+    on (0, 1]. Cost O(E N). The NumPy arrays: :func:`ensemble_histograms`.
+    """
+    edges, counts, scale, coord = ensemble_histograms(x, n_bins=n_bins, support=support, xmin=xmin)
     dt = dtype if dtype is not None else jnp.result_type(float)
     return EnsembleBinned(
         jnp.asarray(edges, dt), jnp.asarray(counts, dt), jnp.asarray(scale, dt), coord

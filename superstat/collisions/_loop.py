@@ -2,7 +2,8 @@
 
 At each stop of the :class:`~superstat.collisions._schedule.Schedule` the
 members are advanced (JAX: :func:`~superstat.collisions.driver.advance`;
-numba: :func:`~superstat.collisions.numba_exact.advance_host`), observed when
+numba: ``advance_host`` of :mod:`~superstat.collisions.numba_exact` or
+:mod:`~superstat.collisions.numba_batch`), observed when
 the stop is an observation time (once per requested time, so repeated times
 repeat the snapshot), and written to the checkpoint when one is due.
 """
@@ -28,14 +29,16 @@ def jax_stepper(ens, cfg, big):
 
 
 def numba_stepper(scene, cfg, key_data, n_e):
-    """``advance(states, u) -> states`` on the host (states: writable NumPy copies)."""
-    from superstat.collisions import numba_exact
+    """``advance(states, u) -> states`` on the host (states: writable NumPy copies),
+    by the compiled loop of the scheme ``cfg.method``."""
+    from superstat.collisions import numba_batch, numba_exact
 
     seeds = numba_exact.member_seeds(key_data)
     tables = numba_exact.coefficient_tables(scene, cfg, n_e)
+    advance_host = numba_batch.advance_host if cfg.method == "batch" else numba_exact.advance_host
 
     def step_to(states, u):
-        numba_exact.advance_host(states, seeds, tables, u, cfg)
+        advance_host(states, seeds, tables, u, cfg)
         return states
 
     return step_to

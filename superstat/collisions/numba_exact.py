@@ -221,6 +221,23 @@ if numba is not None:
         return i, j
 
     @numba.njit(inline="always")
+    def _collide(x, a, b, ga, gb, track_s):
+        """Seed Eq. (1) on rows ``a``, ``b`` in place: ``c_a -= g_ab d``,
+        ``c_b += g_ba d`` (``d = c_a - c_b``), and S alike with squared gains."""
+        xa = x[a, 0]
+        xb = x[b, 0]
+        d = xa - xb
+        x[a, 0] = xa - ga * d
+        x[b, 0] = xb + gb * d
+        if track_s:
+            sa = x[a, 1]
+            sb = x[b, 1]
+            ha = 1.0 - ga
+            hb = 1.0 - gb
+            x[a, 1] = ha * ha * sa + ga * ga * sb
+            x[b, 1] = hb * hb * sb + gb * gb * sa
+
+    @numba.njit(inline="always")
     def _renormalise(x, n, kind, codes, mass, track_s):
         sm = 0.0
         s1 = 0.0
@@ -275,18 +292,7 @@ if numba is not None:
                 cb_ = codes[b]
                 ga = gab[ca_, cb_]
                 gb = gba[ca_, cb_]
-            xa = x[a, 0]
-            xb = x[b, 0]
-            d = xa - xb
-            x[a, 0] = xa - ga * d
-            x[b, 0] = xb + gb * d
-            if track_s:
-                sa = x[a, 1]
-                sb = x[b, 1]
-                ha = 1.0 - ga
-                hb = 1.0 - gb
-                x[a, 1] = ha * ha * sa + ga * ga * sb
-                x[b, 1] = hb * hb * sb + gb * gb * sa
+            _collide(x, a, b, ga, gb, track_s)
             if track_counts:
                 counts[a] += 1
                 counts[b] += 1

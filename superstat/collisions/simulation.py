@@ -134,12 +134,8 @@ def _resolve_backend(backend, cfg):
     from superstat.collisions import numba_exact
 
     if backend == "auto":
-        cpu = jax.default_backend() == "cpu"
-        use = cfg.method == "exact" and cpu and numba_exact.available()
-        return "numba" if use else "jax"
+        return numba_exact.choose_backend(backend, cfg.method)
     if backend == "numba":
-        if cfg.method != "exact":
-            raise ValueError("backend='numba' runs method='exact' only; use backend='jax'")
         if not numba_exact.available():
             raise ValueError("backend='numba' needs numba (pip install numba); use backend='jax'")
     return backend
@@ -309,9 +305,10 @@ def simulate(
         ``resume=True`` and no file a ``UserWarning`` says the run starts at 0.
       sharding: ``"auto"`` places the ensemble axis over ``jax.devices()``
         when it divides evenly; ``None`` or a ``jax.sharding.Sharding``.
-      backend: ``"jax"`` (default; any device) or, for ``method="exact"``,
-        ``"numba"``: a compiled sequential loop on the host CPU, members in
-        parallel over the cores (:mod:`superstat.collisions.numba_exact`;
+      backend: ``"jax"`` (default; any device) or ``"numba"``: a compiled
+        loop on the host CPU, members in parallel over the cores, each member
+        sequential (:mod:`superstat.collisions.numba_exact` for the exact
+        scheme, :mod:`superstat.collisions.numba_batch` for the batch scheme;
         needs numba). The same process, exactly, but its own random stream:
         seeded results differ from the JAX backend's (equal in law). ``"auto"``
         picks ``"numba"`` for the exact scheme when numba is installed and

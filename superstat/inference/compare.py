@@ -7,7 +7,7 @@ to velocities). Each fit must have been run with ``log_likelihood=True``.
 
 from __future__ import annotations
 
-from superstat.inference._arviz import az
+from superstat.inference._arviz import arviz
 
 __all__ = ["compare_models", "prior_sensitivity"]
 
@@ -26,7 +26,7 @@ def compare_models(fits: dict, *, ic: str = "loo"):
             raise ValueError(
                 f"fit {k!r} has no log_likelihood group: run fit(..., log_likelihood=True)"
             )
-    table = az.compare({k: f.idata for k, f in fits.items()}, ic=ic)
+    table = arviz().compare({k: f.idata for k, f in fits.items()}, ic=ic)
     return table, str(table.index[0])
 
 

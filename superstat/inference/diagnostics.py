@@ -5,6 +5,11 @@ thresholds of Vehtari et al., Bayesian Analysis 16, 667 (2021)), or if NUTS
 reported divergent transitions. A failing run says so loudly: a
 :class:`DiagnosticsWarning` (or an error with ``on_fail="raise"``), and
 ``Fit.ok`` is False.
+
+r_hat is the rank-normalised split-R-hat and ESS the bulk effective sample
+size of that paper, computed in NumPy (:mod:`superstat.inference._arviz`,
+equal to arviz's ``az.rhat`` / ``az.ess`` defaults to rounding), so a summary
+imports neither arviz nor numba.
 """
 
 from __future__ import annotations

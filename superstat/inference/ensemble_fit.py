@@ -1,13 +1,30 @@
 r"""Two-stage hierarchical fits over independent ensembles.
 
-Stage 1 (per ensemble, vmapped): the maximum-likelihood estimate of the
-shape parameter of ensemble ``e`` with its nuisance parameters free, and its
-standard error from the observed information (the Laplace approximation of
-that ensemble's likelihood). The likelihood is the binned one of
-:func:`models.make_binned_ensembles` for the whole-range models (200 bins in
-``arctan(x / median)``, Gauss-Legendre inside each bin) and the exact one for
-the tail model. The optimiser is BFGS (``jax.scipy.optimize.minimize``) in
-unconstrained coordinates, started from the scaling state's values.
+Stage 1 (per ensemble, vectorised over the ensembles): the maximum-likelihood
+estimate of the shape parameter of ensemble ``e`` with its nuisance parameters
+free, and its standard error from the observed information (the Laplace
+approximation of that ensemble's likelihood). The likelihood is the binned one
+of :func:`models.make_binned_ensembles` for the whole-range models (200 bins in
+``arctan(x / median)``, 6-point Gauss-Legendre inside each bin) and the exact
+one for the tail model. It is computed in NumPy/SciPy
+(:mod:`superstat.inference._stage1_numpy`): the negative log-likelihood of
+every ensemble with its analytic gradient and Hessian in the two unconstrained
+coordinates, so stage 1 compiles nothing and costs milliseconds. The
+optimiser is a damped Newton iteration (60 steps from the common start
+``theta_0``):
+
+.. math::
+
+    \theta \leftarrow \theta - \kappa (H + \lambda I)^{-1} g, \quad
+    \lambda = 1.01 \max(0, -\lambda_{\min}(H)) + 10^{-9} |\mathrm{tr} H|, \quad
+    \kappa = \min(1, 1 / \|(H + \lambda I)^{-1} g\|_\infty),
+
+``g``, ``H`` the gradient and Hessian of ``-log L_e``; no coordinate moves more
+than 1 per step. ``per_ensemble_mle(..., backend="jax")`` runs the same
+iteration with JAX's automatic derivatives of the numpyro densities
+(:func:`_neg_loglik`, a jitted, vmapped solver; seconds of XLA compilation per
+likelihood); the tests check that both give the same likelihood, derivatives
+and estimates.
 
 Stage 2 (:func:`models.ensembles.random_effects`, a numpyro model): the
 population value from the ``E`` estimates, with a between-ensemble spread
@@ -16,9 +33,10 @@ computed exactly on a grid (the model's own log density, from
 ``numpyro.infer.util.log_density``, on 241 x 121 points in ``(log theta, tau)``
 around the estimates, checked to hold all but 1e-6 of the mass away from the
 grid edges) and sampled from it: the draws are independent, and the
-posterior costs milliseconds instead of a NUTS compilation per fit. Because the ensembles are independent
-gases, this posterior has the width that the replicas support, whatever the
-correlations between the particles of one gas (docs/theory.md §8.3).
+posterior costs milliseconds instead of a NUTS compilation per fit. Because
+the ensembles are independent gases, this posterior has the width that the
+replicas support, whatever the correlations between the particles of one gas
+(docs/theory.md §8.3).
 
 Shapes, per ensemble ``e``: Student-t ``(log n, log s)``; chi-square
 ``(log n, log beta0)``; truncated Lorentzian ``(log(sigma - 1/2), logit(b / xmin^2))``.
@@ -99,7 +117,8 @@ def _solver(kind, coord):
         def newton(_, th):
             gr = jax.grad(g)(th)
             H = jax.hessian(g)(th)
-            lam = jnp.maximum(0.0, -jnp.min(jnp.linalg.eigvalsh(H))) * 1.01 + 1e-9 * jnp.abs(jnp.trace(H))
+            lam = (jnp.maximum(0.0, -jnp.min(jnp.linalg.eigvalsh(H))) * 1.01
+                   + 1e-9 * jnp.abs(jnp.trace(H)))
             step = jnp.linalg.solve(H + lam * jnp.eye(th.size), gr)
             # damped: no step longer than 1 in the log coordinates
             step = step * jnp.minimum(1.0, 1.0 / jnp.max(jnp.abs(step)))
@@ -116,22 +135,25 @@ def _solver(kind, coord):
     return _SOLVERS[key]
 
 
-def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int = 200) -> EnsembleEstimates:
+def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int = 200,
+                     backend: str = "numpy") -> EnsembleEstimates:
     """Stage 1: per-ensemble MLE and standard error of the shape (see module docstring).
 
     ``data``: ``(E, N)``; for ``kind="tail"`` the speeds above ``xmin`` padded with nan.
+    ``backend``: ``"numpy"`` (default; analytic gradients and Hessians,
+    :mod:`superstat.inference._stage1_numpy`, nothing to compile) or ``"jax"``
+    (automatic differentiation of the numpyro densities, a jitted, vmapped
+    solver); both run the same damped Newton iteration on the same likelihood.
     An ensemble counts as converged when the score of the shape coordinate
     vanishes and its curvature is positive (the nuisance coordinate of the tail
     model may sit at its bound ``b -> 0`` or ``b -> xmin^2`` for a small tail);
     its standard error is then from the full inverse information where that
     is positive definite, else from the shape's own curvature.
     """
-    import jax.numpy as jnp
-
-    from superstat.models.observations import make_binned_ensembles
-
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    if backend not in ("numpy", "jax"):
+        raise ValueError(f"backend must be 'numpy' or 'jax', got {backend!r}")
     a = np.asarray(data, dtype=np.float64)
     if a.ndim != 2:
         raise ValueError(f"data must have shape (ensembles, points), got {a.shape}")
@@ -139,19 +161,35 @@ def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int 
         if xmin is None or not xmin > 0:
             raise ValueError("kind='tail' needs xmin > 0")
         b0 = min(1.0, 0.5 * xmin * xmin)
-        th0 = jnp.array([np.log(1.5), np.log(b0 / (xmin * xmin - b0))])
-        # pad the tail to a multiple of 512 columns: one compilation serves many sizes
-        width = int(512 * math.ceil(a.shape[1] / 512))
-        a = np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=np.nan)
-        theta, H, gr = _solver("tail", None)(th0, jnp.asarray(a), float(xmin))
+        th0 = np.array([np.log(1.5), np.log(b0 / (xmin * xmin - b0))])
+    elif kind == "student_t":
+        th0 = np.array([np.log(4.0), np.log(np.nanmedian(np.abs(a)) / 0.74)])
     else:
-        support = "real" if kind == "student_t" else "positive"
-        b = make_binned_ensembles(a, n_bins=n_bins, support=support)
-        if kind == "student_t":
-            th0 = jnp.array([np.log(4.0), np.log(np.nanmedian(np.abs(a)) / 0.74)])
+        th0 = np.array([np.log(3.0), np.log(np.nanmean(a))])
+    if backend == "numpy":
+        from superstat.inference._stage1_numpy import solve_stage1
+        from superstat.models.observations import ensemble_histograms
+
+        if kind == "tail":
+            theta, H, gr = solve_stage1("tail", th0, a, float(xmin))
         else:
-            th0 = jnp.array([np.log(3.0), np.log(np.nanmean(a))])
-        theta, H, gr = _solver(kind, b.coord)(th0, b.edges, b.counts, b.scale)
+            support = "real" if kind == "student_t" else "positive"
+            edges, counts, scale, _ = ensemble_histograms(a, n_bins=n_bins, support=support)
+            theta, H, gr = solve_stage1(kind, th0, edges, counts, scale)
+    else:
+        import jax.numpy as jnp
+
+        from superstat.models.observations import make_binned_ensembles
+
+        if kind == "tail":
+            # pad the tail to a multiple of 512 columns: one compilation serves many sizes
+            width = int(512 * math.ceil(a.shape[1] / 512))
+            a = np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=np.nan)
+            theta, H, gr = _solver("tail", None)(jnp.asarray(th0), jnp.asarray(a), float(xmin))
+        else:
+            support = "real" if kind == "student_t" else "positive"
+            b = make_binned_ensembles(a, n_bins=n_bins, support=support)
+            theta, H, gr = _solver(kind, b.coord)(jnp.asarray(th0), b.edges, b.counts, b.scale)
     theta, H, gr = np.asarray(theta), np.asarray(H), np.asarray(gr)
     se = np.empty(theta.shape[0])
     for e in range(theta.shape[0]):
@@ -216,22 +254,22 @@ def _grid_posterior(y, se, *, site, prior, offset, num_draws, seed):
 
 
 def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: int = 200,
-                  num_samples: int = 1000, num_chains: int = 2, seed: int = 0, on_fail: str = "warn",
-                  **unused):
+                  num_samples: int = 1000, num_chains: int = 2, seed: int = 0,
+                  on_fail: str = "warn", backend: str = "numpy", **unused):
     """Both stages: returns a :class:`superstat.inference.Fit` of the population value.
 
     Sites ``n`` (``kind`` ``"student_t"``/``"chi2"``) or ``sigma`` (``"tail"``), and ``tau``.
-    ``fit.info["stage1"]`` holds the per-ensemble estimates. MCMC-only options
+    ``fit.info["stage1"]`` holds the per-ensemble estimates; ``backend``: that of
+    stage 1 (:func:`per_ensemble_mle`). MCMC-only options
     (``num_warmup``, ``method``) are accepted and ignored: stage 2 is exact.
     """
     import time
 
-    from superstat.inference._arviz import to_idata
     from superstat.inference.diagnostics import check_diagnostics, summarize
     from superstat.inference.fit import Fit
 
     t0 = time.perf_counter()
-    est = per_ensemble_mle(kind, data, xmin=xmin, n_bins=n_bins)
+    est = per_ensemble_mle(kind, data, xmin=xmin, n_bins=n_bins, backend=backend)
     if not np.all(est.converged):
         bad = np.flatnonzero(~est.converged).tolist()
         raise RuntimeError(f"per-ensemble maximum likelihood did not converge for ensembles {bad}")
@@ -244,7 +282,8 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
         kw["prior"] = prior
     draws, tau, edge = _grid_posterior(est.y, est.se, site=site, prior=prior, offset=offset,
                                        num_draws=num_samples * num_chains, seed=seed)
-    samples = {site: draws.reshape(num_chains, num_samples), "tau": tau.reshape(num_chains, num_samples)}
+    samples = {site: draws.reshape(num_chains, num_samples),
+               "tau": tau.reshape(num_chains, num_samples)}
     summary = summarize(samples)
     problems = check_diagnostics(summary, (site,), mcmc=False, on_fail=on_fail)
     if edge > 1e-6:
@@ -259,5 +298,4 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
         "stage1": {"estimate": (np.exp(est.y) + offset).tolist(), "se_log": est.se.tolist()},
         "two_stage": True,
     }
-    idata = to_idata(samples, attrs={"method": info["method"]})
-    return Fit(idata, summary, not problems, problems, info)
+    return Fit(samples, summary, not problems, problems, info, attrs={"method": info["method"]})

@@ -1,4 +1,4 @@
-"""Run a numpyro model on data and return arviz InferenceData with diagnostics.
+"""Run a numpyro model on data and return its draws, diagnostics and arviz InferenceData.
 
 One entry point, :func:`fit`, with four speed-accuracy settings (their measured
 cost and bias are in ``benchmarks/inference.md``):
@@ -32,7 +32,6 @@ from __future__ import annotations
 import functools
 import time
 import warnings
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -45,7 +44,7 @@ from numpyro.infer.autoguide import AutoDelta, AutoMultivariateNormal
 
 from superstat._precision import resolve_dtype
 from superstat._validation import check_choice, check_int, check_range
-from superstat.inference._arviz import to_idata
+from superstat.inference._arviz import posterior_array, to_idata
 from superstat.inference._data import check_sample
 from superstat.inference.diagnostics import check_diagnostics, summarize
 from superstat.inference.methods import (
@@ -64,24 +63,57 @@ class PrecisionWarning(UserWarning):
     """float32 used where the likelihood sum is too large for it."""
 
 
-class Fit(NamedTuple):
+class Fit:
     """Result of :func:`fit`.
 
     ``idata``: arviz InferenceData (posterior group, chains x draws; a
-    log_likelihood group when asked for). ``summary``: name -> ParamSummary
-    (mean, sd, hdi95, r_hat, ess) for every scalar site. ``ok``: False if a
-    headline diagnostic failed; ``problems`` says which. ``info``: method,
-    dtype, runtime_s, n_data, step size, divergences, settings.
+    log_likelihood group when asked for), built from the stored draws on first
+    access and kept (arviz is imported then, not before). ``draws(name)``: the
+    draws of one site, shape (chain, draw, ...), read from the stored arrays.
+    ``summary``: name -> ParamSummary (mean, sd, hdi95, r_hat, ess) for every
+    scalar site. ``ok``: False if a headline diagnostic failed; ``problems``
+    says which. ``info``: method, dtype, runtime_s, n_data, step size,
+    divergences, settings.
+
+    ``posterior``: name -> array (chain, draw, ...); an InferenceData is also
+    accepted, then used as ``idata``. ``log_likelihood`` (name -> array
+    (chain, draw, N)) and ``attrs`` (attributes of the posterior group) go
+    into the InferenceData built from the draws.
     """
 
-    idata: object
-    summary: dict
-    ok: bool
-    problems: list
-    info: dict
+    __slots__ = ("summary", "ok", "problems", "info", "_posterior", "_log_likelihood",
+                 "_attrs", "_idata")
+
+    def __init__(self, posterior, summary: dict, ok: bool, problems: list, info: dict, *,
+                 log_likelihood: dict | None = None, attrs: dict | None = None):
+        if hasattr(posterior, "posterior"):  # an InferenceData (or DataTree) already built
+            self._posterior = None
+            self._idata = posterior
+        else:
+            self._posterior = {k: np.asarray(v) for k, v in posterior.items()}
+            self._idata = None
+        self._log_likelihood = (
+            {k: np.asarray(v) for k, v in log_likelihood.items()} if log_likelihood else None
+        )
+        self._attrs = dict(attrs) if attrs else None
+        self.summary = summary
+        self.ok = ok
+        self.problems = problems
+        self.info = info
+
+    @property
+    def idata(self):
+        """arviz InferenceData of the draws (built on first access; imports arviz)."""
+        if self._idata is None:
+            self._idata = to_idata(self._posterior, log_likelihood=self._log_likelihood,
+                                   attrs=self._attrs)
+        return self._idata
 
     def draws(self, name: str) -> np.ndarray:
-        return np.asarray(self.idata.posterior[name].values)
+        """Draws of site ``name``, shape (chain, draw, ...) (a copy)."""
+        if self._posterior is None:
+            return posterior_array(self._idata, name)
+        return np.array(self._posterior[name])
 
     def table(self, names=None) -> str:
         names = names or list(self.summary)
@@ -95,7 +127,10 @@ class Fit(NamedTuple):
             )
         return "\n".join(rows)
 
-
+    def __repr__(self) -> str:
+        sites = list(self._posterior) if self._posterior is not None else "idata"
+        return (f"Fit(method={self.info.get('method')!r}, sites={sites}, ok={self.ok}, "
+                f"problems={self.problems})")
 
 
 def _split_kwargs(kw: dict):
@@ -377,9 +412,9 @@ def fit(
         flat = {k: v.reshape((-1,) + v.shape[2:]) for k, v in samples.items()}
         lld = _log_likelihood(model, flat, xj, **kw)  # unweighted pointwise terms
         ll = {k: np.asarray(v).reshape((num_chains, num_samples, -1)) for k, v in lld.items()}
-    idata = to_idata(samples, log_likelihood=ll, attrs={"method": method, "dtype": str(dt)})
     summary = summarize(_scalar_sites(samples))
     problems = check_diagnostics(
         summary, headline, n_divergent=n_div, mcmc=is_mcmc, on_fail=on_fail
     )
-    return Fit(idata, summary, not problems, problems, info)
+    return Fit(samples, summary, not problems, problems, info, log_likelihood=ll,
+               attrs={"method": method, "dtype": str(dt)})

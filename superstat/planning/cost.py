@@ -8,10 +8,11 @@ compiles the setting once, then times two runs of different length and fits
 ``N`` particles to time ``t`` has ``E N t / 2`` pair collisions.
 
 The backend is part of the setting: ``backend="numba"`` (or ``"auto"`` on a
-CPU with numba) measures the compiled exact loop of
-:mod:`superstat.collisions.numba_exact`, several times faster per collision
-than the JAX exact scheme on a CPU (benchmarks/collisions.md), so a planner
-given that backend sees its throughput, not the JAX one.
+CPU with numba, for the exact scheme) measures the compiled loops of
+:mod:`superstat.collisions.numba_exact` and
+:mod:`superstat.collisions.numba_batch`, several times faster per collision
+than the JAX schemes on a CPU (benchmarks/collisions.md), so a planner given
+that backend sees its throughput, not the JAX one.
 """
 
 from __future__ import annotations
@@ -85,11 +86,9 @@ def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fractio
         t_probe = min(200.0, max(2.0, 8e6 / (n_particles * n_ensembles)))
     check_positive("t_probe", t_probe)
     check_choice("backend", backend, ("jax", "numba", "auto"))
-    if backend == "auto":
-        from superstat.collisions import numba_exact
+    from superstat.collisions.numba_exact import choose_backend
 
-        use = method == "exact" and jax.default_backend() == "cpu" and numba_exact.available()
-        backend = "numba" if use else "jax"
+    backend = choose_backend(backend, method)
     return _measure(float(r), int(n_particles), int(n_ensembles), method, float(fraction),
                     str(dtype), float(t_probe), backend)
 

@@ -119,3 +119,35 @@ def pair_coefficients():
         return lambda a, b: (gi, 0.0) if a >= n else (e, e)
 
     return coefficients
+
+
+@pytest.fixture
+def compiled_loop_scenes():
+    """Name -> ``(scene, n_impurities)``: one scene of each kind for the compiled loops' tests."""
+    from superstat.scenes import Impurity, Mixture, PureGas
+
+    return {
+        "pure": (PureGas(r=0.3), 0),
+        "mixture": (Mixture(m1=5.0, m2=1.0, p=0.4, r11=0.9, r22=0.2, r12=0.6), 0),
+        "impurity": (Impurity(r=0.3, r0=0.7, mass_ratio=4.0), 3),
+    }
+
+
+@pytest.fixture
+def renormalise_reference():
+    """``renormalise(c, s, scene, n) -> (c, s, dlog_v0)``: a NumPy copy of
+    superstat.collisions.state.renormalise (fluid rows 0..n-1), written apart."""
+    from superstat.scenes import Mixture
+
+    def renormalise(c, s, scene, n):
+        if isinstance(scene, Mixture):
+            n1 = round(scene.p * n)
+            m = np.where(np.arange(n) < n1, scene.m1, scene.m2)
+        else:
+            m = np.ones(n)
+        s1 = np.sum(m * c[:n])
+        u = s1 / np.sum(m)
+        t = (np.sum(m * c[:n] ** 2) - u * s1) / n
+        return (c - u) / np.sqrt(t), s / t, 0.5 * np.log(t)
+
+    return renormalise

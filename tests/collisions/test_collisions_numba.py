@@ -14,36 +14,19 @@ from superstat.scenes import Impurity, Mixture, PureGas
 
 needs_numba = pytest.mark.skipif(not numba_exact.available(), reason="numba not installed")
 
-SCENES = {
-    "pure": (PureGas(r=0.3), 0),
-    "mixture": (Mixture(m1=5.0, m2=1.0, p=0.4, r11=0.9, r22=0.2, r12=0.6), 0),
-    "impurity": (Impurity(r=0.3, r0=0.7, mass_ratio=4.0), 3),
-}
 ALPHA = 1e-4  # false-alarm rate of each statistical check
 
 
 
 
-def _renormalise(c, s, scene, n):
-    """NumPy copy of superstat.collisions.state.renormalise (fluid rows 0..n-1)."""
-    if isinstance(scene, Mixture):
-        n1 = round(scene.p * n)
-        m = np.where(np.arange(n) < n1, scene.m1, scene.m2)
-    else:
-        m = np.ones(n)
-    s1 = np.sum(m * c[:n])
-    u = s1 / np.sum(m)
-    t = (np.sum(m * c[:n] ** 2) - u * s1) / n
-    return (c - u) / np.sqrt(t), s / t, 0.5 * np.log(t)
-
-
 @needs_numba
 @pytest.mark.parametrize("kind", ["pure", "mixture", "impurity"])
-def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients):
+def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients, compiled_loop_scenes,
+                                                          renormalise_reference):
     """Same seed, same stream (numba_exact.events), applied one event at a time
     in NumPy with the renormalisations at the same points: same state (1e-12).
     Three blocks and a part, so block boundaries and a mid-block stop count."""
-    scene, n_imp = SCENES[kind]
+    scene, n_imp = compiled_loop_scenes[kind]
     n, seed = 20, 12345678901
     cfg = make_config(scene, n_particles=n, method="exact", n_impurities=n_imp, observe=("S",))
     big = cfg.units_per_block
@@ -65,7 +48,7 @@ def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients)
         stop = min(start + big, target)
         ev = numba_exact.events(seed, start, stop - start, n, n_imp)
         c, s = sequential_reference(c, s, ev, pair_coefficients(scene, n))
-        c, s, dl = _renormalise(c, s, scene, n)
+        c, s, dl = renormalise_reference(c, s, scene, n)
         lv += dl
     np.testing.assert_allclose(st.x[0, :, 0], c, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(st.x[0, :, 1], s, rtol=1e-12, atol=1e-14)
@@ -168,7 +151,3 @@ def test_without_numba(monkeypatch):
     ref = simulate(jax.random.key(0), PureGas(r=0.5), **kw)
     assert run.backend == "jax"
     np.testing.assert_array_equal(run.velocities, ref.velocities)
-    with pytest.raises(ValueError, match="method='exact' only"):
-        monkeypatch.undo()
-        simulate(jax.random.key(0), PureGas(r=0.5), backend="numba", n_particles=16,
-                 times=[0.5])

@@ -96,7 +96,22 @@ def test_fisher_sd_matches_chi2_closed_form_and_iid_scatter():
     f = es.fisher_sd(0.1)
     a = 1.5
     assert f["n_beta"] == pytest.approx(2 * math.sqrt(a / (a * special.polygamma(1, a) - 1)), rel=1e-12)
-    assert 9.0 < f["n_velocities"] < 11.0  # 10.02 by quadrature; the sd of the iid MLE
+    # the Student-t's closed form against the Fisher information by quadrature
+    # of the squared score (central differences of scipy's log density)
+    n0, s0, eps = 3.0, 1.0 / math.sqrt(3.0), 1e-5
+
+    def score(c):
+        ln = lambda n, s: stats.t.logpdf(c, n, scale=s)  # noqa: E731
+        return ((ln(n0 + eps, s0) - ln(n0 - eps, s0)) / (2 * eps),
+                (ln(n0, s0 * (1 + eps)) - ln(n0, s0 * (1 - eps))) / (2 * eps * s0))
+
+    def info(i, j):
+        f_ = lambda c: score(c)[i] * score(c)[j] * stats.t.pdf(c, n0, scale=s0)  # noqa: E731
+        return 2 * integrate.quad(f_, 0, np.inf, limit=400)[0]
+
+    fi = np.array([[info(0, 0), info(0, 1)], [info(1, 0), info(1, 1)]])
+    assert f["n_velocities"] == pytest.approx(math.sqrt(np.linalg.inv(fi)[0, 0]), rel=1e-6)
+    assert 9.0 < f["n_velocities"] < 11.0  # 10.02; the sd of the iid MLE
     assert f["sigma_tail"] > 0
 
 
