@@ -9,7 +9,6 @@ and its stream depends on its own key only (see
 from __future__ import annotations
 
 import dataclasses
-import functools
 from typing import NamedTuple
 
 import jax
@@ -83,19 +82,15 @@ def resolve_sharding(sharding, n_ensembles):
     raise ValueError(f"sharding must be None, 'auto' or a jax.sharding.Sharding, got {sharding!r}")
 
 
-@functools.partial(jax.jit, static_argnames=("cfg", "axis"))
-def _init_members(keys, scene, *, cfg, axis):
-    """Every member's initial state, one compiled program (not one per operation:
-    an eager vmap compiled each random and reduction op apart, about twice the time)."""
-    return jax.vmap(lambda k, sc: init(k, sc, cfg), in_axes=(0, axis))(keys, scene)
-
-
 def init_ensemble(key, scene, cfg, n_e, sharding=None) -> Ensemble:
     """The :class:`Ensemble` of ``n_e`` members (placed on ``sharding`` when given)."""
     axis = scene_axis(scene, n_e)
     keys = member_keys(key, n_e)
     scene_j = jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.dtype(cfg.dtype)), scene)
-    states = _init_members(keys, scene_j, cfg=cfg, axis=axis)
+    if axis is None:
+        states = jax.vmap(lambda k: init(k, scene_j, cfg))(keys)
+    else:
+        states = jax.vmap(lambda k, sc: init(k, sc, cfg))(keys, scene_j)
     if sharding is not None:
         states = place(states, sharding)
         keys = place(keys, sharding)

@@ -46,13 +46,16 @@ from superstat.planning import stationary as st
 
 __all__ = ["BeckPlan", "plan_beck_run", "expected_bias", "truth", "NOMINAL_RATE", "QUANTITIES"]
 
-NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7}
+NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7, "batch-numba": 1.5e7}
 """Pair collisions per second of ``simulate`` at ``N ~ 5000 - 40000``, ``E = 8 - 16`` (float64, 2 cores).
 
 ``"exact-numba"``: the exact scheme on the compiled CPU backend
 (``backend="numba"``), measured at 4.6e7/s (16 x 40000 particles to t = 160,
-load 3.4) and 3.5e7-6.4e7/s in benchmarks/collisions.md; the nominal rate is
-below it to leave room for compilation and shared cores."""
+load 3.4) and 3.5e7-6.4e7/s in benchmarks/collisions.md; ``"batch-numba"``:
+the batch scheme there, 4.4e7/s on one member and 6.4e7/s on two at
+N = 2^16 (benchmarks/collisions.md, a slow day for the machine). The nominal
+rates are below the measured ones to leave room for compilation and shared
+cores."""
 
 QUANTITIES = ("n_velocities", "n_beta", "sigma_tail", "difference")
 MIN_PARTICLES = 2000
@@ -311,7 +314,8 @@ def plan_beck_run(
     from superstat.collisions.numba_exact import choose_backend
 
     check_choice("backend", backend, ("jax", "numba", "auto"))
-    rate = NOMINAL_RATE["exact-numba" if choose_backend(backend, method) == "numba" else method]
+    numba_backend = choose_backend(backend, method) == "numba"
+    rate = NOMINAL_RATE[f"{method}-numba" if numba_backend else method]
     chosen = []
     E = n_ensembles
     if E is None:
