@@ -188,6 +188,7 @@ CHILD = textwrap.dedent(
 )
 
 
+@pytest.mark.slow  # a fresh interpreter importing the package and fitting: about 20 s
 def test_fitting_does_not_import_arviz_until_idata(tmp_path):
     env = {**os.environ, "PYTHONPATH": ROOT, "XDG_CACHE_HOME": str(tmp_path)}  # fresh arviz stamp
     p = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True,

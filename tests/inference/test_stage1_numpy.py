@@ -87,7 +87,7 @@ def _assert_same_estimates(a, b):
 
 
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("E, N", [(8, 10000), (4, 2000)])
+@pytest.mark.parametrize("E, N", [pytest.param(8, 10000, marks=pytest.mark.slow), (4, 2000)])
 def test_estimates_match_jax_solver(kind, E, N):
     """The default (NumPy) stage 1 and the JAX solver on the same data, 3 seeds:
     the same converged flags (all true here), log-scale estimates within 1e-6,
