@@ -9,11 +9,9 @@ same accuracy:
 * **main job** (``examples/beck_n3.py``'s pipeline): ``plan_beck_run`` ->
   ``superstat.collisions.simulate(method="exact")`` -> ``beck_analysis``
   (hierarchical posteriors of n from the velocities, sigma from the tail, n
-  from beta = 1/S, with r_hat, ESS and divergence checks). With
-  ``simulate``'s default backend (JAX), with ``backend="numba"``, and with
-  ``backend="numba"`` plus a persistent compilation cache
-  (``superstat.enable_compilation_cache``) filled by one earlier run of the
-  same size (what a user who runs the job again gets).
+  from beta = 1/S, with r_hat, ESS and divergence checks), with
+  ``simulate``'s compiled loop (``backend="numba"``) and with its JAX
+  backend.
 * **by hand**: the numba sequential exact loop (benchmarks/peers/numba_exact.py)
   per ensemble, each ensemble rescaled by its median |c|, scipy's
   ``stats.t.fit`` of the pooled velocities (n = df), and a Hill estimate of
@@ -22,8 +20,19 @@ same accuracy:
   resamples of the speeds).
 
 Each pipeline runs in a fresh Python process (compilation included; the
-interpreter and import start-up are reported apart). One run per cell: the
-table is a wall-clock comparison of whole pipelines, not of loops.
+interpreter and import start-up are reported apart), in two regimes, each
+the same for both pipelines:
+
+* **first run**: every cache empty (numba's in a new ``NUMBA_CACHE_DIR``, no
+  JAX compilation cache), what a user pays on a new machine;
+* **second run**: the caches filled by one earlier run of the same size
+  (numba's for both pipelines, whose loops are ``cache=True``; for the main
+  job also :func:`superstat.enable_compilation_cache`, which keeps JAX's
+  compiled programs and the planner's values), what a user pays when the
+  job is run again.
+
+One run per cell: the table is a wall-clock comparison of whole pipelines,
+not of loops.
 
     python benchmarks/time_to_answer.py                       # V = 8e4, 6e5
     python benchmarks/time_to_answer.py --sizes 80000 600000 5000000
@@ -88,7 +97,10 @@ t_start = time.perf_counter()
 import numpy as np
 from scipy import stats
 sys.path.insert(0, sys.argv[5])
+import numba
+from benchmarks.peers import numba_exact as peer
 from benchmarks.peers.numba_exact import run_numba_exact
+peer._jit_loop = numba.njit(cache=True)(peer._loop)  # kept in NUMBA_CACHE_DIR, as superstat's
 N, E, T = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
 q = float(sys.argv[4])
 t0 = time.perf_counter()
@@ -118,8 +130,9 @@ print(json.dumps(dict(startup=t0 - t_start, simulate=t1 - t0, tfit=t2 - t1, hill
 """
 
 
-def _child(code, *args):
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+def _child(code, *args, numba_cache):
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""),
+               NUMBA_CACHE_DIR=numba_cache)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
                          text=True, env=env, cwd=ROOT)
@@ -129,6 +142,17 @@ def _child(code, *args):
     res = json.loads(out.stdout.strip().splitlines()[-1])
     res["process_wall"] = wall
     return res
+
+
+def _fresh() -> str:
+    """An empty folder for one cache (removed when the interpreter exits)."""
+    import atexit
+    import shutil
+    import tempfile
+
+    path = tempfile.mkdtemp(prefix="tta_")
+    atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
 
 
 def main(argv=None):
@@ -149,17 +173,19 @@ def main(argv=None):
             if backend == "jax" and V > args.skip_jax_above:
                 mj[backend] = None
                 continue
-            mj[backend] = _child(MAIN_JOB, V, backend)
+            mj[backend] = _child(MAIN_JOB, V, backend, numba_cache=_fresh())
             print(V, backend, mj[backend], flush=True)
-        import tempfile
-
-        cache = tempfile.mkdtemp(prefix="tta_cache_")
-        _child(MAIN_JOB, V, "numba", cache)  # fills the cache
-        mj["numba, filled compilation cache"] = _child(MAIN_JOB, V, "numba", cache)
-        print(V, "cached", mj["numba, filled compilation cache"], flush=True)
         ref = mj["numba"]
-        hand = _child(BY_HAND, ref["N"], ref["E"], ref["t"], 0.1, ROOT)
-        print(V, "by hand", hand, flush=True)
+        hand_args = (ref["N"], ref["E"], ref["t"], 0.1, ROOT)
+        hand = {"first run": _child(BY_HAND, *hand_args, numba_cache=_fresh())}
+        print(V, "by hand", hand["first run"], flush=True)
+        jax_cache, numba_main, numba_hand = _fresh(), _fresh(), _fresh()
+        _child(MAIN_JOB, V, "numba", jax_cache, numba_cache=numba_main)  # fills both caches
+        mj["numba, second run"] = _child(MAIN_JOB, V, "numba", jax_cache, numba_cache=numba_main)
+        print(V, "main job, second run", mj["numba, second run"], flush=True)
+        _child(BY_HAND, *hand_args, numba_cache=numba_hand)  # fills numba's cache
+        hand["second run"] = _child(BY_HAND, *hand_args, numba_cache=numba_hand)
+        print(V, "by hand, second run", hand["second run"], flush=True)
         rows.append((V, ref, mj, hand))
     load_after = os.getloadavg()
     given = argv if argv is not None else sys.argv[1:]
@@ -178,9 +204,9 @@ def main(argv=None):
     for V, ref, mj, hand in rows:
         setting = f"{ref['E']} x {ref['N']}, t = {ref['t']:.3g}"
         for backend, r in mj.items():
-            name = f"main job, simulate backend={backend}"
-            if "cache" in backend:
-                name = "main job, backend=numba, filled compilation cache"
+            name = f"main job, simulate backend={backend}, first run"
+            if "second" in backend:
+                name = "main job, backend=numba, second run (caches filled)"
             if r is None:
                 lines.append(f"| {V:.0e} | {setting} | {name} | skipped (--skip-jax-above) "
                              "| | | | | | |")
@@ -191,12 +217,13 @@ def main(argv=None):
                 f"{r['n_hi']:.3f}] | {r['alpha']:.3f} [{r['alpha_lo']:.3f}, {r['alpha_hi']:.3f}] "
                 f"| {'ok' if r['ok'] else 'FAILED'} |"
             )
-        lines.append(
-            f"| {V:.0e} | {setting} | by hand: numba loop, t.fit, Hill + bootstrap | "
-            f"{hand['simulate']:.1f} | {hand['tfit'] + hand['hill']:.1f} | {hand['total']:.1f} | "
-            f"{hand['startup']:.1f} | {hand['n']:.3f} (point) | {hand['alpha']:.3f} "
-            f"[{hand['alpha_lo']:.3f}, {hand['alpha_hi']:.3f}] | none |"
-        )
+        for which, h in hand.items():
+            lines.append(
+                f"| {V:.0e} | {setting} | by hand: numba loop, t.fit, Hill + bootstrap, {which} | "
+                f"{h['simulate']:.1f} | {h['tfit'] + h['hill']:.1f} | {h['total']:.1f} | "
+                f"{h['startup']:.1f} | {h['n']:.3f} (point) | {h['alpha']:.3f} "
+                f"[{h['alpha_lo']:.3f}, {h['alpha_hi']:.3f}] | none |"
+            )
     text = "\n".join(lines)
     old = open(args.out).read() if os.path.exists(args.out) else ""
     block = f"{BEGIN}\n{text}\n{END}"

@@ -7,7 +7,9 @@ options, JAX version and device) loads it instead of compiling. NUTS in
 compilations (seconds each on a CPU; benchmarks/inference.md measures the
 difference). The folder is per user, never a fixed machine path:
 ``$SUPERSTAT_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/superstat/jax``, else
-``~/.cache/superstat/jax``.
+``~/.cache/superstat/jax``. The same folder keeps the planner's
+pseudo-true values (:mod:`superstat.planning._memo`), the other cost a second
+run of the main job would pay again.
 
 Example::
 
@@ -21,7 +23,9 @@ import os
 
 import jax
 
-__all__ = ["enable_compilation_cache", "default_cache_dir"]
+__all__ = ["enable_compilation_cache", "default_cache_dir", "values_folder"]
+
+_VALUES_FOLDER: list = [None]  # where the planner keeps its values (superstat.planning._memo)
 
 
 def default_cache_dir() -> str:
@@ -32,16 +36,27 @@ def default_cache_dir() -> str:
     return os.path.join(base, "superstat", "jax")
 
 
-def enable_compilation_cache(path=None, *, min_compile_seconds: float = 0.5) -> str:
+def enable_compilation_cache(path=None, *, min_compile_seconds: float = 0.0) -> str:
     """Turn JAX's persistent compilation cache on; returns the folder used.
 
     ``path``: the folder (default :func:`default_cache_dir`, created if
     missing). Computations that took less than ``min_compile_seconds`` to
-    compile are not stored. Call it once, before the first compilation.
+    compile are not stored; the default 0 stores every one, because a run
+    of the main job is many compilations of well under a second each (the
+    per-ensemble fits compile nothing), and it is their sum that a second
+    run saves. The planner's pseudo-true values are kept in the same folder
+    (:mod:`superstat.planning._memo`). Call it once, before the first
+    compilation.
     """
     folder = os.fspath(path) if path is not None else default_cache_dir()
     os.makedirs(folder, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", folder)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_seconds))
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    _VALUES_FOLDER[0] = folder
     return folder
+
+
+def values_folder() -> str | None:
+    """The folder :func:`enable_compilation_cache` turned on in this process, or ``None``."""
+    return _VALUES_FOLDER[0]

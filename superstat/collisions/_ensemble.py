@@ -82,15 +82,16 @@ def resolve_sharding(sharding, n_ensembles):
     raise ValueError(f"sharding must be None, 'auto' or a jax.sharding.Sharding, got {sharding!r}")
 
 
-def init_ensemble(key, scene, cfg, n_e, sharding=None) -> Ensemble:
-    """The :class:`Ensemble` of ``n_e`` members (placed on ``sharding`` when given)."""
+def init_ensemble(key, scene, cfg, n_e, sharding=None, *, jax_stream=True) -> Ensemble:
+    """The :class:`Ensemble` of ``n_e`` members (placed on ``sharding`` when given);
+    ``jax_stream=False`` for the compiled loop, which draws its own events."""
     axis = scene_axis(scene, n_e)
     keys = member_keys(key, n_e)
     scene_j = jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.dtype(cfg.dtype)), scene)
     if axis is None:
-        states = jax.vmap(lambda k: init(k, scene_j, cfg))(keys)
+        states = jax.vmap(lambda k: init(k, scene_j, cfg, jax_stream=jax_stream))(keys)
     else:
-        states = jax.vmap(lambda k, sc: init(k, sc, cfg))(keys, scene_j)
+        states = jax.vmap(lambda k, sc: init(k, sc, cfg, jax_stream=jax_stream))(keys, scene_j)
     if sharding is not None:
         states = place(states, sharding)
         keys = place(keys, sharding)

@@ -52,11 +52,13 @@ class BatchState(NamedTuple):
     counts: jax.Array
 
 
-def init(key, scene, cfg) -> BatchState:
+def init(key, scene, cfg, *, jax_stream: bool = True) -> BatchState:
     """Gaussian initial state (:func:`~superstat.collisions.state.initial_rows`), renormalised.
 
     The key is split as in :func:`superstat.collisions.exact.init` (the second
     half unused here), so both schemes start from the same velocities.
+    ``jax_stream`` is accepted for symmetry with the exact scheme (nothing here
+    depends on it).
     """
     kv, _ = jax.random.split(key)
     return start(BatchState(**initial_fields(kv, scene, cfg)), scene, cfg)

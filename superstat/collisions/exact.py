@@ -61,11 +61,17 @@ class ExactState(NamedTuple):
     table: jax.Array
 
 
-def init(key, scene, cfg) -> ExactState:
+def init(key, scene, cfg, *, jax_stream: bool = True) -> ExactState:
     """Gaussian initial state (:func:`~superstat.collisions.state.initial_rows`), renormalised,
-    with the first event of the stream pending."""
+    with the first event of the stream pending.
+
+    ``jax_stream=False`` leaves ``pending`` at ``(0, 0)``: the compiled loop
+    (``backend="numba"``) draws its events from its own stream and never reads
+    it, and the velocities are the same either way (the key is split first).
+    """
     kv, kp = jax.random.split(key)
-    state = ExactState(**initial_fields(kv, scene, cfg), pending=draw_events(kp, cfg, 1)[0],
+    pending = draw_events(kp, cfg, 1)[0] if jax_stream else jnp.zeros((2,), jnp.int32)
+    state = ExactState(**initial_fields(kv, scene, cfg), pending=pending,
                        table=jnp.full((cfg.n_rows,), SENTINEL, jnp.int32))
     return start(state, scene, cfg)
 

@@ -54,9 +54,7 @@ _BATCH = 0x5851F42D4C957F2D  # separates the pairs' stream from the others of th
 _IMPS = 0x2545F4914F6CDD1D  # the impurities' stream
 
 
-def _need_numba():
-    if numba is None:
-        raise RuntimeError("backend='numba' needs numba (pip install numba); use backend='jax'")
+_need_numba = numba_exact.need_numba
 
 
 if numba is not None:
@@ -211,14 +209,11 @@ def advance_host(states, seeds, tables, target: int, cfg):
     :func:`superstat.collisions.numba_exact.member_seeds`; ``tables`` from
     :func:`superstat.collisions.numba_exact.coefficient_tables`.
     """
-    _need_numba()
-    codes, gab, gba, mass, kind = tables
-    dt = states.x.dtype
-    counts = states.counts if cfg.track_counts else np.zeros((states.x.shape[0], 1), np.int32)
+    counts, codes, kind, coeffs = numba_exact.host_arguments(states, tables, cfg)
     _advance(
         states.x, counts, states.log_v0, states.block, states.within, states.n_steps, seeds,
         np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
-        np.int64(cfg.n_pairs), np.int64(cfg.n_impurities), np.int64(kind), codes,
-        gab.astype(dt), gba.astype(dt), mass.astype(dt), cfg.track_S, cfg.track_counts,
+        np.int64(cfg.n_pairs), np.int64(cfg.n_impurities), kind, codes, *coeffs,
+        cfg.track_S, cfg.track_counts,
     )
     return states

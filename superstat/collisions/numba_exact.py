@@ -43,8 +43,8 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = [
-    "available", "choose_backend", "advance_host", "events", "member_seeds", "coefficient_tables",
-    "Tables",
+    "available", "need_numba", "host_arguments", "choose_backend", "advance_host", "events",
+    "member_seeds", "coefficient_tables", "Tables",
 ]
 
 try:  # optional: the package installs and runs without numba
@@ -331,17 +331,27 @@ def advance_host(states, seeds, tables, target: int, cfg):
     arrays (``x`` float64 or float32, C-contiguous); ``seeds`` from
     :func:`member_seeds`; ``tables`` from :func:`coefficient_tables`.
     """
-    if numba is None:
-        raise RuntimeError(
-            "backend='numba' needs numba (pip install numba); use backend='jax'"
-        )
-    codes, gab, gba, mass, kind = tables
-    dt = states.x.dtype
-    counts = states.counts if cfg.track_counts else np.zeros((states.x.shape[0], 1), np.int32)
+    counts, codes, kind, coeffs = host_arguments(states, tables, cfg)
     _advance(
         states.x, counts, states.log_v0, states.block, states.within,
         seeds, np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
-        np.int64(cfg.n_impurities), np.int64(kind), codes,
-        gab.astype(dt), gba.astype(dt), mass.astype(dt), cfg.track_S, cfg.track_counts,
+        np.int64(cfg.n_impurities), kind, codes, *coeffs, cfg.track_S, cfg.track_counts,
     )
     return states
+
+
+def need_numba():
+    """A clear error when numba is missing (before any work)."""
+    if numba is None:
+        raise RuntimeError("backend='numba' needs numba (pip install numba); use backend='jax'")
+
+
+def host_arguments(states, tables, cfg):
+    """What both compiled loops take besides the state: ``(counts, codes, kind, (gab, gba,
+    mass))``, the coefficients in the state's dtype and ``counts`` a dummy (members, 1)
+    array when ``cfg.track_counts`` is off. Raises when numba is missing."""
+    need_numba()
+    codes, gab, gba, mass, kind = tables
+    dt = states.x.dtype
+    counts = states.counts if cfg.track_counts else np.zeros((states.x.shape[0], 1), np.int32)
+    return counts, codes, np.int64(kind), (gab.astype(dt), gba.astype(dt), mass.astype(dt))

@@ -19,6 +19,7 @@ def scheme(cfg):
     return SCHEMES[cfg.method]
 
 
-def init(key, scene, cfg):
-    """One member's initial state in the scheme of ``cfg`` (``BatchState`` or ``ExactState``)."""
-    return scheme(cfg).init(key, scene, cfg)
+def init(key, scene, cfg, *, jax_stream: bool = True):
+    """One member's initial state in the scheme of ``cfg`` (``BatchState`` or ``ExactState``);
+    ``jax_stream=False`` skips what only the JAX step reads (see ``exact.init``)."""
+    return scheme(cfg).init(key, scene, cfg, jax_stream=jax_stream)

@@ -355,7 +355,7 @@ def simulate(
     _check_size(cfg, n_e, t_arr.size, names, ecf_k, hist_edges)
     sched = stop_schedule(cfg, t_arr, checkpoint_every=None if checkpoint is None
                           else checkpoint_every)
-    ens = init_ensemble(key, scene, cfg, n_e, sharding)
+    ens = init_ensemble(key, scene, cfg, n_e, sharding, jax_stream=backend != "numba")
     observer = make_observer(cfg, names, ens.scene_axis, ecf_k, hist_edges)
     key_data = np.asarray(jax.random.key_data(ens.keys))
     fp = _checkpoint.fingerprint(cfg, scene, sched.units, n_e, key_data, names)

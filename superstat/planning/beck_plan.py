@@ -41,6 +41,7 @@ from typing import NamedTuple
 import numpy as np
 
 from superstat._validation import check_choice, check_int, check_positive, check_range
+from superstat.planning import _memo
 from superstat.planning import estimands as es
 from superstat.planning import stationary as st
 
@@ -177,7 +178,13 @@ def _sd(n_total: float, q: float) -> dict:
 
 @functools.lru_cache(maxsize=512)
 def _pseudo_true_cached(r, t, method, fraction, q):
-    return es.pseudo_true(r, t, method=method, fraction=fraction, q=q)
+    args = ("pseudo_true", r, t, method, fraction, q)
+    stored = _memo.lookup(args)
+    if stored is not None and len(stored) == len(es.Estimands._fields):
+        return es.Estimands(*stored)
+    e = es.pseudo_true(r, t, method=method, fraction=fraction, q=q)
+    _memo.store(args, e)
+    return e
 
 
 def expected_bias(r, t, *, method="exact", fraction=0.02, q=0.1, truth_values=None) -> tuple[dict, dict]:

@@ -151,3 +151,30 @@ def renormalise_reference():
         return (c - u) / np.sqrt(t), s / t, 0.5 * np.log(t)
 
     return renormalise
+
+
+@pytest.fixture
+def resumed_after_interrupt(tmp_path):
+    """``resumed_after_interrupt(module, run)``: ``run(checkpoint=path, resume=flag)``
+    interrupted (KeyboardInterrupt) on the third call of ``module.advance_host``,
+    then resumed from its checkpoint; returns the resumed run."""
+
+    def resumed_after_interrupt(module, run):
+        path = tmp_path / "run.npz"
+        real = module.advance_host
+        calls = []
+
+        def interrupted(*args):
+            calls.append(1)
+            if len(calls) == 3:
+                raise KeyboardInterrupt
+            return real(*args)
+
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(module, "advance_host", interrupted)
+            with pytest.raises(KeyboardInterrupt):
+                run(checkpoint=path, resume=False)
+        assert len(calls) == 3
+        return run(checkpoint=path, resume=True)
+
+    return resumed_after_interrupt

@@ -109,7 +109,7 @@ def test_cooling_law():
 
 
 @needs_numba
-def test_member_alone_and_resume_are_bit_identical(tmp_path):
+def test_member_alone_and_resume_are_bit_identical(resumed_after_interrupt):
     """Member e alone equals member e among others, and a run interrupted at a
     checkpoint and resumed equals the uninterrupted run, to the last bit."""
     scene = PureGas(r=0.5)
@@ -122,22 +122,8 @@ def test_member_alone_and_resume_are_bit_identical(tmp_path):
     np.testing.assert_array_equal(full.S[1], one.S[0])
     np.testing.assert_array_equal(full.collision_counts[1], one.collision_counts[0])
     assert full.collision_counts[0, -1].sum() == 2 * round(3.5 * 32)
-    path = tmp_path / "run.npz"
-    real = numba_exact.advance_host
-    calls = []
-
-    def interrupted(*args):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        return real(*args)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(numba_exact, "advance_host", interrupted)
-        with pytest.raises(KeyboardInterrupt):
-            simulate(keys, scene, n_ensembles=3, checkpoint=path, checkpoint_every=1.0, **kw)
-    resumed = simulate(keys, scene, n_ensembles=3, checkpoint=path, checkpoint_every=1.0,
-                       resume=True, **kw)
+    resumed = resumed_after_interrupt(numba_exact, lambda **c: simulate(
+        keys, scene, n_ensembles=3, checkpoint_every=1.0, **c, **kw))
     np.testing.assert_array_equal(resumed.velocities, full.velocities)
 
 

@@ -136,7 +136,7 @@ def test_same_law_as_the_jax_batch_scheme():
 
 
 @needs_numba
-def test_member_alone_and_resume_are_bit_identical(tmp_path):
+def test_member_alone_and_resume_are_bit_identical(resumed_after_interrupt):
     """Member e alone equals member e among others, and a run interrupted at a
     checkpoint and resumed equals the uninterrupted run, to the last bit."""
     scene = Impurity(r=0.5, r0=0.6, mass_ratio=2.0)
@@ -150,22 +150,8 @@ def test_member_alone_and_resume_are_bit_identical(tmp_path):
     np.testing.assert_array_equal(full.collision_counts[1], one.collision_counts[0])
     steps = round(3.5 * full.config.units_per_t)
     assert full.collision_counts[0, -1, :64].sum() == 2 * full.config.n_pairs * steps
-    path = tmp_path / "run.npz"
-    real = numba_batch.advance_host
-    calls = []
-
-    def interrupted(*args):
-        calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        return real(*args)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(numba_batch, "advance_host", interrupted)
-        with pytest.raises(KeyboardInterrupt):
-            simulate(keys, scene, n_ensembles=3, checkpoint=path, checkpoint_every=1.0, **kw)
-    resumed = simulate(keys, scene, n_ensembles=3, checkpoint=path, checkpoint_every=1.0,
-                       resume=True, **kw)
+    resumed = resumed_after_interrupt(numba_batch, lambda **c: simulate(
+        keys, scene, n_ensembles=3, checkpoint_every=1.0, **c, **kw))
     np.testing.assert_array_equal(resumed.velocities, full.velocities)
     np.testing.assert_array_equal(resumed.collision_counts, full.collision_counts)
 

@@ -44,6 +44,7 @@ def test_fields_are_checked_when_made(make, name):
         make()
 
 
+@pytest.mark.slow
 def test_object_and_shortcut_give_the_same_posterior():
     superstat.enable_x64()
     x = np.random.default_rng(1).standard_t(3, 2000) / np.sqrt(3.0)

@@ -176,6 +176,7 @@ def _svi_spread(model, lr=0.01):
     return lambda k, m, s: lr * DTHETA_DU[model][k](m)
 
 
+@pytest.mark.slow
 def test_binned_matches_nuts_student_t():
     """Binned (200 bins) vs NUTS, Beck's marginal on Student-t(3) data, N = 2000."""
     _binned_check(beck_marginal)

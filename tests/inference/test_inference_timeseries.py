@@ -248,6 +248,7 @@ def test_long_time_scale_is_the_crossing_of_three():
 # ----------------------------------------------------------------- the pipeline
 
 
+@pytest.mark.slow
 def test_superstat_analysis_recovers_n_on_one_large_series():
     """chi-square(3) beta held for 500 samples on average, 1000 holding times,
     windows of T = 25 (T/tau = 0.05: the straddling bias of n is about

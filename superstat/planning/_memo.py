@@ -1,0 +1,91 @@
+"""The planner's pseudo-true values kept on disk, so a second run does not recompute them.
+
+:func:`superstat.planning.estimands.pseudo_true` at one ``(r, t, method,
+fraction, q)`` iterates the mean-field map for ``t / h`` steps and takes tail
+moments: about a second per candidate time on a CPU, and the planner tries
+several. The values are pure functions of those five numbers and of the
+planner's code, so they are stored in one JSON file in the folder that
+:func:`superstat.enable_compilation_cache` turns on (nothing is stored when it
+is off). The file's name carries a digest of the planning and theory modules'
+source and of the numerical libraries' versions: a changed formula or library
+starts a new file instead of reading stale values.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["lookup", "store", "memo_path"]
+
+
+@functools.lru_cache(maxsize=1)
+def _digest() -> str:
+    import jax
+    import numpy
+    import scipy
+
+    import superstat
+
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parents[1]
+    for sub in ("planning", "theory"):
+        for p in sorted((root / sub).glob("*.py")):
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+    for v in (superstat.__version__, numpy.__version__, scipy.__version__, jax.__version__):
+        h.update(v.encode())
+    return h.hexdigest()[:16]
+
+
+def memo_path() -> str | None:
+    """The memo file in the enabled cache folder, or ``None`` when none is enabled."""
+    from superstat._cache import values_folder
+
+    folder = values_folder()
+    return None if folder is None else os.path.join(folder, f"planner-{_digest()}.json")
+
+
+def _key(args) -> str:
+    return json.dumps([repr(a) for a in args])
+
+
+def _read(path) -> dict:
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def lookup(args):
+    """The stored list of floats for ``args`` (a tuple of numbers and strings), or ``None``."""
+    path = memo_path()
+    if path is None:
+        return None
+    value = _read(path).get(_key(args))
+    return None if value is None else [float(v) for v in value]
+
+
+def store(args, values) -> None:
+    """Add ``values`` (floats) for ``args``; the file is replaced atomically, so a reader
+    never sees half a file (two writers at once may lose one entry, never corrupt one)."""
+    path = memo_path()
+    if path is None:
+        return
+    data = _read(path)
+    data[_key(args)] = [float(v) for v in values]
+    folder = os.path.dirname(path)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".planner-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh)
+        os.replace(tmp, path)
+    except OSError:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
