@@ -27,9 +27,9 @@ Speed: repeats are found with a bitset of ``N`` bits (in the L1 or L2 cache
 up to ``N = 2^22``), cleared at every step; each accepted pair is applied at
 once (disjoint pairs commute), with the rows of the candidates ``LOOKAHEAD``
 ahead prefetched. Members run in parallel over the CPU cores
-(``numba.prange``); one member is sequential. Renormalisation (as
-:func:`superstat.collisions.state.renormalise`) at every block boundary and at
-every stop.
+(:func:`superstat.collisions.numba_exact.run_members`); one member is
+sequential. Renormalisation (as :func:`superstat.collisions.state.renormalise`)
+at every block boundary and at every stop.
 
 Example::
 
@@ -149,11 +149,11 @@ if numba is not None:
               gab, gab, False, False, np.empty(LOOKAHEAD, np.int64), out)
         return out
 
-    @numba.njit(parallel=True, cache=True)
-    def _advance(x, counts, log_v0, block, within, n_steps, seeds, target, big, n, k, n_imp,
-                 kind, codes, gab, gba, mass, track_s, track_counts):
+    @numba.njit(nogil=True, cache=True)
+    def _advance(e0, e1, x, counts, log_v0, block, within, n_steps, seeds, target, big, n, k,
+                 n_imp, kind, codes, gab, gba, mass, track_s, track_counts):
         p_hit = 2.0 * k / n
-        for e in numba.prange(x.shape[0]):
+        for e in range(e0, e1):
             ring = np.empty(LOOKAHEAD, np.int64)
             taken = np.zeros((n + 63) // 64, np.uint64)
             out = np.empty(0, np.int64)
@@ -210,8 +210,9 @@ def advance_host(states, seeds, tables, target: int, cfg):
     :func:`superstat.collisions.numba_exact.coefficient_tables`.
     """
     counts, codes, kind, coeffs = numba_exact.host_arguments(states, tables, cfg)
-    _advance(
-        states.x, counts, states.log_v0, states.block, states.within, states.n_steps, seeds,
+    numba_exact.run_members(
+        _advance, states.x.shape[0], states.x, counts, states.log_v0, states.block,
+        states.within, states.n_steps, seeds,
         np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
         np.int64(cfg.n_pairs), np.int64(cfg.n_impurities), kind, codes, *coeffs,
         cfg.track_S, cfg.track_counts,

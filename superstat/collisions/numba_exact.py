@@ -5,8 +5,9 @@ the vectorised JAX step of :mod:`superstat.collisions.exact`. It applies the
 same process, the i.i.d. event stream of that module one event at a time (so
 it is exact by construction), but draws the stream from its own counter-based
 generator, so its seeded results differ from the JAX backend's (equal in law,
-not member by member). Members run in parallel over the CPU cores
-(``numba.prange``); each member is sequential.
+not member by member). Members run in parallel over the CPU cores (threads,
+each a contiguous share of the members; the loop releases the GIL); each
+member is sequential.
 
 The stream. Event ``u`` (``u = 0, 1, ...`` counts the member's events since
 ``t = 0``) uses the 64-bit word ``h_u = mix(seed + (u + 1) * phi)``, the
@@ -44,7 +45,7 @@ import numpy as np
 
 __all__ = [
     "available", "need_numba", "host_arguments", "choose_backend", "advance_host", "events",
-    "member_seeds", "coefficient_tables", "Tables",
+    "member_seeds", "coefficient_tables", "Tables", "run_members",
 ]
 
 try:  # optional: the package installs and runs without numba
@@ -297,11 +298,11 @@ if numba is not None:
                 counts[a] += 1
                 counts[b] += 1
 
-    @numba.njit(parallel=True, cache=True)
-    def _advance(x, counts, log_v0, block, within, seeds, target, big, n, n_imp, kind,
+    @numba.njit(nogil=True, cache=True)
+    def _advance(e0, e1, x, counts, log_v0, block, within, seeds, target, big, n, n_imp, kind,
                  codes, gab, gba, mass, track_s, track_counts):
         p_imp = n_imp / (n / 2.0 + n_imp)
-        for e in numba.prange(x.shape[0]):
+        for e in range(e0, e1):
             ring = np.empty((LOOKAHEAD, 2), np.int64)
             xe = x[e]
             ce = counts[e]
@@ -332,12 +333,31 @@ def advance_host(states, seeds, tables, target: int, cfg):
     :func:`member_seeds`; ``tables`` from :func:`coefficient_tables`.
     """
     counts, codes, kind, coeffs = host_arguments(states, tables, cfg)
-    _advance(
+    run_members(
+        _advance, states.x.shape[0],
         states.x, counts, states.log_v0, states.block, states.within,
         seeds, np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
         np.int64(cfg.n_impurities), kind, codes, *coeffs, cfg.track_S, cfg.track_counts,
     )
     return states
+
+
+def run_members(kernel, n_members: int, *args) -> None:
+    """``kernel(e0, e1, *args)`` over contiguous shares of the members, one share per
+    thread (``min(n_members, numba.get_num_threads())`` threads; the kernels release
+    the GIL). Each member is sequential and touches only its own rows, so the
+    result does not depend on the number of threads."""
+    n_threads = max(1, min(int(n_members), numba.get_num_threads()))
+    if n_threads == 1:
+        kernel(np.int64(0), np.int64(n_members), *args)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    edges = np.linspace(0, n_members, n_threads + 1).round().astype(np.int64)
+    with ThreadPoolExecutor(max_workers=n_threads) as pool:
+        jobs = [pool.submit(kernel, edges[i], edges[i + 1], *args) for i in range(n_threads)]
+        for job in jobs:
+            job.result()
 
 
 def need_numba():
