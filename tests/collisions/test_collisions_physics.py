@@ -109,6 +109,7 @@ def test_pure_gas_cooling_rate(method, t_bound, z_score):
         assert abs(lam - rate) < t_bound(m) * se, (lam, rate, se)
 
 
+@pytest.mark.slow
 def test_mixture_temperatures_follow_the_exact_moment_equations(t_bound, z_score, mixture_matrix):
     """Species temperatures T1, T2 of a mixture (exact scheme), docs/theory.md §3.2.
 

@@ -7,6 +7,7 @@ from superstat.inference import DiagnosticsWarning, PrecisionWarning, beck_test,
 from superstat.models import beck_marginal
 
 
+@pytest.mark.slow
 def test_gaussian_data_excludes_n3():
     """On 5000 Gaussian points the posterior of n is large (its 95% HDI lies above
     20) and the Beck test excludes n = 3 with a decisive Bayes factor."""
@@ -64,6 +65,7 @@ def test_float32_large_data_warns(monkeypatch):
     assert r.info["dtype"] == "float32"
 
 
+@pytest.mark.slow
 def test_failed_diagnostics_are_loud():
     """Too few draws: ESS < 400, a DiagnosticsWarning, ok False."""
     v = np.random.default_rng(0).standard_t(3, 200)

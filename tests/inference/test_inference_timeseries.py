@@ -112,6 +112,7 @@ def test_quadrature_matches_adaptive_integration(law):
         assert abs(got - math.log(ref)) < 1e-7
 
 
+@pytest.mark.slow
 def test_score_and_hessian_match_autodiff():
     """The closed-form score and Hessian used by composite_weight agree with JAX
     autodiff of the log density to 1e-10 (deterministic)."""

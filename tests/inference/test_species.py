@@ -161,7 +161,7 @@ def test_mixture_species_laws_match_the_mean_field_law():
     assert abs(per.mean() - math.log(R)) < z * per.std(ddof=1) / 4.0
 
 
-@pytest.mark.parametrize("M, r0", [(3.0, 0.5), (0.2, 0.8)])
+@pytest.mark.parametrize("M, r0", [pytest.param(3.0, 0.5, marks=pytest.mark.slow), (0.2, 0.8)])
 def test_impurity_theta_and_tail_match_theory(M, r0):
     """theta (§4.4) and the exceedance ratio above 4 fluid rms (mean-field law, §4.5) for
     Q = +0.625 and Q = -0.5, in units of the ensemble scatter (16 ensembles x 4000 fluid

@@ -171,6 +171,7 @@ def test_from_collision_run_builds_the_right_pools():
     assert np.allclose(f[..., :2], 1.9 * 2 / 4) and np.allclose(f[..., 2:], 1.7 * 1 / 3)
 
 
+@pytest.mark.slow
 def test_example_gaussian_not_fixed_point_tiny(tmp_path):
     """The example runs with tiny settings and writes its JSON and plot."""
     import importlib.util

@@ -44,7 +44,7 @@ def test_scaling_state_gives_beck_values():
         assert surv == pytest.approx(q, rel=1e-3)
 
 
-@pytest.mark.parametrize("nu", [5.0, 12.0])
+@pytest.mark.parametrize("nu", [pytest.param(5.0, marks=pytest.mark.slow), 12.0])
 def test_student_t_law_is_its_own_projection(nu):
     """A unit-variance Student-t with nu dof: the Student-t fit gives nu, the
     chi-square fit of beta gives nu, and the tail fit gives sigma = (nu+1)/2

@@ -4,7 +4,10 @@ import importlib.util
 import json
 import pathlib
 
+import pytest
 
+
+@pytest.mark.slow
 def test_theory_tour_runs(tmp_path):
     path = pathlib.Path(__file__).resolve().parents[2] / "examples" / "theory_tour.py"
     spec = importlib.util.spec_from_file_location("theory_tour", path)
