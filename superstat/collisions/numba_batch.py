@@ -54,9 +54,6 @@ _BATCH = 0x5851F42D4C957F2D  # separates the pairs' stream from the others of th
 _IMPS = 0x2545F4914F6CDD1D  # the impurities' stream
 
 
-_need_numba = numba_exact.need_numba
-
-
 if numba is not None:
     _U64 = numba.uint64
     _mix = numba_exact._mix
@@ -182,7 +179,7 @@ if numba is not None:
 def step_indices(seed: int, s: int, n: int, k: int) -> np.ndarray:
     """The ``2K`` distinct particle indices of step ``s`` of ``seed``'s stream
     (pairs ``(idx[q], idx[K + q])``), int64 (2K,)."""
-    _need_numba()
+    numba_exact.need_numba()
     return _step_indices(np.uint64(seed), np.int64(s), np.int64(n), np.int64(k))
 
 

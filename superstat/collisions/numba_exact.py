@@ -344,10 +344,11 @@ def advance_host(states, seeds, tables, target: int, cfg):
 
 def run_members(kernel, n_members: int, *args) -> None:
     """``kernel(e0, e1, *args)`` over contiguous shares of the members, one share per
-    thread (``min(n_members, numba.get_num_threads())`` threads; the kernels release
-    the GIL). Each member is sequential and touches only its own rows, so the
-    result does not depend on the number of threads."""
-    n_threads = max(1, min(int(n_members), numba.get_num_threads()))
+    thread (``min(n_members, NUMBA_NUM_THREADS)`` Python threads, the CPU count
+    unless that variable is set; the kernels release the GIL, and numba's own
+    thread pool is never started). Each member is sequential and touches only
+    its own rows, so the result does not depend on the number of threads."""
+    n_threads = max(1, min(int(n_members), int(numba.config.NUMBA_NUM_THREADS)))
     if n_threads == 1:
         kernel(np.int64(0), np.int64(n_members), *args)
         return

@@ -137,3 +137,20 @@ def test_without_numba(monkeypatch):
     ref = simulate(jax.random.key(0), PureGas(r=0.5), **kw)
     assert run.backend == "jax"
     np.testing.assert_array_equal(run.velocities, ref.velocities)
+
+
+@needs_numba
+@pytest.mark.parametrize("method", ["exact", "batch"])
+def test_result_does_not_depend_on_the_thread_count(monkeypatch, method):
+    """Members split over 1, 2 or 5 threads (run_members) give the same bits."""
+    import numba
+
+    kw = dict(n_particles=200, times=[2.0], n_ensembles=5, method=method, fraction=0.1,
+              backend="numba", observe=("velocities", "S"))
+    runs = []
+    for threads in (1, 2, 5):
+        monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", threads)
+        runs.append(simulate(jax.random.key(4), PureGas(r=0.5), **kw))
+    for other in runs[1:]:
+        np.testing.assert_array_equal(other.velocities, runs[0].velocities)
+        np.testing.assert_array_equal(other.S, runs[0].S)
