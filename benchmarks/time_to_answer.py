@@ -31,8 +31,11 @@ the same for both pipelines:
   compiled programs and the planner's values), what a user pays when the
   job is run again.
 
-One run per cell: the table is a wall-clock comparison of whole pipelines,
-not of loops.
+Three runs per cell up to 1e6 velocities (``--repeats``, ``--repeat-up-to``), the
+median and range reported, and one run above, where the pipelines differ by
+far more than their spread. The table compares whole pipelines, not loops;
+besides the seconds after the imports it gives the whole child process
+(interpreter, imports and exit included), which is what a user waits for.
 
     python benchmarks/time_to_answer.py                       # V = 8e4, 6e5
     python benchmarks/time_to_answer.py --sizes 80000 600000 5000000
@@ -59,7 +62,9 @@ MAIN_JOB = r"""
 import json, sys, time
 t_start = time.perf_counter()
 import jax
-import numpy as np
+import numba  # noqa: F401  (imported by superstat on first use; here with the others,
+import numpy as np  # as the hand pipeline imports its libraries before its clock starts)
+import scipy.stats  # noqa: F401
 import superstat
 from superstat.collisions import simulate
 from superstat.inference import beck_analysis
@@ -144,6 +149,13 @@ def _child(code, *args, numba_cache):
     return res
 
 
+def _cell(runs, key) -> str:
+    """``median [min, max]`` of ``key`` over repeated runs, or the one value."""
+    v = sorted(r[key] for r in runs)
+    med = v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+    return f"{med:.1f}" if len(v) == 1 else f"{med:.1f} [{v[0]:.1f}, {v[-1]:.1f}]"
+
+
 def _fresh() -> str:
     """An empty folder for one cache (removed when the interpreter exits)."""
     import atexit
@@ -162,29 +174,36 @@ def main(argv=None):
     ap.add_argument("--skip-jax-above", type=float, default=1e6,
                     help="skip the JAX-backend main job above this many velocities (its "
                     "simulation is the slow part on a CPU)")
+    ap.add_argument("--repeats", type=int, default=3, help="runs per cell (median reported)")
+    ap.add_argument("--repeat-up-to", type=float, default=1e6,
+                    help="repeat only up to this many velocities (one run above)")
     ap.add_argument("--out", default=os.path.join(HERE, "time_to_answer.md"))
     args = ap.parse_args(argv)
     sizes = [int(s) for s in (args.sizes or ([8000] if args.quick else [80_000, 600_000]))]
     load_before = os.getloadavg()
     rows = []
     for V in sizes:
+        reps = args.repeats if V <= args.repeat_up_to else 1
         mj = {}
         for backend in ("numba", "jax"):
             if backend == "jax" and V > args.skip_jax_above:
                 mj[backend] = None
                 continue
-            mj[backend] = _child(MAIN_JOB, V, backend, numba_cache=_fresh())
+            mj[backend] = [_child(MAIN_JOB, V, backend, numba_cache=_fresh()) for _ in range(reps)]
             print(V, backend, mj[backend], flush=True)
-        ref = mj["numba"]
+        ref = mj["numba"][0]
         hand_args = (ref["N"], ref["E"], ref["t"], 0.1, ROOT)
-        hand = {"first run": _child(BY_HAND, *hand_args, numba_cache=_fresh())}
+        hand = {"first run": [_child(BY_HAND, *hand_args, numba_cache=_fresh())
+                              for _ in range(reps)]}
         print(V, "by hand", hand["first run"], flush=True)
         jax_cache, numba_main, numba_hand = _fresh(), _fresh(), _fresh()
         _child(MAIN_JOB, V, "numba", jax_cache, numba_cache=numba_main)  # fills both caches
-        mj["numba, second run"] = _child(MAIN_JOB, V, "numba", jax_cache, numba_cache=numba_main)
+        mj["numba, second run"] = [_child(MAIN_JOB, V, "numba", jax_cache,
+                                          numba_cache=numba_main) for _ in range(reps)]
         print(V, "main job, second run", mj["numba, second run"], flush=True)
         _child(BY_HAND, *hand_args, numba_cache=numba_hand)  # fills numba's cache
-        hand["second run"] = _child(BY_HAND, *hand_args, numba_cache=numba_hand)
+        hand["second run"] = [_child(BY_HAND, *hand_args, numba_cache=numba_hand)
+                              for _ in range(reps)]
         print(V, "by hand, second run", hand["second run"], flush=True)
         rows.append((V, ref, mj, hand))
     load_after = os.getloadavg()
@@ -194,35 +213,43 @@ def main(argv=None):
         f"Command: `{cmd}`. Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
         f"{platform.python_version()}; load average (1 min) {load_before[0]:.1f} before, "
         f"{load_after[0]:.1f} after (cores shared with other jobs unless both are below 1). "
-        "One run per cell, each pipeline in a fresh process, seconds from after the imports "
-        "to the answer (compilation included); start-up (interpreter and imports) apart.",
+        f"Each pipeline in a fresh process, {args.repeats} runs per cell up to "
+        f"{args.repeat_up_to:.0e} velocities and one above (median [min, max] where "
+        "repeated); seconds from after the imports to the answer (compilation included); "
+        "start-up (interpreter and imports) apart; process = the whole child process, "
+        "start-up included, as a user waits for it.",
         "",
         "| velocities | setting (E x N, t) | pipeline | simulate s | infer s | total s | "
-        "start-up s | n [95%] | alpha = 2 sigma - 1 [95%] | diagnostics |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "start-up s | process s | n [95%] | alpha = 2 sigma - 1 [95%] | diagnostics |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for V, ref, mj, hand in rows:
         setting = f"{ref['E']} x {ref['N']}, t = {ref['t']:.3g}"
-        for backend, r in mj.items():
+        for backend, runs in mj.items():
             name = f"main job, simulate backend={backend}, first run"
             if "second" in backend:
                 name = "main job, backend=numba, second run (caches filled)"
-            if r is None:
+            if runs is None:
                 lines.append(f"| {V:.0e} | {setting} | {name} | skipped (--skip-jax-above) "
-                             "| | | | | | |")
+                             "| | | | | | | |")
                 continue
+            r = runs[0]
             lines.append(
-                f"| {V:.0e} | {setting} | {name} | {r['simulate']:.1f} | {r['infer']:.1f} | "
-                f"{r['total']:.1f} | {r['startup']:.1f} | {r['n']:.3f} [{r['n_lo']:.3f}, "
+                f"| {V:.0e} | {setting} | {name} | {_cell(runs, 'simulate')} | "
+                f"{_cell(runs, 'infer')} | {_cell(runs, 'total')} | {_cell(runs, 'startup')} | "
+                f"{_cell(runs, 'process_wall')} | {r['n']:.3f} [{r['n_lo']:.3f}, "
                 f"{r['n_hi']:.3f}] | {r['alpha']:.3f} [{r['alpha_lo']:.3f}, {r['alpha_hi']:.3f}] "
-                f"| {'ok' if r['ok'] else 'FAILED'} |"
+                f"| {'ok' if all(x['ok'] for x in runs) else 'FAILED'} |"
             )
-        for which, h in hand.items():
+        for which, runs in hand.items():
+            h = runs[0]
+            for x in runs:
+                x["infer"] = x["tfit"] + x["hill"]
             lines.append(
                 f"| {V:.0e} | {setting} | by hand: numba loop, t.fit, Hill + bootstrap, {which} | "
-                f"{h['simulate']:.1f} | {h['tfit'] + h['hill']:.1f} | {h['total']:.1f} | "
-                f"{h['startup']:.1f} | {h['n']:.3f} (point) | {h['alpha']:.3f} "
-                f"[{h['alpha_lo']:.3f}, {h['alpha_hi']:.3f}] | none |"
+                f"{_cell(runs, 'simulate')} | {_cell(runs, 'infer')} | {_cell(runs, 'total')} | "
+                f"{_cell(runs, 'startup')} | {_cell(runs, 'process_wall')} | {h['n']:.3f} (point) "
+                f"| {h['alpha']:.3f} [{h['alpha_lo']:.3f}, {h['alpha_hi']:.3f}] | none |"
             )
     text = "\n".join(lines)
     old = open(args.out).read() if os.path.exists(args.out) else ""

@@ -9,6 +9,7 @@ and its stream depends on its own key only (see
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import NamedTuple
 
 import jax
@@ -82,16 +83,21 @@ def resolve_sharding(sharding, n_ensembles):
     raise ValueError(f"sharding must be None, 'auto' or a jax.sharding.Sharding, got {sharding!r}")
 
 
+@functools.partial(jax.jit, static_argnums=(2, 3, 4))
+def _init_members(keys, scene_j, cfg, axis, jax_stream):
+    """Every member's initial state, as one compiled program (drawn op by op, the
+    draw would compile each of its few dozen operations apart)."""
+    return jax.vmap(lambda k, sc: init(k, sc, cfg, jax_stream=jax_stream),
+                    in_axes=(0, axis))(keys, scene_j)
+
+
 def init_ensemble(key, scene, cfg, n_e, sharding=None, *, jax_stream=True) -> Ensemble:
     """The :class:`Ensemble` of ``n_e`` members (placed on ``sharding`` when given);
     ``jax_stream=False`` for the compiled loop, which draws its own events."""
     axis = scene_axis(scene, n_e)
     keys = member_keys(key, n_e)
     scene_j = jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.dtype(cfg.dtype)), scene)
-    if axis is None:
-        states = jax.vmap(lambda k: init(k, scene_j, cfg, jax_stream=jax_stream))(keys)
-    else:
-        states = jax.vmap(lambda k, sc: init(k, sc, cfg, jax_stream=jax_stream))(keys, scene_j)
+    states = _init_members(keys, scene_j, cfg, axis, jax_stream)
     if sharding is not None:
         states = place(states, sharding)
         keys = place(keys, sharding)

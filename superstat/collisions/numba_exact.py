@@ -194,7 +194,10 @@ if numba is not None:
         z = (z ^ (z >> _U64(27))) * _U64(_M2)
         return z ^ (z >> _U64(31))
 
-    @numba.njit(inline="always")
+    # Not inlined at numba's level (LLVM still decides): inlining its rejection loop
+    # into every copy of `_event` doubled the loop's one-time compilation (4.4 s
+    # against 2.0 s here) for no measurable speed (benchmarks/collisions.md).
+    @numba.njit
     def _lemire(w, n):
         nn = _U64(n)
         m = (w & _U64(0xFFFFFFFF)) * nn
