@@ -11,7 +11,8 @@ def replace_block(path, begin: str, end: str, body: str, head: str = "") -> None
     old block of ``path``, or append it; a new file starts with ``head``."""
     text = open(path).read() if os.path.exists(path) else head
     pat = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.S)
-    text = pat.sub(lambda _m: body, text) if pat.search(text) else text.rstrip("\n") + "\n\n" + body + "\n"
+    text = (pat.sub(lambda _m: body, text) if pat.search(text)
+            else text.rstrip("\n") + "\n\n" + body + "\n")
     with open(path, "w") as fh:
         fh.write(text)
 

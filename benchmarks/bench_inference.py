@@ -147,8 +147,10 @@ def posterior_1e6(args, argv):
         rows["binned 500+1000, filled cache"].append(child(cache, 500, 1000))
         rows["binned 250+500, filled cache"].append(child(cache, 250, 500))
         gcache = os.path.join(tmp, f"gcache{rep}")
-        rows["grid (81 x 81 nodes, 2000 draws), empty cache"].append(child(gcache, 1, 1000, "grid"))
-        rows["grid (81 x 81 nodes, 2000 draws), filled cache"].append(child(gcache, 1, 1000, "grid"))
+        rows["grid (81 x 81 nodes, 2000 draws), empty cache"].append(
+            child(gcache, 1, 1000, "grid"))
+        rows["grid (81 x 81 nodes, 2000 draws), filled cache"].append(
+            child(gcache, 1, 1000, "grid"))
         print({k: round(v[-1]["wall"], 2) for k, v in rows.items()}, flush=True)
     load_after = os.getloadavg()
     given = argv if argv is not None else sys.argv[1:]
@@ -240,10 +242,12 @@ def main(argv=None):
             )
         print(peers[-3:], flush=True)
     load_after = os.getloadavg()
-    cmd = " ".join(["python benchmarks/bench_inference.py", *(argv if argv is not None else sys.argv[1:])])
+    cmd = " ".join(["python benchmarks/bench_inference.py",
+                    *(argv if argv is not None else sys.argv[1:])])
     lines = [
         f"Command: `{cmd}`. "
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}; "
         f"load average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after (cores "
         "shared with other jobs unless both are below 1). "
         "Data: Student-t, n = 3, unit variance (seed = N). Wall time includes compilation; "

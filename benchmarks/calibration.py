@@ -185,7 +185,8 @@ def run_replicas(r, size, method, R, seed0, replicas, *, samples=1000, warmup=40
         rec["difference"] = {"mean": d["mean"], "sd": d["sd"], "hdi95": list(d["hdi95"])}
         out.append(rec)
         if not quiet:
-            print(f"  replica {j}: " + ", ".join(f"{k} {rec[k]['mean']:.3f}" for k in QUANT), flush=True)
+            print(f"  replica {j}: " + ", ".join(f"{k} {rec[k]['mean']:.3f}" for k in QUANT),
+                  flush=True)
     return plan, out
 
 
@@ -241,7 +242,8 @@ def table(rows: dict) -> str:
         cov = " | ".join(f"{row[k]['covered']}/{row['R']}" for k in QUANT)
         ratios = " / ".join(f"{row[k]['sd_ratio']:.2f}" for k in QUANT)
         lines.append(
-            f"| {r} | {method} | {row.get('backend', 'jax')} | {size} | {row['t']:.4g} | {row['R']} "
+            f"| {r} | {method} | {row.get('backend', 'jax')} | {size} "
+            f"| {row['t']:.4g} | {row['R']} "
             f"| {cov} | {ratios} "
             f"| [{row['band'][0]}, {row['band'][1]}] | {'yes' if row['inside_band'] else 'NO'} |"
         )
@@ -320,7 +322,8 @@ def main(argv=None):
     superstat.enable_x64()
     writer = jax.process_index() == 0
     cache = _load_cache(args.cache)
-    cmd = ("python benchmarks/calibration.py " + " ".join(argv if argv is not None else sys.argv[1:])).strip()
+    cmd = ("python benchmarks/calibration.py "
+           + " ".join(argv if argv is not None else sys.argv[1:])).strip()
     for size in args.sizes:
         for method in args.methods:
             for r in args.r:
@@ -329,7 +332,8 @@ def main(argv=None):
                     continue
                 t0 = time.perf_counter()
                 print(f"cell r={r} size={size} method={method}", flush=True)
-                seed = args.seed + int(1000 * r) + (0 if method == "exact" else 7) + 131 * _size_rank(size)
+                seed = (args.seed + int(1000 * r) + (0 if method == "exact" else 7)
+                        + 131 * _size_rank(size))
                 plan, recs = run_cell(r, size, method, args.replicas, seed,
                                       samples=args.samples, warmup=args.warmup, quiet=False)
                 row = summarise(recs, truth=plan.truth, t=plan.t, expected_bias=plan.bias)

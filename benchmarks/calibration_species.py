@@ -238,8 +238,10 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
                 else:
                     ex = law["C"] * (5000.0 / plan.n_particles) ** (2.0 / 3.0)
                     tv = d["pseudo_true"][k] + ex
-                    hits = sum(r["species"][a][k]["hdi95"][0] <= tv <= r["species"][a][k]["hdi95"][1]
-                               for r in res)
+                    hits = sum(
+                        r["species"][a][k]["hdi95"][0] <= tv <= r["species"][a][k]["hdi95"][1]
+                        for r in res
+                    )
                     fin, kf = f"{ex:+.4f}", _fmt_cov(hits, R, band)
                 L.append(
                     f"| {c['label']} | {plan.t:.4g} | {size} | {a} | "

@@ -74,12 +74,14 @@ def main(argv=None):
         f"Mean-field finite-time bias at t = {args.t:g} (removed below): n (velocities) "
         f"{mf['n_velocities']:+.4f}, n (beta) {mf['n_beta']:+.4f}, sigma {mf['sigma_tail']:+.4f}.",
         "",
-        "| N | ensembles | n (velocities) - 3 | n (beta) - 3 | sigma - 2 | law: n, sigma | seconds |",
+        "| N | ensembles | n (velocities) - 3 | n (beta) - 3 | sigma - 2 "
+        "| law: n, sigma | seconds |",
         "|---|---|---|---|---|---|---|",
     ]
     for N, E, cells, law, sec in rows:
         c = " | ".join(f"{m:+.4f} ± {s:.4f}" for m, s in cells)
-        lines.append(f"| {N} | {E} | {c} | {law['n_velocities']:+.4f}, {law['sigma_tail']:+.4f} | {sec:.0f} |")
+        lines.append(f"| {N} | {E} | {c} | {law['n_velocities']:+.4f}, "
+                     f"{law['sigma_tail']:+.4f} | {sec:.0f} |")
     head = ("# Finite-N bias of the Beck-test estimates\n\n"
             "Mean excess of the per-ensemble maximum-likelihood estimates over the mean-field "
             "values at the run's time, ± its standard error over ensembles, against the planner's "

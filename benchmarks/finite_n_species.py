@@ -112,7 +112,8 @@ def main(argv=None):
                            backend="auto", **kw)
             ex = excess(run, t, scene)
             rows.append((N, E, ex, time.perf_counter() - t0))
-            print(label, N, E, {a: {k: f"{v.mean():+.4f}" for k, v in d.items()} for a, d in ex.items()},
+            print(label, N, E,
+                  {a: {k: f"{v.mean():+.4f}" for k, v in d.items()} for a, d in ex.items()},
                   f"{rows[-1][-1]:.0f} s", flush=True)
         lines.append(f"### {label}, t = {t:.4g}\n")
         lines.append("| species | N | ensembles | n (velocities) | n (beta) | sigma | seconds |")
@@ -120,7 +121,8 @@ def main(argv=None):
         species = list(rows[0][2])
         for a in species:
             for N, E, ex, sec in rows:
-                cells = " | ".join(f"{ex[a][k].mean():+.4f} ± {ex[a][k].std(ddof=1) / np.sqrt(E):.4f}"
+                cells = " | ".join(f"{ex[a][k].mean():+.4f} "
+                                   f"± {ex[a][k].std(ddof=1) / np.sqrt(E):.4f}"
                                    for k in KEYS)
                 lines.append(f"| {a} | {N} | {E} | {cells} | {sec:.0f} |")
             law = []

@@ -77,8 +77,10 @@ def sweep_collisions(quick):
     n_ens = 4 if quick else 8
     rows = []
     for (method, f), n, t in [(s, n, t) for s in schemes for n in sizes for t in ts]:
-        for dtype in (["float64", "float32"] if (method, f, n, t) == ("batch", 0.02, sizes[-1], ts[-1]) else ["float64"]):
-            kw = dict(n_particles=n, n_ensembles=n_ens, times=[t], method=method, dtype=dtype, observe=("velocities",))
+        for dtype in (["float64", "float32"]
+                      if (method, f, n, t) == ("batch", 0.02, sizes[-1], ts[-1]) else ["float64"]):
+            kw = dict(n_particles=n, n_ensembles=n_ens, times=[t], method=method, dtype=dtype,
+                      observe=("velocities",))
             if f is not None:
                 kw["fraction"] = f
             _, first = timed(simulate, jax.random.key(1), PureGas(r=r), **kw)
@@ -86,10 +88,12 @@ def sweep_collisions(quick):
             d, se, dist = cf_deviation(run.velocities[:, -1, :])
             acc = expected_accuracy(r, n_particles=n, n_ensembles=n_ens, t=float(run.times[-1]),
                                     method=method, fraction=f or 0.02)
-            rows.append(dict(method=method, f=f, N=n, E=n_ens, t=t, dtype=dtype, wall=wall, compile=first - wall,
-                             dist=dist, se=float(se.max()), pred_bias=float(np.max(np.abs(acc.bias))),
+            rows.append(dict(method=method, f=f, N=n, E=n_ens, t=t, dtype=dtype, wall=wall,
+                             compile=first - wall, dist=dist, se=float(se.max()),
+                             pred_bias=float(np.max(np.abs(acc.bias))),
                              pred=acc.cf_distance, sigma_bias=acc.sigma_bias))
-            print(f"collisions {method:5s} f={f} N={n} t={t} {dtype}: {wall:.2f}s dist={dist:.4f}", flush=True)
+            print(f"collisions {method:5s} f={f} N={n} t={t} {dtype}: {wall:.2f}s dist={dist:.4f}",
+                  flush=True)
     return rows
 
 
@@ -102,16 +106,19 @@ def sweep_langevin(quick):
     for integ in (ExactOU(), EulerMaruyama()):
         for dt in (0.4, 0.1, 0.025):
             n_steps = int(round(10.0 / dt))
-            kw = dict(gamma=1.0, dt=dt, n_steps=n_steps, n_paths=paths, integrator=integ, save_every=n_steps, v0=0.0)
+            kw = dict(gamma=1.0, dt=dt, n_steps=n_steps, n_paths=paths, integrator=integ,
+                      save_every=n_steps, v0=0.0)
             simulate_langevin(jax.random.key(0), FixedBeta(1.0), **kw)
             run, wall = timed(simulate_langevin, jax.random.key(1), FixedBeta(1.0), **kw)
             v = np.asarray(run.v)[:, -1]
             m2 = float(np.mean(v * v))
             # exact reference at t = 10 from v = 0: 1 - exp(-2 t)
             ref = -math.expm1(-2 * n_steps * dt)
-            rows.append(dict(integrator=type(integ).__name__, dt=dt, steps=n_steps, paths=paths, wall=wall,
-                             err=abs(m2 - ref), se=float(np.std(v * v) / math.sqrt(paths)), bias=m2 - ref))
-            print(f"langevin {type(integ).__name__} dt={dt}: {wall:.2f}s err={m2 - ref:+.4f}", flush=True)
+            rows.append(dict(integrator=type(integ).__name__, dt=dt, steps=n_steps, paths=paths,
+                             wall=wall, err=abs(m2 - ref),
+                             se=float(np.std(v * v) / math.sqrt(paths)), bias=m2 - ref))
+            print(f"langevin {type(integ).__name__} dt={dt}: {wall:.2f}s err={m2 - ref:+.4f}",
+                  flush=True)
     return rows
 
 
@@ -126,23 +133,26 @@ def sweep_inference(quick):
     v = np.random.default_rng(7).standard_t(3, n_data) / math.sqrt(3.0)
     rows = []
     for method in ("nuts", "binned", "svi", "subsample"):
-        kw = dict(method=method, seed=0, num_warmup=300 if quick else 500, num_samples=500 if quick else 1000,
-                  on_fail="ignore")
+        kw = dict(method=method, seed=0, num_warmup=300 if quick else 500,
+                  num_samples=500 if quick else 1000, on_fail="ignore")
         res, wall = timed(fit, beck_marginal, v, **kw)
         n_draws = res.draws("n").ravel()
         s = res.summary["n"]
         rows.append(dict(method=method, N=n_data, wall=wall, bias=float(n_draws.mean() - 3.0),
                          sd=float(n_draws.std()), ess=float(getattr(s, "ess", float("nan")))))
-        print(f"inference {method}: {wall:.1f}s bias={n_draws.mean() - 3:+.4f} sd={n_draws.std():.4f}", flush=True)
+        print(f"inference {method}: {wall:.1f}s bias={n_draws.mean() - 3:+.4f} "
+              f"sd={n_draws.std():.4f}", flush=True)
     return rows
 
 
 # ---------------------------------------------------------------- planner
 def planner_demo(quick):
-    cases = [(0.5, dict(cf_target=6e-3)), (0.0, dict(cf_target=6e-3)), (0.9, dict(cf_target=1e-2, sigma_bias_target=0.02))]
+    cases = [(0.5, dict(cf_target=6e-3)), (0.0, dict(cf_target=6e-3)),
+             (0.9, dict(cf_target=1e-2, sigma_bias_target=0.02))]
     if quick:
         cases = cases[:1]
-    default = dict(n_particles=2**14, n_ensembles=8, times=[40.0], method="batch", fraction=DEFAULT_FRACTION)
+    default = dict(n_particles=2**14, n_ensembles=8, times=[40.0], method="batch",
+                   fraction=DEFAULT_FRACTION)
     rows = []
     for r, target in cases:
         prop, plan_s = timed(propose_settings, r, **target)
@@ -152,48 +162,67 @@ def planner_demo(quick):
         run, wall = timed(simulate, jax.random.key(6), PureGas(r=r), **kw)
         d, se, dist = cf_deviation(run.velocities[:, -1, :])
         simulate(jax.random.key(5), PureGas(r=r), observe=("velocities",), **default)
-        drun, dwall = timed(simulate, jax.random.key(6), PureGas(r=r), observe=("velocities",), **default)
+        drun, dwall = timed(simulate, jax.random.key(6), PureGas(r=r), observe=("velocities",),
+                            **default)
         dd, dse, ddist = cf_deviation(drun.velocities[:, -1, :])
-        rows.append(dict(r=r, target=target, settings=prop.settings, predicted_s=prop.seconds, wall=wall,
-                         dist=dist, se=float(se.max()), pred=prop.expected.cf_distance, plan_s=plan_s,
-                         default_wall=dwall, default_dist=ddist))
-        print(f"planner r={r} {target}: {prop.settings} -> {wall:.2f}s dist={dist:.4f}; default {dwall:.2f}s dist={ddist:.4f}", flush=True)
+        rows.append(dict(r=r, target=target, settings=prop.settings, predicted_s=prop.seconds,
+                         wall=wall, dist=dist, se=float(se.max()), pred=prop.expected.cf_distance,
+                         plan_s=plan_s, default_wall=dwall, default_dist=ddist))
+        print(f"planner r={r} {target}: {prop.settings} -> {wall:.2f}s dist={dist:.4f}; "
+              f"default {dwall:.2f}s dist={ddist:.4f}", flush=True)
     return rows
 
 
 def write(col, lan, inf, plan, args, total):
     lines = ["# Speed against accuracy", "",
              f"Command: `python benchmarks/tradeoff.py{' --quick' if args.quick else ''}`; "
-             f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__} on {jax.devices()[0].platform}; "
-             f"total {total:.0f} s. Wall times exclude compilation (a second, identical call is timed). "
-             "Rows marked * are on the Pareto front (no other row is both faster and more accurate).", ""]
+             f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__} "
+             f"on {jax.devices()[0].platform}; "
+             f"total {total:.0f} s. Wall times exclude compilation "
+             "(a second, identical call is timed). "
+             "Rows marked * are on the Pareto front "
+             "(no other row is both faster and more accurate).", ""]
     lines += ["## Collision Monte Carlo (pure gas, r = 0.5, Gaussian start)", "",
-              "dist: measured max_k |d_k| (median-scaled cf vs Eq. (2), k = 0.5, 1, 2); se: its standard error; "
-              "predicted bound: mean-field bias + 3 se from `expected_accuracy`; compile s is 0 where an earlier row compiled the same shapes; sigma bias: the scheme's stationary tail "
+              "dist: measured max_k |d_k| (median-scaled cf vs Eq. (2), k = 0.5, 1, 2); "
+              "se: its standard error; "
+              "predicted bound: mean-field bias + 3 se from `expected_accuracy`; "
+              "compile s is 0 where an earlier row compiled the same shapes; "
+              "sigma bias: the scheme's stationary tail "
               "exponent minus 2 (theory).", "",
-              "| | scheme | N | E | t | dtype | wall s | compile s | dist | se | predicted bias | predicted bound | sigma bias |",
+              "| | scheme | N | E | t | dtype | wall s | compile s | dist | se "
+              "| predicted bias | predicted bound | sigma bias |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     front = pareto([(c["wall"], c["dist"]) for c in col])
     for i, c in enumerate(col):
         sch = "exact" if c["method"] == "exact" else f"batch f={c['f']}"
-        lines.append(f"| {'*' if i in front else ''} | {sch} | {c['N']} | {c['E']} | {c['t']:g} | {c['dtype']} | {c['wall']:.2f} | "
-                     f"{c['compile']:.1f} | {c['dist']:.4f} | {c['se']:.4f} | {c['pred_bias']:.4f} | {c['pred']:.4f} | {c['sigma_bias']:.3f} |")
+        lines.append(f"| {'*' if i in front else ''} | {sch} | {c['N']} | {c['E']} | {c['t']:g} "
+                     f"| {c['dtype']} | {c['wall']:.2f} | "
+                     f"{c['compile']:.1f} | {c['dist']:.4f} | {c['se']:.4f} "
+                     f"| {c['pred_bias']:.4f} | {c['pred']:.4f} | {c['sigma_bias']:.3f} |")
     lines += ["", "## Langevin engine (OU, beta = 1, gamma = 1, t = 10 from v = 0)", "",
-              "| | integrator | dt | steps | paths | wall s | <v^2> error | se |", "|---|---|---|---|---|---|---|---|"]
+              "| | integrator | dt | steps | paths | wall s | <v^2> error | se |",
+              "|---|---|---|---|---|---|---|---|"]
     front = pareto([(c["wall"], max(abs(c["bias"]), c["se"])) for c in lan])
     for i, c in enumerate(lan):
-        lines.append(f"| {'*' if i in front else ''} | {c['integrator']} | {c['dt']} | {c['steps']} | {c['paths']} | {c['wall']:.3f} | {c['bias']:+.4f} | {c['se']:.4f} |")
+        lines.append(f"| {'*' if i in front else ''} | {c['integrator']} | {c['dt']} "
+                     f"| {c['steps']} | {c['paths']} | {c['wall']:.3f} | {c['bias']:+.4f} "
+                     f"| {c['se']:.4f} |")
     lines += ["", f"## Inference of n (Student-t, n = 3, {inf[0]['N'] if inf else 0} points)", "",
-              "| | method | wall s | posterior mean - 3 | posterior sd | ESS |", "|---|---|---|---|---|---|"]
+              "| | method | wall s | posterior mean - 3 | posterior sd | ESS |",
+              "|---|---|---|---|---|---|"]
     front = pareto([(c["wall"], abs(c["bias"])) for c in inf])
     for i, c in enumerate(inf):
-        lines.append(f"| {'*' if i in front else ''} | {c['method']} | {c['wall']:.1f} | {c['bias']:+.4f} | {c['sd']:.4f} | {c['ess']:.0f} |")
+        lines.append(f"| {'*' if i in front else ''} | {c['method']} | {c['wall']:.1f} "
+                     f"| {c['bias']:+.4f} | {c['sd']:.4f} | {c['ess']:.0f} |")
     lines += ["", "## The planner at work", "",
-              "`propose_settings(r, target)` chooses the cheapest grid setting whose expected accuracy meets the "
-              "target (margin: 3 standard errors per k); the run is then made and measured; predicted s excludes "
+              "`propose_settings(r, target)` chooses the cheapest grid setting "
+              "whose expected accuracy meets the "
+              "target (margin: 3 standard errors per k); the run is then made and measured; "
+              "predicted s excludes "
               "compilation, like the measured wall s. Default: batch f = "
               f"{DEFAULT_FRACTION}, N = 2^14, E = 8, t = 40 (the scale of a typical run).", "",
-              "| r | target | proposed | predicted s | wall s | dist (se) | meets | default wall s | default dist | default meets |",
+              "| r | target | proposed | predicted s | wall s | dist (se) | meets "
+              "| default wall s | default dist | default meets |",
               "|---|---|---|---|---|---|---|---|---|---|"]
     for c in plan:
         s = c["settings"]
@@ -201,8 +230,10 @@ def write(col, lan, inf, plan, args, total):
         tgt = ", ".join(f"{k.replace('_target', '')} <= {v:g}" for k, v in c["target"].items())
         ok = "yes" if c["dist"] <= c["target"].get("cf_target", math.inf) else "no"
         dok = "yes" if c["default_dist"] <= c["target"].get("cf_target", math.inf) else "no"
-        lines.append(f"| {c['r']} | {tgt} | {sch}, N={s.n_particles}, E={s.n_ensembles}, t={s.t:g} | {c['predicted_s']:.2f} | "
-                     f"{c['wall']:.2f} | {c['dist']:.4f} ({c['se']:.4f}) | {ok} | {c['default_wall']:.2f} | {c['default_dist']:.4f} | {dok} |")
+        lines.append(f"| {c['r']} | {tgt} | {sch}, N={s.n_particles}, E={s.n_ensembles}, "
+                     f"t={s.t:g} | {c['predicted_s']:.2f} | "
+                     f"{c['wall']:.2f} | {c['dist']:.4f} ({c['se']:.4f}) | {ok} "
+                     f"| {c['default_wall']:.2f} | {c['default_dist']:.4f} | {dok} |")
     lines += ["", "![error against time](tradeoff.png)", ""]
     with open(os.path.join(HERE, "tradeoff.md"), "w") as fh:
         fh.write("\n".join(lines))
@@ -216,8 +247,12 @@ def plot(col, lan, inf):
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
     for ax, rows, err, lab, title in (
-        (axes[0], col, lambda c: c["dist"], lambda c: ("exact" if c["method"] == "exact" else f"f={c['f']}") + f" N={c['N']} t={c['t']:g}", "collisions: cf distance"),
-        (axes[1], lan, lambda c: max(abs(c["bias"]), c["se"]), lambda c: f"{c['integrator']} dt={c['dt']}", "Langevin: |<v^2> error|"),
+        (axes[0], col, lambda c: c["dist"],
+         lambda c: ("exact" if c["method"] == "exact" else f"f={c['f']}")
+         + f" N={c['N']} t={c['t']:g}",
+         "collisions: cf distance"),
+        (axes[1], lan, lambda c: max(abs(c["bias"]), c["se"]),
+         lambda c: f"{c['integrator']} dt={c['dt']}", "Langevin: |<v^2> error|"),
         (axes[2], inf, lambda c: abs(c["bias"]), lambda c: c["method"], "inference: |mean n - 3|"),
     ):
         if not rows:
@@ -227,7 +262,7 @@ def plot(col, lan, inf):
         for i, (x, y) in enumerate(pts):
             ax.scatter(x, y, c="C3" if i in front else "C0", s=30)
             ax.annotate(lab(rows[i]), (x, y), fontsize=6)
-        fx = sorted((pts[i] for i in front))
+        fx = sorted(pts[i] for i in front)
         ax.plot([p[0] for p in fx], [p[1] for p in fx], "C3--", lw=1, label="Pareto front")
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -241,7 +276,8 @@ def plot(col, lan, inf):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
-    ap.add_argument("--skip", nargs="*", default=[], choices=["collisions", "langevin", "inference", "planner"])
+    ap.add_argument("--skip", nargs="*", default=[],
+                    choices=["collisions", "langevin", "inference", "planner"])
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     col = [] if "collisions" in args.skip else sweep_collisions(args.quick)

@@ -93,7 +93,8 @@ def _parse(argv):
     p.add_argument("--scene", default="pure", choices=["pure", "mixture", "impurity"],
                    help="pure gas (default), binary mixture, or fluid with impurities")
     p.add_argument("--r", type=_restitution, default=0.5,
-                   help="restitution coefficient, [0, 1) (r = 1 is elastic: no cooling; mixture: default of r11, r22, r12; "
+                   help="restitution coefficient, [0, 1) (r = 1 is elastic: no cooling; "
+                        "mixture: default of r11, r22, r12; "
                         "impurity: the fluid's)")
     p.add_argument("--mass-ratio", type=_positive, default=None,
                    help="mixture: m2/m1 > 0 (default 4)")
@@ -127,8 +128,10 @@ def _parse(argv):
                    help="auto: binned likelihood from 2e4 points on (same posterior, O(bins) cost)")
     p.add_argument("--budget", type=_positive, default=40.0,
                    help="seconds of simulation the planner may spend (nominal rate)")
-    p.add_argument("--samples", type=_int_at_least(1), default=1000, help="posterior draws per chain")
-    p.add_argument("--warmup", type=_int_at_least(1), default=400, help="warm-up iterations per chain")
+    p.add_argument("--samples", type=_int_at_least(1), default=1000,
+                   help="posterior draws per chain")
+    p.add_argument("--warmup", type=_int_at_least(1), default=400,
+                   help="warm-up iterations per chain")
     p.add_argument("--chains", type=_int_at_least(2), default=2)
     p.add_argument("--prior", default="gamma", choices=["gamma", "pc"], help="prior for n")
     p.add_argument("--seed", type=_int_at_least(0), default=0)
@@ -138,7 +141,8 @@ def _parse(argv):
     p.add_argument("--quiet", action="store_true", help="print only warnings")
     p.add_argument("--compilation-cache", nargs="?", const="", default=None, metavar="DIR",
                    help="keep JAX's compiled programs between runs (JAX's persistent cache; "
-                        "default folder: ~/.cache/superstat/jax, or $SUPERSTAT_CACHE_DIR), so a second run "
+                        "default folder: ~/.cache/superstat/jax, or $SUPERSTAT_CACHE_DIR), "
+                        "so a second run "
                         "skips most compilation")
     args = p.parse_args(argv)
     _check_scene_flags(p, args)
@@ -242,9 +246,11 @@ def main(argv=None) -> dict:
             f"{name:<26}{s.mean:8.4f}{s.hdi95[0]:10.4f}{s.hdi95[1]:10.4f}{plan.truth[key]:8.4f}"
             f"{plan.bias[key]:+10.4f}{s.r_hat:7.3f}{s.ess:6.0f}  {'yes' if ok else 'NO'}"
         )
-    say(f"2 sigma - 1 (Eq. 18): mean {m['mean']:.3f}, 95% HDI [{m['hdi95'][0]:.3f}, {m['hdi95'][1]:.3f}]")
+    say(f"2 sigma - 1 (Eq. 18): mean {m['mean']:.3f}, "
+        f"95% HDI [{m['hdi95'][0]:.3f}, {m['hdi95'][1]:.3f}]")
     say(
-        f"n - (2 sigma - 1): mean {d['mean']:.3f}, 95% HDI [{d['hdi95'][0]:.3f}, {d['hdi95'][1]:.3f}]"
+        f"n - (2 sigma - 1): mean {d['mean']:.3f}, "
+        f"95% HDI [{d['hdi95'][0]:.3f}, {d['hdi95'][1]:.3f}]"
         f" (truth {plan.truth['difference']:+.4f}, expected bias {plan.bias['difference']:+.4f})"
     )
     say("verdict (velocities):", bt_v.verdict)
@@ -306,7 +312,8 @@ def main(argv=None) -> dict:
         **_run_settings(plan, run, args),
         "n_velocities": int(c.size),
         "inference": fv.info["method"],
-        "model": "two-stage hierarchical (scale and shape per ensemble)" if res.hierarchical else "pooled",
+        "model": ("two-stage hierarchical (scale and shape per ensemble)" if res.hierarchical
+                  else "pooled"),
         "num_samples": args.samples,
         "num_warmup": args.warmup,
         "num_chains": args.chains,

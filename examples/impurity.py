@@ -36,7 +36,8 @@ def main(argv=None) -> dict:
                    help="impurity-fluid restitution, in [0, 1]")
     p.add_argument("--mass-ratios", type=number(0.0, None, lo_open=True), nargs="+",
                    default=[0.5, 2.0], help="impurity mass over fluid mass, each > 0")
-    p.add_argument("--particles", type=integer(2), default=None, help="fluid particles per ensemble")
+    p.add_argument("--particles", type=integer(2), default=None,
+                   help="fluid particles per ensemble")
     p.add_argument("--impurities", type=integer(1), default=None, help="impurities per ensemble")
     p.add_argument("--ensembles", type=integer(1), default=None)
     p.add_argument("--t", type=number(0.0, None, lo_open=True), default=None,

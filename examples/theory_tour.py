@@ -103,7 +103,8 @@ def bench(path):
         ),
     ]
     lines = [
-        f"Machine: {platform.processor() or platform.machine()}, {jax.devices()[0].platform}, jax {jax.__version__}",
+        f"Machine: {platform.processor() or platform.machine()}, {jax.devices()[0].platform}, "
+        f"jax {jax.__version__}",
         "",
         "| call | best of 5 (ms) |",
         "|---|---|",

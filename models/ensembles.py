@@ -69,7 +69,8 @@ def _random_effect(name: str, centre, n_groups: int):
     return centre * jnp.exp(tau * z)
 
 
-def beck_marginal_ensembles(v, *, prior: str = "gamma", prior_kwargs=None, scale_guess: float = 1.0):
+def beck_marginal_ensembles(v, *, prior: str = "gamma", prior_kwargs=None,
+                            scale_guess: float = 1.0):
     """Eq. (12) per ensemble with ``n_e`` around the population ``n``: sites ``n``, ``tau``."""
     E = _n_groups(v)
     n = numpyro.sample("n", n_prior(prior, **(prior_kwargs or {})))
@@ -119,8 +120,10 @@ lorentzian_tail_ensembles.headline = ("sigma", "tau")
 lorentzian_tail_ensembles.grouped = True
 
 
-def random_effects(y, se, *, prior: str = "gamma", prior_kwargs=None, site: str = "n", offset: float = 0.0):
-    r"""Second stage of the two-stage hierarchical model: population value from per-ensemble estimates.
+def random_effects(y, se, *, prior: str = "gamma", prior_kwargs=None, site: str = "n",
+                   offset: float = 0.0):
+    r"""Second stage of the two-stage hierarchical model: population value from per-ensemble
+    estimates.
 
     ``y_e = log(theta_e - offset)`` are the per-ensemble maximum-likelihood
     estimates (on the log scale) with standard errors ``se_e`` (from the

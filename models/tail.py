@@ -79,7 +79,9 @@ def lorentzian_tail_log_norm(sigma, b, xmin):
     jj = j.reshape((1,) * len(sh) + (-1,))
     s = sigma[..., None]
     ratio = (0.5 + jj) * (s - 0.5 + jj) / ((s + 0.5 + jj) * (jj + 1.0)) * jnp.asarray(y)[..., None]
-    terms = jnp.concatenate([jnp.ones(sh + (1,), ratio.dtype), jnp.cumprod(ratio, axis=-1)[..., :-1]], -1)
+    terms = jnp.concatenate(
+        [jnp.ones(sh + (1,), ratio.dtype), jnp.cumprod(ratio, axis=-1)[..., :-1]], -1
+    )
     log_f = jnp.log(jnp.sum(terms, axis=-1))
     return (
         (1.0 - 2.0 * sigma) * jnp.log(xmin)

@@ -152,7 +152,9 @@ def check_int(name: str, value, lo: int | None = None, hi: int | None = None) ->
         raise ValueError(f"{name} must be an integer, got {value!r}")
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise ValueError(f"{name} must be an integer in {_fmt_interval(lo, hi, False, False)}, got {v}")
+        raise ValueError(
+            f"{name} must be an integer in {_fmt_interval(lo, hi, False, False)}, got {v}"
+        )
     return v
 
 
@@ -202,12 +204,16 @@ def values_of(name: str, value):
     try:
         arr = np.asarray(value)
     except Exception as exc:
-        raise ValueError(f"{name} must be a real number (or an array of them), got {value!r}") from exc
+        raise ValueError(
+            f"{name} must be a real number (or an array of them), got {value!r}"
+        ) from exc
     if arr.dtype == object:
         try:
             arr = arr.astype(np.float64)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name} must be a real number (or an array of them), got {value!r}") from exc
+            raise ValueError(
+                f"{name} must be a real number (or an array of them), got {value!r}"
+            ) from exc
     if arr.dtype == np.bool_ or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
         raise ValueError(f"{name} must be real, got {value!r} (dtype {arr.dtype})")
     if arr.size == 0:
@@ -287,7 +293,8 @@ def check_key(name: str, key):
     width = np.asarray(jax.random.key_data(jax.random.key(0))).shape[-1]
     if arr.dtype != np.uint32 or arr.ndim < 1 or arr.shape[-1] != width:
         raise ValueError(
-            f"{name} must be a JAX PRNG key ({hint}) or raw uint32 key data of shape (..., {width}), "
+            f"{name} must be a JAX PRNG key ({hint}) "
+            f"or raw uint32 key data of shape (..., {width}), "
             f"got dtype {arr.dtype} and shape {arr.shape}"
         )
     return key

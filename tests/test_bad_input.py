@@ -215,7 +215,9 @@ def test_from_collisions_validates_before_simulating():
     for kw, name in cases:
         args = dict(key=KEY, scene=PureGas(r=0.5), n_particles=64, times=[1.0, 2.0])
         args.update(kw)
-        _raises_naming(lambda: FromCollisions(args.pop("key"), args.pop("scene"), **args), name)
+        _raises_naming(
+            lambda args=args: FromCollisions(args.pop("key"), args.pop("scene"), **args), name
+        )
     assert advance._cache_size() == before
 
 
@@ -290,7 +292,9 @@ def test_simulate_multiplicative(i):
     args = dict(key=KEY, scene=MultiplicativeNoise(1.0, 1.0, 0.5), dt=0.01, n_steps=10, n_paths=8)
     args.update(kw)
     before = _driver.scan_saves._cache_size()
-    _raises_naming(lambda: simulate_multiplicative(args.pop("key"), args.pop("scene"), **args), name)
+    _raises_naming(
+        lambda: simulate_multiplicative(args.pop("key"), args.pop("scene"), **args), name
+    )
     assert _driver.scan_saves._cache_size() == before
 
 

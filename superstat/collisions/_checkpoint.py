@@ -170,7 +170,7 @@ def _check_contents(z, states_like, obs_like, done, n_obs, *, units, stops, big)
         if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
             raise _Bad(f"state '{fields[i]}' holds {int(np.sum(~np.isfinite(a)))} NaN or inf")
         leaves.append(a)
-    st = dict(zip(fields, leaves))
+    st = dict(zip(fields, leaves, strict=False))
     if st["x"].shape[-1] == 2 and np.any(st["x"][..., 1] < 0):
         raise _Bad("state 'x' holds negative conditional variances S")
     for name in ("block", "within", "n_steps", "counts", "pending"):
@@ -188,7 +188,9 @@ def _check_contents(z, states_like, obs_like, done, n_obs, *, units, stops, big)
         raise _Bad(f"state 'n_steps' exceeds the units reached ('done' = {done})")
     expect_obs = sum(1 for u in units if u <= done)
     if n_obs != expect_obs:
-        raise _Bad(f"'n_obs' = {n_obs}, but {expect_obs} snapshots fall at or before 'done' = {done}")
+        raise _Bad(
+            f"'n_obs' = {n_obs}, but {expect_obs} snapshots fall at or before 'done' = {done}"
+        )
     obs = {}
     for name, ref in obs_like.items():
         key = f"obs_{name}"
@@ -247,5 +249,7 @@ def load(path, states_like, obs_like, fp: Fingerprint, *, units, stops, big):
             z, states_like, obs_like, done, n_obs, units=units, stops=stops, big=big
         )
     except _Bad as bad:
-        raise ValueError(f"checkpoint {os.fspath(path)!r} cannot be resumed: {bad}; {_ADVICE}") from None
+        raise ValueError(
+            f"checkpoint {os.fspath(path)!r} cannot be resumed: {bad}; {_ADVICE}"
+        ) from None
     return states, done, obs

@@ -18,9 +18,9 @@ with Lemire's (2019) multiply-and-reject map to ``[0, n)``, exactly uniform; a
 rejected half (probability ``< n / 2^32``) is redrawn from
 ``w <- mix(w + phi)``, a bijection without the fixed point that ``mix``
 alone has at ``w = 0`` (a zero half, probability ``2^-32`` per event, would
-otherwise be redrawn forever). Impurity scene: a second word ``mix(h_u ^ c)`` chooses an impurity event
-with probability ``n_imp / (N/2 + n_imp)`` (53-bit uniform) and its impurity
-``k`` and fluid partner ``w``. Because event ``u`` is a function of
+otherwise be redrawn forever). Impurity scene: a second word ``mix(h_u ^ c)``
+chooses an impurity event with probability ``n_imp / (N/2 + n_imp)`` (53-bit
+uniform) and its impurity ``k`` and fluid partner ``w``. Because event ``u`` is a function of
 ``(seed, u)`` alone, a run stopped and resumed (checkpoints) gives
 bit-identical results, and :func:`events` reproduces the stream for tests.
 

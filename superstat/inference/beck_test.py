@@ -76,7 +76,9 @@ def _check_draws(name, draws, lower, what, *, constant_ok):
     try:
         arr = np.asarray(draws, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an array of real posterior draws, got {draws!r}") from None
+        raise ValueError(
+            f"{name} must be an array of real posterior draws, got {draws!r}"
+        ) from None
     arr = np.ravel(arr)
     if arr.size < MIN_DRAWS:
         raise ValueError(f"{name} must hold at least {MIN_DRAWS} draws, got {arr.size}")
@@ -85,7 +87,8 @@ def _check_draws(name, draws, lower, what, *, constant_ok):
         raise ValueError(f"{name} must be finite, got {n_bad} NaN or inf draw(s)")
     if np.any(arr <= lower):
         raise ValueError(
-            f"{name} must all be in ({lower:g}, inf) ({what}), got a minimum of {float(arr.min())!r}"
+            f"{name} must all be in ({lower:g}, inf) ({what}), "
+            f"got a minimum of {float(arr.min())!r}"
         )
     if not constant_ok and float(np.ptp(arr)) <= 1e-12 * float(np.max(np.abs(arr))):
         raise ValueError(

@@ -33,7 +33,9 @@ import numpy as np
 __all__ = ["independent_snapshots", "ensemble_ess_factor", "quick_n_student_t", "quick_n_chi2"]
 
 
-def independent_snapshots(values, *, time_index: int = -1, rescale: str | None = None) -> np.ndarray:
+def independent_snapshots(
+    values, *, time_index: int = -1, rescale: str | None = None
+) -> np.ndarray:
     """Pool ``values[e, time_index, :]`` over ensembles e (shape (E, n_times, N)).
 
     ``rescale="median"`` divides each ensemble by its own median of ``|x|``

@@ -123,7 +123,8 @@ class Fit:
         for k in names:
             s = self.summary[k]
             rows.append(
-                f"{k:>10} {s.mean:10.4g} {s.hdi95[0]:10.4g} {s.hdi95[1]:10.4g} {s.r_hat:7.3f} {s.ess:7.0f}"
+                f"{k:>10} {s.mean:10.4g} {s.hdi95[0]:10.4g} {s.hdi95[1]:10.4g} "
+                f"{s.r_hat:7.3f} {s.ess:7.0f}"
             )
         return "\n".join(rows)
 
@@ -148,7 +149,9 @@ def _check_grouped(name, data, support, min_size):
     """Validate (E, N) ensemble data (``nan`` = padding); returns float64 array."""
     a = np.asarray(data, dtype=np.float64)
     if a.ndim != 2 or a.shape[0] < 1:
-        raise ValueError(f"{name} must have shape (ensembles, points) for a grouped model, got {a.shape}")
+        raise ValueError(
+            f"{name} must have shape (ensembles, points) for a grouped model, got {a.shape}"
+        )
     if np.any(np.isinf(a)):
         raise ValueError(f"{name} holds inf values")
     ok = np.isfinite(a)
@@ -206,7 +209,8 @@ def _check_headline(model, x, kw, headline, grouped):
     unknown = [h for h in headline if h not in sites]
     if unknown:
         raise ValueError(
-            f"headline names site(s) {unknown} that the model does not have; its sites: {sorted(sites)}"
+            f"headline names site(s) {unknown} that the model does not have; "
+            f"its sites: {sorted(sites)}"
         )
 
 

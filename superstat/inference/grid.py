@@ -38,7 +38,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
-from numpyro.infer.util import initialize_model
 from scipy import optimize
 
 __all__ = ["grid_posterior", "DEFAULT_POINTS", "FACE_DROP", "MAX_DIMS", "NEWTON_TOL"]
@@ -51,7 +50,8 @@ FACE_DROP = 20.0
 
 
 NEWTON_TOL = 1e-6
-"""The mode is accepted when ``g^T H^-1 g`` (twice the second-order gap to the minimum of U) is below this."""
+"""The mode is accepted when ``g^T H^-1 g`` (twice the second-order gap to the minimum of U)
+is below this."""
 
 
 def _holds_tracer(constraint) -> bool:

@@ -118,7 +118,8 @@ class SubsampleHMC:
 
 @dataclass(frozen=True)
 class GridQuadrature:
-    """The posterior on a grid of nodes (:mod:`superstat.inference.grid`): models of <= 3 parameters.
+    """The posterior on a grid of nodes (:mod:`superstat.inference.grid`): models of <= 3
+    parameters.
 
     Deterministic: the mode and Hessian by Newton's method, then the exact
     (binned, for ``n_bins`` not None and a whole-range model) log posterior on
@@ -163,7 +164,9 @@ class Auto:
         return FullNUTS(self.target_accept, self.chain_method)
 
 
-_BY_NAME = {c.name: c for c in (FullNUTS, BinnedNUTS, GaussianSVI, SubsampleHMC, GridQuadrature, Auto)}
+_BY_NAME = {
+    c.name: c for c in (FullNUTS, BinnedNUTS, GaussianSVI, SubsampleHMC, GridQuadrature, Auto)
+}
 METHOD_NAMES = tuple(_BY_NAME)
 
 # fit()'s older keyword options -> (the methods that take them, the field's name there)

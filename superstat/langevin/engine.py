@@ -301,7 +301,8 @@ def simulate_langevin(
     if isinstance(renewal_capacity, str):
         if renewal_capacity != "auto":
             raise ValueError(
-                f"renewal_capacity must be 'auto', None or an integer >= 1, got {renewal_capacity!r}"
+                f"renewal_capacity must be 'auto', None or an integer >= 1, "
+                f"got {renewal_capacity!r}"
             )
         renewal_capacity = _auto_capacity(source, dt, n_paths)
     elif renewal_capacity is not None:

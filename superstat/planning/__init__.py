@@ -1,4 +1,5 @@
-"""Speed against accuracy: expected accuracy of a setting, its cost, and the cheapest setting for a target.
+"""Speed against accuracy: expected accuracy of a setting, its cost, and the cheapest setting
+for a target.
 
 * :mod:`~superstat.planning.measures` -- the scale-free cf deviation from Eq. (2).
 * :mod:`~superstat.planning.predict` -- its expected bias (exact mean-field
@@ -11,6 +12,7 @@
 
 from superstat.planning.beck_plan import BeckPlan, expected_bias, plan_beck_run
 from superstat.planning.cost import Throughput, measure_throughput, predicted_seconds
+from superstat.planning.estimands import Estimands, fisher_sd, pseudo_true
 from superstat.planning.measures import (
     DEFAULT_KS,
     EQ2_MEDIAN_ABS,
@@ -18,7 +20,6 @@ from superstat.planning.measures import (
     eq2_abs_cdf,
     median_scaled_ecf,
 )
-from superstat.planning.estimands import Estimands, fisher_sd, pseudo_true
 from superstat.planning.predict import (
     ExpectedAccuracy,
     expected_accuracy,

@@ -48,7 +48,8 @@ from superstat.planning import stationary as st
 __all__ = ["BeckPlan", "plan_beck_run", "expected_bias", "truth", "NOMINAL_RATE", "QUANTITIES"]
 
 NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7, "batch-numba": 1.5e7}
-"""Pair collisions per second of ``simulate`` at ``N ~ 5000 - 40000``, ``E = 8 - 16`` (float64, 2 cores).
+"""Pair collisions per second of ``simulate`` at ``N ~ 5000 - 40000``, ``E = 8 - 16``
+(float64, 2 cores).
 
 ``"exact-numba"``: the exact scheme on the compiled CPU backend
 (``backend="numba"``), measured at 4.6e7/s (16 x 40000 particles to t = 160,
@@ -187,7 +188,9 @@ def _pseudo_true_cached(r, t, method, fraction, q):
     return e
 
 
-def expected_bias(r, t, *, method="exact", fraction=0.02, q=0.1, truth_values=None) -> tuple[dict, dict]:
+def expected_bias(
+    r, t, *, method="exact", fraction=0.02, q=0.1, truth_values=None
+) -> tuple[dict, dict]:
     """``(expected, bias)``: pseudo-true values at ``t`` and their distance from the truth.
 
     Exact scheme: the bias is measured from the ``t -> inf`` limit of the same
@@ -216,7 +219,8 @@ def _floor_cached(r, q):
 
 
 def finite_n_bias(n_particles: int, r: float = 0.5) -> dict:
-    """Expected finite-N bias of each quantity for ensembles of ``n_particles`` at restitution ``r``.
+    """Expected finite-N bias of each quantity for ensembles of ``n_particles`` at
+    restitution ``r``.
 
     ``C(r) (5000/N)^(2/3)`` with ``C`` interpolated linearly in ``r`` between
     the restitutions of ``FINITE_N_BIAS`` (constant beyond them).
@@ -246,7 +250,8 @@ def _t_needed(r, n_total, *, method, fraction, q, rho, tv, t_max):
     grid = np.asarray(_T_GRID)
 
     def worst(i):
-        _, b = expected_bias(r, float(grid[i]), method=method, fraction=fraction, q=q, truth_values=tv)
+        _, b = expected_bias(r, float(grid[i]), method=method, fraction=fraction, q=q,
+                             truth_values=tv)
         return max(abs(b[k]) / (rho * sd[k]) for k in QUANTITIES)
 
     i = 0
@@ -304,7 +309,8 @@ def plan_beck_run(
     r = check_range("r", r, 0.0, 1.0, hi_open=True)
     check_choice("method", method, ("exact", "batch"))
     if method == "batch":
-        fraction = 0.02 if fraction is None else check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
+        fraction = (0.02 if fraction is None
+                    else check_range("fraction", fraction, 0.0, 1.0, lo_open=True))
     else:
         fraction = None
     if n_particles is not None:

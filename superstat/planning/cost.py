@@ -70,8 +70,8 @@ def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe, back
     return Throughput(per, fixed, max(first - w_long, 0.0))
 
 
-def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fraction=0.02, dtype="float64",
-                       t_probe=None, backend="jax") -> Throughput:
+def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fraction=0.02,
+                       dtype="float64", t_probe=None, backend="jax") -> Throughput:
     """Cost of a pure-gas run with these settings, measured now (cached per setting).
 
     ``t_probe`` (the longer probe's time, collisions per particle) defaults
@@ -93,10 +93,13 @@ def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fractio
                     str(dtype), float(t_probe), backend)
 
 
-def predicted_seconds(throughput: Throughput, *, n_particles, n_ensembles, t, include_compile=False) -> float:
+def predicted_seconds(
+    throughput: Throughput, *, n_particles, n_ensembles, t, include_compile=False
+) -> float:
     """Expected wall time of a run: fixed cost plus ``E N t / 2`` collisions at the measured rate.
 
     Compilation (once per setting and process) is added only if ``include_compile``.
     """
-    sec = throughput.fixed_seconds + throughput.seconds_per_collision * n_ensembles * n_particles * t / 2.0
+    sec = (throughput.fixed_seconds
+           + throughput.seconds_per_collision * n_ensembles * n_particles * t / 2.0)
     return sec + (throughput.compile_seconds if include_compile else 0.0)

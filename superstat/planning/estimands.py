@@ -231,11 +231,13 @@ def tail_threshold(k, G, q: float) -> float:
 def _log_norm(sigma: float, b: float, xmin: float) -> float:
     """``log int_xmin^inf (1 + x^2/b)^-sigma dx`` (for sigma > 1/2), by scipy's 2F1.
 
-    ``= log[ xmin^(1-2 sigma) b^sigma / (2 sigma - 1) 2F1(sigma, sigma - 1/2; sigma + 1/2; -b/xmin^2) ]``.
+    ``= log[ xmin^(1-2 sigma) b^sigma / (2 sigma - 1)
+    2F1(sigma, sigma - 1/2; sigma + 1/2; -b/xmin^2) ]``.
     """
     z = -b / (xmin * xmin)
     f = special.hyp2f1(sigma, sigma - 0.5, sigma + 0.5, z)
-    return (1 - 2 * sigma) * math.log(xmin) + sigma * math.log(b) - math.log(2 * sigma - 1) + math.log(f)
+    return ((1 - 2 * sigma) * math.log(xmin) + sigma * math.log(b)
+            - math.log(2 * sigma - 1) + math.log(f))
 
 
 _TW, _TWW = special.roots_legendre(240)

@@ -175,7 +175,8 @@ def _influence_sd(ks: tuple) -> np.ndarray:
         w = k / m
         phi = float(scaling_cf(k / m))
         # d/dm E cos(w c) with w = k/m: E[sin(w c) w c / m], an oscillatory integral
-        dphi = 2 * integrate.quad(lambda c: w * c / m * dens(c), 0, np.inf, weight="sin", wvar=w)[0]
+        dphi = 2 * integrate.quad(lambda c, w=w: w * c / m * dens(c), 0, np.inf, weight="sin",
+                                  wvar=w)[0]
 
         def sq(c, phi=phi, dphi=dphi, w=w):
             ind = 1.0 if c < m else 0.0
@@ -190,7 +191,8 @@ def _influence_sd(ks: tuple) -> np.ndarray:
 
 
 def noise_per_sample(ks=DEFAULT_KS) -> np.ndarray:
-    """``s_k``: the standard error of ``d_k`` from ``n`` independent particles is ``s_k/sqrt(n)``."""
+    """``s_k``: the standard error of ``d_k`` from ``n`` independent particles is
+    ``s_k/sqrt(n)``."""
     return _influence_sd(tuple(float(k) for k in ks)).copy()
 
 
@@ -244,7 +246,8 @@ def run_expected_accuracy(run, *, ks=DEFAULT_KS, z=3.0) -> ExpectedAccuracy:
     from superstat.scenes import PureGas
 
     if not isinstance(run.scene, PureGas):
-        raise ValueError(f"run_expected_accuracy needs a PureGas run, got {type(run.scene).__name__}")
+        raise ValueError(
+            f"run_expected_accuracy needs a PureGas run, got {type(run.scene).__name__}")
     r = np.asarray(run.scene.r)
     if r.ndim:
         raise ValueError("run_expected_accuracy needs a run of one scene, not a parameter sweep")

@@ -43,7 +43,8 @@ class Settings(NamedTuple):
     backend: str = "jax"
 
     def simulate_kwargs(self) -> dict:
-        kw = dict(method=self.method, n_particles=self.n_particles, n_ensembles=self.n_ensembles, times=[self.t])
+        kw = dict(method=self.method, n_particles=self.n_particles, n_ensembles=self.n_ensembles,
+                  times=[self.t])
         if self.method == "batch":
             kw["fraction"] = self.fraction
         elif self.backend != "jax":
@@ -52,7 +53,8 @@ class Settings(NamedTuple):
 
 
 class Proposal(NamedTuple):
-    """A proposed setting, its expected accuracy and expected wall time (seconds, after compilation)."""
+    """A proposed setting, its expected accuracy and expected wall time (seconds, after
+    compilation)."""
 
     settings: Settings
     expected: ExpectedAccuracy
@@ -60,7 +62,8 @@ class Proposal(NamedTuple):
 
 
 DEFAULT_GRID = dict(
-    schemes=(("batch", 0.5), ("batch", 0.2), ("batch", 0.1), ("batch", 0.05), ("batch", 0.02), ("exact", 0.0)),
+    schemes=(("batch", 0.5), ("batch", 0.2), ("batch", 0.1), ("batch", 0.05), ("batch", 0.02),
+             ("exact", 0.0)),
     n_particles=(2**10, 2**12, 2**14, 2**16),
     n_ensembles=(1, 2, 4, 8, 16, 32),
     t=(10.0, 20.0, 40.0, 80.0, 160.0),
@@ -73,13 +76,17 @@ def _check_grid(grid):
         raise ValueError(f"grid must be a dict with keys {sorted(DEFAULT_GRID)}, got {grid!r}")
     unknown = sorted(set(grid or {}) - set(DEFAULT_GRID))
     if unknown:
-        raise ValueError(f"grid has unknown keys {unknown}; allowed keys are {sorted(DEFAULT_GRID)}")
+        raise ValueError(
+            f"grid has unknown keys {unknown}; allowed keys are {sorted(DEFAULT_GRID)}"
+        )
     g = dict(DEFAULT_GRID, **(grid or {}))
     for key in DEFAULT_GRID:
         try:
             n_vals = len(g[key])
         except TypeError:
-            raise ValueError(f"grid[{key!r}] must be a non-empty sequence, got {g[key]!r}") from None
+            raise ValueError(
+                f"grid[{key!r}] must be a non-empty sequence, got {g[key]!r}"
+            ) from None
         if n_vals == 0:
             raise ValueError(f"grid[{key!r}] must be a non-empty sequence, got {g[key]!r}")
     for n in g["n_particles"]:
@@ -90,7 +97,9 @@ def _check_grid(grid):
         check_range("grid['t'] entry", t, 0.0, None, lo_open=True)
     for scheme in g["schemes"]:
         if not (isinstance(scheme, (tuple, list)) and len(scheme) == 2):
-            raise ValueError(f"grid['schemes'] entries must be (method, fraction) pairs, got {scheme!r}")
+            raise ValueError(
+                f"grid['schemes'] entries must be (method, fraction) pairs, got {scheme!r}"
+            )
         method, f = scheme
         check_choice("grid['schemes'] method", method, ("batch", "exact"))
         if method == "batch":
@@ -98,7 +107,8 @@ def _check_grid(grid):
             for n in g["n_particles"]:
                 if int(f * n / 2) < 1:
                     raise ValueError(
-                        f"grid['schemes'] fraction {f:g} with n_particles={n} pairs nobody per step: "
+                        f"grid['schemes'] fraction {f:g} with n_particles={n} "
+                        "pairs nobody per step: "
                         f"need fraction >= {2 / n:g}"
                     )
         else:
@@ -155,19 +165,22 @@ def propose_settings(
     if throughput is None:
 
         def throughput(method, fraction, n, e):
-            return measure_throughput(r, n_particles=n, n_ensembles=e, method=method, fraction=fraction,
-                                      dtype=dtype, backend=backend if method == "exact" else "jax")
+            return measure_throughput(r, n_particles=n, n_ensembles=e, method=method,
+                                      fraction=fraction, dtype=dtype,
+                                      backend=backend if method == "exact" else "jax")
 
     feasible = []
     for (method, f), t in itertools.product(g["schemes"], g["t"]):
         # the bias does not depend on N, E: screen the scheme and time first
-        acc_inf = expected_accuracy(r, n_particles=2**62, n_ensembles=1, t=t, method=method, fraction=f, z=z)
+        acc_inf = expected_accuracy(r, n_particles=2**62, n_ensembles=1, t=t, method=method,
+                                    fraction=f, z=z)
         if sigma_bias_target is not None and abs(acc_inf.sigma_bias) > sigma_bias_target:
             continue
         if cf_target is not None and np.max(np.abs(acc_inf.bias)) > cf_target:
             continue
         for n, e in itertools.product(g["n_particles"], g["n_ensembles"]):
-            acc = expected_accuracy(r, n_particles=n, n_ensembles=e, t=t, method=method, fraction=f, z=z)
+            acc = expected_accuracy(r, n_particles=n, n_ensembles=e, t=t, method=method,
+                                    fraction=f, z=z)
             if cf_target is not None and acc.cf_distance > cf_target:
                 continue
             be = backend if method == "exact" else "jax"

@@ -136,7 +136,8 @@ def _write_table(path: str, rs) -> None:
             for f in TABLE_F:
                 v, t = path_limit(float(r), f, TABLE_Q)
                 rows[f].append([v[k] for k in _KEYS])
-                print(f"r = {r:.2f}, f = {f}: {[round(v[k], 6) for k in _KEYS]} (stationary by t = {t:g})",
+                print(f"r = {r:.2f}, f = {f}: {[round(v[k], 6) for k in _KEYS]} "
+                      f"(stationary by t = {t:g})",
                       flush=True)
     lines = [
         '"""Stationary pseudo-true values of the batch map (see superstat.planning.stationary).',

@@ -7,8 +7,10 @@ input raises ``ValueError`` naming the parameter before anything is traced.
 
 Modules (one concept each):
 
-* :mod:`.beta_densities` -- chi-square, inverse chi-square and log-normal laws of ``beta`` (seed Eq. (10));
-* :mod:`.marginals` -- Student-t (Eq. (12)) and K0 (Eq. (20)) marginals, ``n``/``sigma``/``q``/``v0`` conversions;
+* :mod:`.beta_densities` -- chi-square, inverse chi-square and log-normal laws of ``beta``
+  (seed Eq. (10));
+* :mod:`.marginals` -- Student-t (Eq. (12)) and K0 (Eq. (20)) marginals,
+  ``n``/``sigma``/``q``/``v0`` conversions;
 * :mod:`.quadrature` -- the marginal for any ``f(beta)`` (Eq. (9), (11)) by log-space quadrature;
 * :mod:`.scaling` -- the pure inelastic Maxwell gas: Eq. (2), its cf, cooling, flatness growth;
 * :mod:`.batch` -- the discrete-step scheme with a fraction ``f`` colliding per step;

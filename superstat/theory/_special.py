@@ -210,7 +210,8 @@ def interp_uniform_cubic(x, x0, h, values, *, left=None, right=None):
     out = p1 + 0.5 * t * (
         p2 - p0 + t * (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3 + t * (3.0 * (p1 - p2) + p3 - p0))
     )
-    # first and last interval: fall back to the clipped stencil (still cubic) -- fine for smooth data
+    # first and last interval: fall back to the clipped stencil (still cubic) -- fine for
+    # smooth data
     lo = values[0] if left is None else left
     hi = values[-1] if right is None else right
     out = jnp.where(u < 0, lo, out)

@@ -188,7 +188,8 @@ def batch_velocity_tail_exponent(f, r):
 
 
 def batch_stationary_flatness(f, r):
-    """Flatness ``<c^4>`` of the stationary batch state: ``3/(2f - 1)`` for ``f > 1/2``, else ``inf``.
+    """Flatness ``<c^4>`` of the stationary batch state: ``3/(2f - 1)`` for ``f > 1/2``,
+    else ``inf``.
 
     From the ``k^4`` balance ``lambda^4 m4 = (1 - f + f(p^4 + q^4)) m4 + 6 f p^2 q^2``;
     independent of ``r`` (checked against :func:`batch_flatness_after`).

@@ -95,7 +95,10 @@ def inv_chi2_beta_logpdf(beta, n, beta0):
 def lognormal_beta_logpdf(beta, mu, s):
     r"""Log density of a log-normal ``beta``: ``log beta ~ Normal(mu, s^2)``.
 
-    .. math:: f(\beta) = \frac{1}{\beta s\sqrt{2\pi}} \exp\left(-\frac{(\log\beta - \mu)^2}{2 s^2}\right)
+    .. math::
+
+        f(\beta) = \frac{1}{\beta s\sqrt{2\pi}}
+        \exp\left(-\frac{(\log\beta - \mu)^2}{2 s^2}\right)
 
     Parametrisation: ``mu`` and ``s > 0`` are the mean and standard deviation
     of ``log beta``; ``<beta> = exp(mu + s^2/2)``. (Beck & Cohen's ``(mu, s)``

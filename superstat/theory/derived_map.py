@@ -101,7 +101,8 @@ class DerivedMapState(NamedTuple):
 
 
 class DerivedMapInfo(NamedTuple):
-    """Per-step diagnostics: the ``c`` of Eq. (8) used, ``P_rel(0)``, the norm before renormalising."""
+    """Per-step diagnostics: the ``c`` of Eq. (8) used, ``P_rel(0)``, the norm before
+    renormalising."""
 
     c: jax.Array
     p_rel0: jax.Array
@@ -253,7 +254,8 @@ def iterate_derived_map(
 
 
 def local_log_slope(logp, grid: LogGrid = LogGrid()):
-    """``d log P / d log|v|`` on the grid (centred differences): ``-2 sigma`` in a power-law tail."""
+    """``d log P / d log|v|`` on the grid (centred differences): ``-2 sigma`` in a power-law
+    tail."""
     return jnp.gradient(logp, grid.h, axis=-1)
 
 

@@ -130,7 +130,8 @@ def impurity_A(n_max, P, Q):
 
 
 def impurity_truncation(n_max, P, Q):
-    """``N* = min(n_max, floor(s*))``: the last ``n`` kept (all Eq. (B3) denominators > 0 up to it)."""
+    """``N* = min(n_max, floor(s*))``: the last ``n`` kept (all Eq. (B3) denominators > 0 up
+    to it)."""
     check_int("n_max", n_max, 1, 170)
     _PQ_checks(P, Q)
     P = jnp.asarray(P, dtype=jnp.result_type(float, P))
@@ -237,7 +238,8 @@ def impurity_B2_closed(P, Q):
 
 
 def impurity_theta(P, Q):
-    """Temperature ratio ``theta = <w^2>/<v^2> = (1 - Q)^2 / (1 - Q^2 - 2 P(1-P))``, any sign of ``Q``.
+    """Temperature ratio ``theta = <w^2>/<v^2> = (1 - Q)^2 / (1 - Q^2 - 2 P(1-P))``, any
+    sign of ``Q``.
 
     ``T_imp/T_fluid = (M/m) theta``. ``inf`` for ``|Q| >= Q_c`` (no finite ratio:
     the impurity temperature decays more slowly than the fluid's).
@@ -249,7 +251,8 @@ def impurity_theta(P, Q):
 
 
 def impurity_tail_amplitude(P, Q):
-    """Amplitude of the impurity's ``c^-4`` tail in units of the fluid's (``2/pi``), any sign of ``Q``.
+    """Amplitude of the impurity's ``c^-4`` tail in units of the fluid's (``2/pi``), any sign
+    of ``Q``.
 
     ``(1 - Q)^3 / (1 - |Q|^3 - 3P(1-P))`` (from the perpetuity representation; the
     tail of a sum of ``(|Q| U)``-damped copies of ``(1 - Q) U V``). Equals

@@ -39,7 +39,8 @@ def _check(gamma, a, b, reading):
 
 
 def appendix_a_exponent(gamma, b, reading="ito"):
-    """Exponent ``m`` of ``(1 + b x^2/a)^-m``: ``1 + gamma/b`` (Ito) or ``gamma/b + 1/2`` (Stratonovich)."""
+    """Exponent ``m`` of ``(1 + b x^2/a)^-m``: ``1 + gamma/b`` (Ito) or ``gamma/b + 1/2``
+    (Stratonovich)."""
     check_positive_all("gamma", gamma)
     check_positive_all("b", b)
     check_choice("reading", reading, _READINGS)
@@ -54,7 +55,8 @@ def appendix_a_logpdf(x, gamma, a, b, reading="ito"):
 
         >>> import math
         >>> c = math.gamma(3) / math.gamma(2.5) / math.sqrt(2 * math.pi)
-        >>> math.isclose(float(appendix_a_logpdf(1.0, 1.0, 1.0, 0.5)), math.log(c) - 3 * math.log(1.5))
+        >>> math.isclose(float(appendix_a_logpdf(1.0, 1.0, 1.0, 0.5)),
+        ...              math.log(c) - 3 * math.log(1.5))
         True
     """
     _check(gamma, a, b, reading)
@@ -80,7 +82,8 @@ def appendix_a_pdf(x, gamma, a, b, reading="ito"):
 
 
 def appendix_a_second_moment(gamma, a, b, reading="ito"):
-    """Stationary ``<x^2>``: ``a/(2 gamma - b)`` (Ito), ``a/(2(gamma - b))`` (Stratonovich); ``inf`` if not finite."""
+    """Stationary ``<x^2>``: ``a/(2 gamma - b)`` (Ito), ``a/(2(gamma - b))`` (Stratonovich);
+    ``inf`` if not finite."""
     _check(gamma, a, b, reading)
     gamma = jnp.asarray(gamma, dtype=jnp.result_type(float, gamma))
     den = 2.0 * gamma - b if reading == "ito" else 2.0 * (gamma - b)

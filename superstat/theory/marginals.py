@@ -17,7 +17,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from superstat._validation import is_concrete
-
 from superstat.theory._checks import check_positive_all, check_range_all
 from superstat.theory._special import log_gamma_ratio_half, log_k0
 
@@ -146,7 +145,8 @@ def beck_marginal_logpdf(v, n, beta0=1.0):
 
 
 def _check_fits(name, value, dtype, *, overflow_ok=False):
-    """A concrete positive ``value`` must not underflow (nor, unless allowed, overflow) ``dtype``."""
+    """A concrete positive ``value`` must not underflow (nor, unless allowed, overflow)
+    ``dtype``."""
     if not is_concrete(value):
         return
     x = np.asarray(value, dtype=np.float64)
@@ -155,7 +155,8 @@ def _check_fits(name, value, dtype, *, overflow_ok=False):
     high = (not overflow_ok) and np.any(x > float(fi.max))
     if low or high:
         bad = float(np.min(x)) if low else float(np.max(x))
-        rng = f">= {float(fi.tiny):g}" if overflow_ok else f"in [{float(fi.tiny):g}, {float(fi.max):g}]"
+        rng = (f">= {float(fi.tiny):g}" if overflow_ok
+               else f"in [{float(fi.tiny):g}, {float(fi.max):g}]")
         raise ValueError(
             f"{name} must be {rng} in {np.dtype(dtype).name}, "
             f"got {bad!r}; pass float64 values (superstat.enable_x64()) for a wider range"

@@ -1,6 +1,10 @@
-"""The superstatistical marginal for any density of ``beta``, by quadrature (seed Eq. (9), (11)).
+"""The superstatistical marginal for any density of ``beta``, by quadrature
+(seed Eq. (9), (11)).
 
-.. math:: P(v) = \\int_0^\\infty \\sqrt{\\frac{\\beta}{2\\pi}}\\, e^{-\\beta v^2/2} f(\\beta)\\, d\\beta
+.. math::
+
+    P(v) = \\int_0^\\infty \\sqrt{\\frac{\\beta}{2\\pi}}\\, e^{-\\beta v^2/2}
+    f(\\beta)\\, d\\beta
 
 Method: substitute ``beta = exp(u)`` and apply the trapezoidal rule on a
 uniform ``u`` grid, summing in log space (``logsumexp``). For integrands
@@ -61,7 +65,8 @@ def superstat_marginal_logpdf(
         >>> from functools import partial
         >>> from superstat.theory import chi2_beta_logpdf, beck_marginal_logpdf
         >>> f = partial(chi2_beta_logpdf, n=3.0, beta0=3.0)
-        >>> bool(abs(superstat_marginal_logpdf(2.0, f) - beck_marginal_logpdf(2.0, 3.0, 3.0)) < 1e-12)
+        >>> bool(abs(superstat_marginal_logpdf(2.0, f)
+        ...          - beck_marginal_logpdf(2.0, 3.0, 3.0)) < 1e-12)
         True
     """
     if (beta_logpdf is None) == (beta_samples is None):

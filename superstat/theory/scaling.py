@@ -61,14 +61,16 @@ def collision_weights(r):
 
 
 def temperature_decay_rate(r):
-    """Decay rate of ``T`` per collision per particle: ``(1 - r^2)/2``; ``T(t) = T0 exp(-rate t)``."""
+    """Decay rate of ``T`` per collision per particle: ``(1 - r^2)/2``;
+    ``T(t) = T0 exp(-rate t)``."""
     check_range_all("r", r, 0.0, 1.0)
     r = jnp.asarray(r, dtype=jnp.result_type(float, r))
     return (1.0 - r * r) / 2.0
 
 
 def temperature(t, r, T0=1.0):
-    """Haff's law of the Maxwell gas, ``T(t) = T0 exp(-(1 - r^2) t / 2)`` (t: collisions per particle)."""
+    """Haff's law of the Maxwell gas, ``T(t) = T0 exp(-(1 - r^2) t / 2)`` (t: collisions per
+    particle)."""
     check_range_all("t", t, 0.0, None)
     return T0 * jnp.exp(-temperature_decay_rate(r) * jnp.asarray(t))
 

@@ -76,7 +76,7 @@ def _run_all(commands, log_dir):
                 for i in range(len(commands))]
         procs = []
         try:
-            for c, (o, e) in zip(commands, logs):
+            for c, (o, e) in zip(commands, logs, strict=True):
                 procs.append(subprocess.Popen(c, cwd=ROOT, env=_env(), stdout=o, stderr=e,
                                               text=True))
         finally:
@@ -87,7 +87,7 @@ def _run_all(commands, log_dir):
             e.seek(0)
             texts.append((o.read(), e.read()))
     report = "\n".join(f"process {i}: rc {p.returncode}\n{err[-3000:]}"
-                       for i, (p, (_, err)) in enumerate(zip(procs, texts)))
+                       for i, (p, (_, err)) in enumerate(zip(procs, texts, strict=True)))
     assert all(p.returncode == 0 for p in procs), report
     return [out for out, _ in texts]
 

@@ -10,7 +10,7 @@ import pytest
 from scipy import stats
 
 from superstat.collisions import make_config, numba_exact, sequential_reference, simulate
-from superstat.scenes import Impurity, Mixture, PureGas
+from superstat.scenes import PureGas
 
 needs_numba = pytest.mark.skipif(not numba_exact.available(), reason="numba not installed")
 
@@ -21,7 +21,8 @@ ALPHA = 1e-4  # false-alarm rate of each statistical check
 
 @needs_numba
 @pytest.mark.parametrize("kind", ["pure", "mixture", "impurity"])
-def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients, compiled_loop_scenes,
+def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients,
+                                                          compiled_loop_scenes,
                                                           renormalise_reference):
     """Same seed, same stream (numba_exact.events), applied one event at a time
     in NumPy with the renormalisations at the same points: same state (1e-12).

@@ -11,9 +11,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from superstat.collisions import make_config, numba_batch, numba_exact, sequential_reference, simulate
+from superstat.collisions import (
+    make_config,
+    numba_batch,
+    numba_exact,
+    sequential_reference,
+    simulate,
+)
 from superstat.collisions.batch import BatchState
-from superstat.scenes import Impurity, Mixture, PureGas
+from superstat.scenes import Impurity, PureGas
 
 needs_numba = pytest.mark.skipif(not numba_exact.available(), reason="numba not installed")
 
@@ -29,7 +35,8 @@ def _host_state(x):
 
 @needs_numba
 @pytest.mark.parametrize("kind", ["pure", "mixture", "impurity"])
-def test_compiled_batch_equals_pair_by_pair_application(kind, pair_coefficients, compiled_loop_scenes,
+def test_compiled_batch_equals_pair_by_pair_application(kind, pair_coefficients,
+                                                       compiled_loop_scenes,
                                                        renormalise_reference):
     """Same seed, same draws (step_indices, impurity_draws), applied pair by pair in
     NumPy with the renormalisations at the same points: same state (1e-12).

@@ -51,7 +51,8 @@ def test_pure_gas_restitution_corners(r, dtype):
         np.testing.assert_allclose(ratio, 1.0, rtol=1e-4 if dtype == "float32" else 1e-9)
     else:
         se = ratio.std(ddof=1) / math.sqrt(ens)
-        assert abs(ratio.mean() - 1) < 4.4 * se + (1e-4 if dtype == "float32" else 1e-9), (ratio, se)
+        assert (abs(ratio.mean() - 1)
+                < 4.4 * se + (1e-4 if dtype == "float32" else 1e-9)), (ratio, se)
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
@@ -78,8 +79,9 @@ def test_ten_thousand_collisions_per_particle(dtype, long_stops, z_max, cooling_
 @pytest.mark.parametrize("mass_ratio", [1e-6, 1e6])
 def test_impurity_mass_ratio_extremes(mass_ratio):
     """Impurities of mass 1e-6 or 1e6 fluid masses: finite velocities and temperatures."""
-    run = simulate(jax.random.key(2), Impurity(r=0.5, r0=0.5, mass_ratio=mass_ratio), n_particles=2048,
-                   n_impurities=64, times=[10.0], observe=("velocities", "temperature"))
+    run = simulate(jax.random.key(2), Impurity(r=0.5, r0=0.5, mass_ratio=mass_ratio),
+                   n_particles=2048, n_impurities=64, times=[10.0],
+                   observe=("velocities", "temperature"))
     assert _finite(run.velocities, run.impurity_velocities, run.log_temperature)
 
 
@@ -103,7 +105,8 @@ def test_mixture_number_fraction_extremes(p):
 def test_two_particles(method):
     """N = 2: the pair collides with itself only; with momentum zero the velocities are +-1."""
     run = simulate(jax.random.key(4), PureGas(r=0.5), n_particles=2, times=[3.0], method=method,
-                   fraction=1.0 if method == "batch" else None, observe=("velocities", "temperature"))
+                   fraction=1.0 if method == "batch" else None,
+                   observe=("velocities", "temperature"))
     c = run.velocities[0, -1]
     np.testing.assert_allclose(np.sort(c), [-1.0, 1.0], atol=1e-12)
     assert _finite(run.log_temperature)
@@ -112,8 +115,8 @@ def test_two_particles(method):
 @pytest.mark.slow
 def test_four_million_particles_float32():
     """N = 2^22 in float32: finite, unit variance, mean zero."""
-    run = simulate(jax.random.key(5), PureGas(r=0.5), n_particles=2**22, times=[1.0], method="batch",
-                   dtype="float32", observe=("velocities",))
+    run = simulate(jax.random.key(5), PureGas(r=0.5), n_particles=2**22, times=[1.0],
+                   method="batch", dtype="float32", observe=("velocities",))
     c = run.velocities[0, -1]
     assert _finite(c)
     assert abs(np.mean(c.astype(np.float64) ** 2) - 1) < 1e-4
@@ -137,9 +140,10 @@ def test_beck_marginal_and_chi2_across_n(n):
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("gdt", [1e-8, 1e-3, 1.0, 1e3])
 def test_langevin_gamma_dt_extremes(gdt, dtype):
-    """Exact OU step from v = 0 for one step: variance T (1 - e^{-2 gamma dt}), finite for any gamma dt."""
-    run = simulate_langevin(jax.random.key(6), FixedBeta(1.0), gamma=1.0, dt=gdt, n_steps=1, n_paths=20000,
-                            integrator=ExactOU(), v0=0.0, dtype=dtype)
+    """Exact OU step from v = 0 for one step: variance T (1 - e^{-2 gamma dt}), finite for any
+    gamma dt."""
+    run = simulate_langevin(jax.random.key(6), FixedBeta(1.0), gamma=1.0, dt=gdt, n_steps=1,
+                            n_paths=20000, integrator=ExactOU(), v0=0.0, dtype=dtype)
     v = np.asarray(run.v, dtype=np.float64)[:, -1]
     assert _finite(v)
     var = -math.expm1(-2 * gdt)

@@ -10,7 +10,8 @@ from superstat.inference.ensemble_fit import fit_ensembles, per_ensemble_mle
 from superstat.inference.pure_gas import ensemble_tail
 
 
-@pytest.mark.parametrize("sigma, b, xmin", [(2.0, 1.0, 1.36), (0.7, 3.0, 2.0), (8.0, 0.5, 3.0), (2.0, 9.0, 3.0)])
+@pytest.mark.parametrize("sigma, b, xmin",
+                         [(2.0, 1.0, 1.36), (0.7, 3.0, 2.0), (8.0, 0.5, 3.0), (2.0, 9.0, 3.0)])
 def test_lorentzian_tail_norm_matches_quadrature(sigma, b, xmin):
     """The 64-term Pfaff series of the normaliser against adaptive quadrature
     (deterministic; the series error is below 2^-64 for b <= xmin^2)."""
@@ -100,7 +101,8 @@ def test_stage2_density_is_the_numpyro_model(site, offset):
         lp = float(log_density(random_effects, (jnp.asarray(y),), kw, params)[0])
         jac = mu + (math.log(2.0) if site != "n" else 0.0)
         theirs.append(lp + jac)
-        ours.append(float(stage2_log_density(np.array(mu), np.array(tau), y, se, site=site, offset=offset)))
+        ours.append(float(stage2_log_density(np.array(mu), np.array(tau), y, se, site=site,
+                                             offset=offset)))
     d = np.array(ours) - np.array(theirs)
     assert np.ptp(d) < 1e-10, d
 
@@ -121,7 +123,8 @@ def test_two_stage_matches_full_hierarchical_nuts():
     rng = np.random.default_rng(21)
     v = rng.standard_t(3.0, (16, 5000)) / math.sqrt(3.0) * np.exp(rng.normal(0, 0.1, (16, 1)))
     two = fit_ensembles("student_t", v, seed=1).summary["n"]
-    full = fit(beck_marginal_ensembles, v, method="binned", seed=1, num_warmup=500, num_samples=1000)
+    full = fit(beck_marginal_ensembles, v, method="binned", seed=1, num_warmup=500,
+               num_samples=1000)
     s = full.summary["n"]
     mcse = s.sd / math.sqrt(s.ess)
     assert abs(two.mean - s.mean) < 0.25 * s.sd + 3.9 * mcse, (two, s)

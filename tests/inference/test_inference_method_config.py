@@ -24,7 +24,8 @@ def test_names_are_shortcuts_for_default_objects():
 )
 def test_an_option_of_another_method_is_refused_before_any_work(method, option):
     x = np.random.default_rng(0).standard_t(3, 200)
-    with pytest.raises(ValueError, match=f"{next(iter(option))}.*does not belong to method='{method}'"):
+    with pytest.raises(ValueError,
+                       match=f"{next(iter(option))}.*does not belong to method='{method}'"):
         fit(beck_marginal, x, method=method, **option)
 
 
@@ -35,7 +36,8 @@ def test_options_beside_an_object_are_refused():
 
 @pytest.mark.parametrize(
     "make, name",
-    [(lambda: BinnedNUTS(n_bins=1), "n_bins"), (lambda: FullNUTS(target_accept=1.0), "target_accept"),
+    [(lambda: BinnedNUTS(n_bins=1), "n_bins"),
+     (lambda: FullNUTS(target_accept=1.0), "target_accept"),
      (lambda: GaussianSVI(lr=-1.0), "lr"), (lambda: SubsampleHMC(size=0), "size"),
      (lambda: Auto(chain_method="threads"), "chain_method")],
 )

@@ -27,7 +27,8 @@ Known deviations:
   within Z times its MCSE.
 * svi: the guide is the last Adam iterate, which keeps moving by about
   ``svi_lr`` per step in the unconstrained coordinate (log n, log scale,
-  log beta0): its location has a spread ``s = svi_lr |d theta / d u|``. Over-width: the guide's sd against the exact
+  log beta0): its location has a spread ``s = svi_lr |d theta / d u|``. Over-width: the
+  guide's sd against the exact
   posterior sd is measured (printed with ``-s``) and bounded: within
   [0.8, 1.5] at these sizes (benchmarks/inference.md measured 1.4x and 3.7x at
   N = 10^4 and 10^5, where svi_lr is comparable to the posterior sd in the
@@ -224,8 +225,8 @@ def test_grid_matches_nuts_full_data_student_t():
     """Grid on the exact likelihood (n_bins=None) vs NUTS, Beck's marginal, N = 2000."""
     from superstat.inference.methods import GridQuadrature
 
-    ref, r = _fit(beck_marginal, "nuts"), fit(beck_marginal, _data(beck_marginal),
-                                            method=GridQuadrature(n_bins=None), seed=1)
+    _fit(beck_marginal, "nuts")  # the NUTS reference, cached for _compare
+    r = fit(beck_marginal, _data(beck_marginal), method=GridQuadrature(n_bins=None), seed=1)
     assert r.ok, r.problems
     _CACHE[("beck_marginal", "grid-full")] = r
     _compare(beck_marginal, "grid-full", band=GRID_BAND)

@@ -103,7 +103,7 @@ def test_quadrature_matches_adaptive_integration(law):
     for q in (2.0, 10.0, 40.0):
         x = q / c
 
-        def integrand(u):
+        def integrand(u, x=x):  # called by quad within this iteration
             lp = st.gamma.logpdf(x, k / 2, scale=2 / math.exp(u)) + float(logf(jnp.asarray(u)))
             return math.exp(lp)
 

@@ -36,7 +36,8 @@ def test_more_data_needs_more_time():
     assert big.t > small.t and big.ok
 
 
-@pytest.mark.parametrize("kw, name", [({"r": 1.0}, "r"), ({"r": -0.1}, "r"), ({"r": 0.5, "t": -1.0}, "t"),
+@pytest.mark.parametrize("kw, name", [({"r": 1.0}, "r"), ({"r": -0.1}, "r"),
+                                      ({"r": 0.5, "t": -1.0}, "t"),
                                       ({"r": 0.5, "n_particles": 1}, "n_particles"),
                                       ({"r": 0.5, "q": 1.5}, "q")])
 def test_bad_input_names_the_parameter(kw, name):

@@ -121,15 +121,17 @@ def test_propose_cheapest_meets_target():
     assert p.expected.cf_distance <= 5e-3
     # brute force over the same grid with the same models
     best = math.inf
-    for method, f in (("batch", 0.5), ("batch", 0.2), ("batch", 0.1), ("batch", 0.05), ("batch", 0.02), ("exact", 0.0)):
+    for method, f in (("batch", 0.5), ("batch", 0.2), ("batch", 0.1), ("batch", 0.05),
+                      ("batch", 0.02), ("exact", 0.0)):
         for t in grid["t"]:
             for n in grid["n_particles"]:
                 for e in grid["n_ensembles"]:
-                    acc = expected_accuracy(0.5, n_particles=n, n_ensembles=e, t=t, method=method, fraction=f,
-                                            z=3.0)
+                    acc = expected_accuracy(0.5, n_particles=n, n_ensembles=e, t=t,
+                                            method=method, fraction=f, z=3.0)
                     if acc.cf_distance <= 5e-3:
                         thr = _fake_throughput(method, f, n, e)
-                        best = min(best, thr.seconds_per_collision * n * e * t / 2 + thr.fixed_seconds)
+                        best = min(best,
+                                   thr.seconds_per_collision * n * e * t / 2 + thr.fixed_seconds)
     assert p.seconds == pytest.approx(best)
 
 
@@ -154,7 +156,8 @@ def test_run_reports_expected_accuracy():
     run = simulate(jax.random.key(0), PureGas(r=0.3), n_particles=512, n_ensembles=2, times=[2.0],
                    method="batch", fraction=0.1, observe=("velocities",))
     acc = run_expected_accuracy(run)
-    ref = expected_accuracy(0.3, n_particles=512, n_ensembles=2, t=float(run.times[-1]), method="batch", fraction=0.1)
+    ref = expected_accuracy(0.3, n_particles=512, n_ensembles=2, t=float(run.times[-1]),
+                            method="batch", fraction=0.1)
     np.testing.assert_allclose(acc.bias, ref.bias)
     assert acc.cf_distance == ref.cf_distance
     mix = simulate(jax.random.key(0), Mixture(m1=2.0, m2=1.0, p=0.5, r11=0.9, r22=0.9, r12=0.9),

@@ -95,7 +95,8 @@ def test_fisher_sd_matches_chi2_closed_form_and_iid_scatter():
 
     f = es.fisher_sd(0.1)
     a = 1.5
-    assert f["n_beta"] == pytest.approx(2 * math.sqrt(a / (a * special.polygamma(1, a) - 1)), rel=1e-12)
+    assert f["n_beta"] == pytest.approx(2 * math.sqrt(a / (a * special.polygamma(1, a) - 1)),
+                                        rel=1e-12)
     # the Student-t's closed form against the Fisher information by quadrature
     # of the squared score (central differences of scipy's log density)
     n0, s0, eps = 3.0, 1.0 / math.sqrt(3.0), 1e-5

@@ -42,7 +42,8 @@ def test_fluid_itself_is_eq2():
 
 @pytest.mark.parametrize("r,r0,mu", CASES)
 def test_theta_is_second_moment_of_eq3(r, r0, mu):
-    """theta = 1 - 2 A_2 = sum_m B^(m) int c^2 (1+c^2)^-m dc; normalisation likewise (exact truncation)."""
+    """theta = 1 - 2 A_2 = sum_m B^(m) int c^2 (1+c^2)^-m dc; normalisation likewise (exact
+    truncation)."""
     from math import gamma, pi, sqrt
 
     P, Q = impurity_PQ(r, r0, mu)
@@ -55,7 +56,8 @@ def test_theta_is_second_moment_of_eq3(r, r0, mu):
     assert abs(norm - 1) < 1e-10
     assert m2 == pytest.approx(theta, rel=1e-10)
     assert theta == pytest.approx(1 - 2 * float(impurity_A(2, P, Q)[2]), rel=1e-13)
-    # the same through the velocity-space density (trapezoid in log c up to C, analytic c^-4 tail beyond)
+    # the same through the velocity-space density (trapezoid in log c up to C, analytic c^-4
+    # tail beyond)
     C = 1e4
     l = np.linspace(-30, np.log(C), 12001)
     c = np.exp(l)

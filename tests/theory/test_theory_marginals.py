@@ -118,7 +118,8 @@ def test_conversions_roundtrip():
 
 @pytest.mark.parametrize("beta0", [1e-3, 0.5, 4.0])
 def test_k0_closed_form_against_quadrature(beta0):
-    """Eq. (20): int beta^-1 exp(-beta v^2/2 - beta0/beta) dbeta = 2 K0(sqrt(2 beta0)|v|), normalised."""
+    """Eq. (20): int beta^-1 exp(-beta v^2/2 - beta0/beta) dbeta = 2 K0(sqrt(2 beta0)|v|),
+    normalised."""
     mp.mp.dps = 25
     for v in [1e-6, 1.0, 300.0]:
         bstar = np.sqrt(2 * beta0) / v  # the saddle of the integrand
@@ -130,7 +131,8 @@ def test_k0_closed_form_against_quadrature(beta0):
 
 
 def test_k0_marginal_is_superstat_of_eq19():
-    """Eq. (19) P(beta) ~ beta^-3/2 exp(-beta0/beta) through the general quadrature gives Eq. (20)."""
+    """Eq. (19) P(beta) ~ beta^-3/2 exp(-beta0/beta) through the general quadrature gives
+    Eq. (20)."""
     beta0 = 0.8
     logf = lambda b: -1.5 * jnp.log(b) - beta0 / b  # noqa: E731  (unnormalised)
     v = np.array([1e-6, 0.01, 1.0, 5.0, 60.0])
@@ -196,7 +198,8 @@ def test_marginals_of_inv_chi2_and_lognormal_against_scipy_quad():
 
 
 def test_samples_route_matches_closed_form_in_distribution():
-    """Monte Carlo average over chi-square samples of beta: |z| < 4.4 (false alarm 1e-5 per point)."""
+    """Monte Carlo average over chi-square samples of beta: |z| < 4.4 (false alarm 1e-5 per
+    point)."""
     key = jax.random.PRNGKey(7)
     n, beta0, N = 3.0, 3.0, 200_000
     beta = np.asarray(jax.random.gamma(key, n / 2, (N,)) * beta0 / (n / 2))

@@ -42,7 +42,8 @@ def test_rates():
 
 
 def test_flatness_law_is_continuum_limit_of_batch_recursion():
-    """K(t) of the Boltzmann gas = lim f->0 of the exact batch fourth-moment recursion, t = f*steps."""
+    """K(t) of the Boltzmann gas = lim f->0 of the exact batch fourth-moment recursion,
+    t = f*steps."""
     for r in [0.0, 0.5, 0.9]:
         for t in [1.0, 10.0, 50.0]:
             f = 1e-5
@@ -82,7 +83,8 @@ def test_batch_flatness_recursion_converges_to_stationary():
 
 
 def test_batch_stationary_cf_f1_attracts_to_gaussian():
-    """f = 1 from the non-Gaussian Eq. (2) cf: the iteration ends at the Gaussian (basin statement)."""
+    """f = 1 from the non-Gaussian Eq. (2) cf: the iteration ends at the Gaussian (basin
+    statement)."""
     k = np.linspace(0, 5, 11)
     G, info = batch_stationary_cf(k, 1.0, 0.5, steps=400)
     np.testing.assert_allclose(np.asarray(G), np.exp(-(k**2) / 2), atol=1e-8)
