@@ -1,0 +1,68 @@
+"""The members' initial states: one compiled program, the same draw as member-by-member."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from superstat.collisions import init, make_config
+from superstat.collisions._ensemble import _init_members, init_ensemble
+from superstat.scenes import Impurity, Mixture, PureGas
+
+SCENES = {
+    "pure": (PureGas(r=0.3), 0),
+    "mixture": (Mixture(m1=5.0, m2=1.0, p=0.4, r11=0.9, r22=0.2, r12=0.6), 0),
+    "impurity": (Impurity(r=0.3, r0=0.7, mass_ratio=4.0), 3),
+}
+
+
+@pytest.mark.parametrize(
+    "kind, method, dtype",
+    [("pure", "exact", "float64"), ("mixture", "batch", "float64"),
+     ("impurity", "exact", "float32"), ("pure", "batch", "float32")],
+)
+def test_members_start_from_their_own_draw(kind, method, dtype):
+    """Member e's batched initial state is ``init(keys[e])`` drawn alone (op by op):
+    integer fields equal, floating fields within 4 ulp (the compiled program may
+    round a renormalisation step differently, never by more)."""
+    scene, n_imp = SCENES[kind]
+    cfg = make_config(scene, n_particles=256, method=method, n_impurities=n_imp, dtype=dtype)
+    key = jax.random.key(7)
+    ens = init_ensemble(key, scene, cfg, 3)
+    scene_j = jax.tree_util.tree_map(lambda v: jnp.asarray(v, jnp.dtype(dtype)), scene)
+    eps = np.finfo(dtype).eps
+    for e in range(3):
+        alone = init(ens.keys[e], scene_j, cfg)
+        for name, want in alone._asdict().items():
+            got = np.asarray(getattr(ens.states, name))[e]
+            want = np.asarray(want)
+            assert got.shape == want.shape and got.dtype == want.dtype, name
+            if np.issubdtype(want.dtype, np.floating):
+                scale = np.maximum(np.abs(want), 1.0)
+                assert np.all(np.abs(got - want) <= 4 * eps * scale), name
+            else:
+                np.testing.assert_array_equal(got, want, err_msg=name)
+
+
+def test_initial_draw_is_one_compiled_program():
+    """The draw compiles a handful of programs (key split, the scene's conversion, the
+    draw itself), not one per operation as an op-by-op draw did (about 40), and a
+    second ensemble of the same setting (another key) compiles nothing."""
+    compiles = []
+
+    def listen(name, _secs, **_kw):
+        if name == "/jax/core/compile/backend_compile_duration":
+            compiles.append(name)
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        scene = PureGas(r=0.5)
+        cfg = make_config(scene, n_particles=131, method="exact")  # a shape no other test uses
+        init_ensemble(jax.random.key(1), scene, cfg, 3)
+        first = len(compiles)
+        init_ensemble(jax.random.key(2), scene, cfg, 3)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert 1 <= first <= 5
+    assert len(compiles) == first
+    assert _init_members._cache_size() >= 1
