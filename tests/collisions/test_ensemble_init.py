@@ -18,8 +18,9 @@ SCENES = {
 
 @pytest.mark.parametrize(
     "kind, method, dtype",
-    [("pure", "exact", "float64"), ("mixture", "batch", "float64"),
-     ("impurity", "exact", "float32"), ("pure", "batch", "float32")],
+    [("pure", "exact", "float64"), ("impurity", "batch", "float32"),
+     pytest.param("mixture", "batch", "float64", marks=pytest.mark.slow),
+     pytest.param("impurity", "exact", "float32", marks=pytest.mark.slow)],
 )
 def test_members_start_from_their_own_draw(kind, method, dtype):
     """Member e's batched initial state is ``init(keys[e])`` drawn alone (op by op):
