@@ -85,8 +85,10 @@ def resolve_sharding(sharding, n_ensembles):
 
 @functools.partial(jax.jit, static_argnums=(2, 3, 4))
 def _init_members(keys, scene_j, cfg, axis, jax_stream):
-    """Every member's initial state, as one compiled program (drawn op by op, the
-    draw would compile each of its few dozen operations apart)."""
+    """Every member's initial state (``init`` vmapped over the keys), as one compiled
+    program: drawn op by op, the vmapped draw compiled each of its few dozen
+    operations apart (about 2 s on a CPU). ``cfg``, ``axis`` and ``jax_stream`` are
+    static: one compilation per setting."""
     return jax.vmap(lambda k, sc: init(k, sc, cfg, jax_stream=jax_stream),
                     in_axes=(0, axis))(keys, scene_j)
 

@@ -196,7 +196,8 @@ if numba is not None:
 
     # Not inlined at numba's level (LLVM still decides): inlining its rejection loop
     # into every copy of `_event` doubled the loop's one-time compilation (4.4 s
-    # against 2.0 s here) for no measurable speed (benchmarks/collisions.md).
+    # against 2.0 s on a 2-core x86 machine) and gained no speed (interleaved A/B
+    # of both loops, 2e7 collisions at N = 2^16 and 2^20: equal within the noise).
     @numba.njit
     def _lemire(w, n):
         nn = _U64(n)
