@@ -7,13 +7,7 @@ import pytest
 
 from superstat.collisions import init, make_config
 from superstat.collisions._ensemble import _init_members, init_ensemble
-from superstat.scenes import Impurity, Mixture, PureGas
-
-SCENES = {
-    "pure": (PureGas(r=0.3), 0),
-    "mixture": (Mixture(m1=5.0, m2=1.0, p=0.4, r11=0.9, r22=0.2, r12=0.6), 0),
-    "impurity": (Impurity(r=0.3, r0=0.7, mass_ratio=4.0), 3),
-}
+from superstat.scenes import PureGas
 
 
 @pytest.mark.parametrize(
@@ -22,11 +16,11 @@ SCENES = {
      pytest.param("mixture", "batch", "float64", marks=pytest.mark.slow),
      pytest.param("impurity", "exact", "float32", marks=pytest.mark.slow)],
 )
-def test_members_start_from_their_own_draw(kind, method, dtype):
+def test_members_start_from_their_own_draw(kind, method, dtype, compiled_loop_scenes):
     """Member e's batched initial state is ``init(keys[e])`` drawn alone (op by op):
     integer fields equal, floating fields within 4 ulp (the compiled program may
     round a renormalisation step differently, never by more)."""
-    scene, n_imp = SCENES[kind]
+    scene, n_imp = compiled_loop_scenes[kind]
     cfg = make_config(scene, n_particles=256, method=method, n_impurities=n_imp, dtype=dtype)
     key = jax.random.key(7)
     ens = init_ensemble(key, scene, cfg, 3)
