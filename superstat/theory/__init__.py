@@ -183,7 +183,7 @@ __all__ = [
     "median_abs",
 ]
 
-# Samplers that moved to superstat.sampling (issue 14): kept resolvable here so
+# Samplers that moved to superstat.sampling: kept resolvable here so
 # that old code runs unchanged, but not part of this package's (deterministic) surface.
 _MOVED_TO_SAMPLING = ("impurity_population", "derived_map_population_step")
 

@@ -1,6 +1,6 @@
 """Tail exponent of Eq. (2) at growing data size: coverage and bias, with stated error rates.
 
-A reduced version of benchmarks/tail_sweep.py (issue 9, item 3): R independent
+A reduced version of benchmarks/tail_sweep.py: R independent
 replicas of N i.i.d. velocities of Eq. (2) per size; sigma from the truncated
 Lorentzian tail above the 0.9 quantile of the speeds, n from the Student-t,
 both by the main job's stage-1 fits; the truths are sigma = 2, n = 3,
