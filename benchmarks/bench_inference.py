@@ -2,7 +2,8 @@
 
 For N = 10^4, 10^5, 10^6 Student-t velocities with n = 3 (scaled to unit
 variance, as the scaled gas velocities of Eq. (2)), each method of
-``superstat.inference.fit`` (``nuts``, ``binned``, ``svi``, ``subsample``) is
+``superstat.inference.fit`` (``auto``, the default, ``nuts``, ``binned``, ``svi``,
+``subsample``) is
 timed from the call to the returned posterior (compilation included), with
 the draws per chain raised (doubling, up to 4000) until the bulk ESS of n is
 >= 400. Reported: wall time, ESS, posterior mean and sd of n, and the bias
@@ -20,16 +21,15 @@ Run (rewrites the block between ``<!-- BEGIN bench_inference -->`` and
     python benchmarks/bench_inference.py --quick    # 10^3, 10^4
 
 ``--posterior-1e6`` (block ``bench_inference_1e6``): the posterior of n from
-10^6 velocities by ``fit(method="binned")``, each fit in a fresh Python
-process (so nothing compiled earlier in this process helps), timed from the
-call to the returned posterior (compilation included), against scipy's
-``stats.t.fit`` of the same data in this process; interleaved repeats. Rows:
-the default settings (500 warm-up, 1000 draws) with an empty persistent
-compilation cache (``superstat.enable_compilation_cache`` on a fresh folder)
-and with the cache filled by the previous row, and fewer draws (250 warm-up,
-500 draws) with the filled cache; and ``fit(method="grid")`` (quadrature of
-the binned posterior on 81 x 81 nodes, 2 x 1000 i.i.d. draws) with an empty
-and a filled cache. ``--quick`` uses 10^5 velocities.
+10^6 velocities by ``fit``'s default (``Auto``, which on Beck's marginal
+with this many points is grid quadrature of the binned likelihood) and by
+``fit(method="binned")`` (with ``--with-nuts``), each fit in a fresh Python process (so nothing
+compiled earlier in this process helps), timed from the call to the returned
+posterior (compilation included), against scipy's ``stats.t.fit`` of the same
+data in this process; interleaved repeats. Each route runs with an empty
+persistent compilation cache (``superstat.enable_compilation_cache`` on a
+fresh folder) and again with the cache filled by the previous row. Raw
+results go to ``benchmarks/inference_1e6.json``. ``--quick`` uses 10^5 velocities.
 
     python benchmarks/bench_inference.py --posterior-1e6
 """
@@ -37,12 +37,15 @@ and a filled cache. ``--quick`` uses 10^5 velocities.
 from __future__ import annotations
 
 import argparse
+import json
 import os
-import platform
 import sys
 import time
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _blocks import write_generated  # noqa: E402
 
 
 def _time_method(method, v, seed):
@@ -65,26 +68,11 @@ def _time_method(method, v, seed):
         total += time.perf_counter() - t0  # every attempt counts towards the time
         s = r.summary["n"]
         if s.ess >= 400 or samples >= 4000:
-            return total, s, samples
+            return total, s, samples, r.info["method"]
         samples *= 2
 
 
-START, END = "<!-- BEGIN bench_inference -->", "<!-- END bench_inference -->"
-
-
-def _write_section(path, body, name="bench_inference"):
-    """Replace the generated section of ``path`` (kept between markers), keep the rest."""
-    text = open(path).read() if os.path.exists(path) else "# Inference benchmarks\n\n"
-    start, end = f"<!-- BEGIN {name} -->", f"<!-- END {name} -->"
-    block = f"{start}\n{body}\n{end}"
-    if start in text and end in text:
-        a, b = text.index(start), text.index(end) + len(end)
-        text = text[:a] + block + text[b:]
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
-    with open(path, "w") as fh:
-        fh.write(text)
-
+HEAD = "# Inference: measured figures\n"
 
 _CHILD = """
 import json, sys, time
@@ -97,11 +85,14 @@ from superstat.models import beck_marginal
 from superstat.inference import fit
 v = np.load(sys.argv[2])
 t0 = time.perf_counter()
-r = fit(beck_marginal, v, method=sys.argv[5], num_warmup=int(sys.argv[3]),
-        num_samples=int(sys.argv[4]), seed=1, on_fail="ignore")
+opts = dict(num_warmup=int(sys.argv[3]), num_samples=int(sys.argv[4]), seed=1, on_fail="ignore")
+if sys.argv[5] != "default":
+    opts["method"] = sys.argv[5]
+r = fit(beck_marginal, v, **opts)
 wall = time.perf_counter() - t0
 s = r.summary["n"]
-print(json.dumps(dict(wall=wall, mean=s.mean, sd=s.sd, ess=s.ess, r_hat=s.r_hat, ok=r.ok)))
+print(json.dumps(dict(wall=wall, mean=s.mean, sd=s.sd, ess=s.ess, r_hat=s.r_hat, ok=r.ok,
+                      method=r.info["method"], settings=repr(r.info["settings"]))))
 """
 
 
@@ -129,54 +120,54 @@ def posterior_1e6(args, argv):
                              capture_output=True, text=True, env=env, cwd=root, check=True)
         return json.loads(out.stdout.strip().splitlines()[-1])
 
-    rows = {"scipy stats.t.fit (this process)": [],
-            "binned 500+1000, empty cache": [],
-            "binned 500+1000, filled cache": [],
-            "binned 250+500, filled cache": [],
-            "grid (81 x 81 nodes, 2000 draws), empty cache": [],
-            "grid (81 x 81 nodes, 2000 draws), filled cache": []}
+    scipy_row = "scipy stats.t.fit (this process)"
+    routes = {"fit default (Auto), empty cache": ("default", 500, 1000, "d"),
+              "fit default (Auto), filled cache": ("default", 500, 1000, "d")}
+    if args.with_nuts:
+        routes.update({"binned NUTS 500+1000, empty cache": ("binned", 500, 1000, "b"),
+                       "binned NUTS 500+1000, filled cache": ("binned", 500, 1000, "b")})
+    rows = {scipy_row: [], **{k: [] for k in routes}}
     load_before = os.getloadavg()
     for rep in range(args.repeats):
         t0 = time.perf_counter()
         df, _, _ = stats.t.fit(v, floc=0.0)
-        rows["scipy stats.t.fit (this process)"].append(
+        rows[scipy_row].append(
             dict(wall=time.perf_counter() - t0, mean=df, sd=float("nan"), ess=float("nan"),
-                 r_hat=float("nan"), ok=True))
-        cache = os.path.join(tmp, f"cache{rep}")
-        rows["binned 500+1000, empty cache"].append(child(cache, 500, 1000))
-        rows["binned 500+1000, filled cache"].append(child(cache, 500, 1000))
-        rows["binned 250+500, filled cache"].append(child(cache, 250, 500))
-        gcache = os.path.join(tmp, f"gcache{rep}")
-        rows["grid (81 x 81 nodes, 2000 draws), empty cache"].append(
-            child(gcache, 1, 1000, "grid"))
-        rows["grid (81 x 81 nodes, 2000 draws), filled cache"].append(
-            child(gcache, 1, 1000, "grid"))
-        print({k: round(v[-1]["wall"], 2) for k, v in rows.items()}, flush=True)
+                 r_hat=float("nan"), ok=True, method="scipy", settings="floc=0"))
+        for name, (method, warm, draws, tag) in routes.items():
+            cache = os.path.join(tmp, f"cache-{tag}{rep}")
+            rows[name].append(child(cache, warm, draws, method))
+        print({k: round(r[-1]["wall"], 2) for k, r in rows.items()}, flush=True)
     load_after = os.getloadavg()
-    given = argv if argv is not None else sys.argv[1:]
-    cmd = " ".join(["python benchmarks/bench_inference.py", *given])
+    ref = statistics.median(r["wall"] for r in rows[scipy_row])
+    default_w = [r["wall"] for r in rows["fit default (Auto), empty cache"]]
+    verdict = ("at most" if statistics.median(default_w) <= ref else "MORE than")
+    note = (f"machine load average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} "
+            f"after (2 cores shared with other jobs unless both are below 1). Data: {n_data:.0e} "
+            "Student-t velocities, n = 3, unit variance (seed = N). Wall s: median [min, max] of "
+            f"{args.repeats} interleaved repeats, from the call to the posterior, compilation "
+            "included, each fit in a fresh process (its Python and JAX start-up not counted, nor "
+            "scipy's import); posterior mean, sd, ESS and r_hat of n from the last repeat (scipy: "
+            f"its estimate). The default, with an empty cache, took {verdict} scipy's time "
+            "(median against median)")
     lines = [
-        f"Command: `{cmd}`. Machine: {platform.machine()}, {os.cpu_count()} cores; load average "
-        f"(1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after (cores shared with other "
-        f"jobs unless both are below 1). Data: {n_data:.0e} Student-t velocities, n = 3, unit "
-        f"variance (seed = N). Wall s: median [min, max] of {args.repeats} interleaved repeats, "
-        "from the call to the posterior, compilation included, each fit in a fresh process "
-        "(its Python and JAX start-up not counted, nor scipy's import); "
-        "posterior mean, sd, ESS and r_hat of n from the last repeat (scipy: its estimate).",
-        "",
-        "| route | wall s | vs scipy | mean n | sd n | ESS(n) | r_hat | diagnostics ok |",
-        "|---|---|---|---|---|---|---|---|",
+        "| route | method run | wall s | vs scipy | mean n | sd n | ESS(n) | r_hat | ok |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    ref = statistics.median(r["wall"] for r in rows["scipy stats.t.fit (this process)"])
     for name, rs in rows.items():
         w = [r["wall"] for r in rs]
         last = rs[-1]
         lines.append(
-            f"| {name} | {statistics.median(w):.2f} [{min(w):.2f}, {max(w):.2f}] | "
-            f"{statistics.median(w) / ref:.2f}x | {last['mean']:.4f} | {last['sd']:.4f} | "
-            f"{last['ess']:.0f} | {last['r_hat']:.3f} | {last['ok']} |"
+            f"| {name} | {last['method']} | {statistics.median(w):.2f} [{min(w):.2f}, "
+            f"{max(w):.2f}] | {statistics.median(w) / ref:.2f}x | {last['mean']:.4f} | "
+            f"{last['sd']:.4f} | {last['ess']:.0f} | {last['r_hat']:.3f} | {last['ok']} |"
         )
-    _write_section(args.out, "\n".join(lines), "bench_inference_1e6")
+    with open(os.path.join(os.path.dirname(args.out), "inference_1e6.json"), "w") as fh:
+        json.dump({"n_data": n_data, "repeats": args.repeats, "load": [load_before[0],
+                   load_after[0]], "rows": rows}, fh, indent=1)
+    write_generated(args.out, "bench_inference_1e6", "bench_inference.py", argv, note, lines,
+                    HEAD)
+
     print("\n".join(lines))
 
 
@@ -185,8 +176,11 @@ def main(argv=None):
     p.add_argument("--quick", action="store_true")
     p.add_argument("--posterior-1e6", action="store_true", help="the 10^6-point table only")
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--with-nuts", action="store_true",
+                   help="--posterior-1e6: add binned NUTS rows (minutes per repeat)")
     p.add_argument("--sizes", type=int, nargs="+", default=None)
-    p.add_argument("--methods", nargs="+", default=["nuts", "binned", "svi", "subsample"])
+    p.add_argument("--methods", nargs="+",
+                   default=["auto", "nuts", "binned", "grid", "svi", "subsample"])
     p.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "inference.md"))
     args = p.parse_args(argv)
     import superstat
@@ -205,8 +199,8 @@ def main(argv=None):
         rng = np.random.default_rng(N)
         v = rng.standard_t(3.0, N) / np.sqrt(3.0)
         for m in args.methods:
-            wall, s, samples = _time_method(m, v, seed=1)
-            rows.append((N, m, wall, s.ess, samples, s.mean, s.sd, (s.mean - 3.0) / s.sd))
+            wall, s, samples, ran = _time_method(m, v, seed=1)
+            rows.append((N, m, wall, s.ess, samples, s.mean, s.sd, (s.mean - 3.0) / s.sd, ran))
             print(rows[-1], flush=True)
         t0 = time.perf_counter()
         df, loc, scale = stats.t.fit(v, floc=0.0)
@@ -242,29 +236,27 @@ def main(argv=None):
             )
         print(peers[-3:], flush=True)
     load_after = os.getloadavg()
-    cmd = " ".join(["python benchmarks/bench_inference.py",
-                    *(argv if argv is not None else sys.argv[1:])])
+    note = (f"machine load average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} "
+            "after (2 cores shared with other jobs unless both are below 1). Data: Student-t, "
+            "n = 3, unit variance (seed = N). Wall time includes compilation; 2 chains, 500 "
+            "warm-up, draws doubled until ESS(n) >= 400 (every attempt counted); 'method run': "
+            "what fit ran (auto: its choice)")
     lines = [
-        f"Command: `{cmd}`. "
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, "
-        f"Python {platform.python_version()}; "
-        f"load average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} after (cores "
-        "shared with other jobs unless both are below 1). "
-        "Data: Student-t, n = 3, unit variance (seed = N). Wall time includes compilation; "
-        "2 chains, 500 warm-up, draws doubled until ESS(n) >= 400.",
-        "",
-        "| N | method | wall s | ESS(n) | draws/chain | mean n | sd n | bias / sd |",
-        "|---|---|---|---|---|---|---|---|",
+        "| N | method | method run | wall s | ESS(n) | draws/chain | mean n | sd n | bias / sd |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r[0]} | {r[1]} | {r[2]:.1f} | {r[3]:.0f} | {r[4]} | {r[5]:.4f} | "
+            f"| {r[0]} | {r[1]} | {r[8]} | {r[2]:.1f} | {r[3]:.0f} | {r[4]} | {r[5]:.4f} | "
             f"{r[6]:.4f} | {r[7]:+.2f} |"
         )
     lines += ["", "| N | peer | wall s | estimate |", "|---|---|---|---|"]
     for r in peers:
         lines.append(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.4f} |")
-    _write_section(args.out, "\n".join(lines))
+    with open(os.path.join(os.path.dirname(args.out), "inference_methods.json"), "w") as fh:
+        json.dump({"rows": rows, "peers": peers, "load": [load_before[0], load_after[0]]}, fh,
+                  indent=1)
+    write_generated(args.out, "bench_inference", "bench_inference.py", argv, note, lines, HEAD)
     print("wrote", args.out)
 
 

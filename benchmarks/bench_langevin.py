@@ -1,8 +1,11 @@
 """Speed and accuracy of the Langevin engine (superstat.langevin).
 
-One command writes the markdown tables to benchmarks/langevin.md:
+One command writes the markdown tables to benchmarks/langevin.md, between
+generated markers, and keeps the raw results beside them in
+benchmarks/langevin.json:
 
     python benchmarks/bench_langevin.py            # add --quick for a smoke run
+    python benchmarks/bench_langevin.py --from-json benchmarks/langevin.json   # table only
 
 1. Particle-steps per second on the same Ornstein-Uhlenbeck problem
    (gamma = 1, T = 1, dt = 0.01, paths x steps): the engine (exact step and
@@ -24,8 +27,8 @@ Timings are best-of-3 wall-clock times of compiled calls (compilation excluded).
 from __future__ import annotations
 
 import argparse
+import json
 import os
-import platform
 import sys
 import time
 
@@ -196,25 +199,37 @@ def self_consistent(n_paths, tau=200.0):
     return out
 
 
-def main(argv=None):
-    p = argparse.ArgumentParser(description="Langevin engine benchmarks")
-    p.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
-    p.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "langevin.md"))
-    args = p.parse_args(argv)
-    q = args.quick
-    lines = ["# Langevin engine: speed and accuracy", "",
-             "Command: `python benchmarks/bench_langevin.py`" + (" --quick" if q else ""), "",
-             f"Machine: {platform.machine()}, {os.cpu_count()} CPU cores, "
-             f"JAX {jax.__version__} on {jax.devices()[0].platform}, float64 unless stated.", ""]
-    for n_paths, n_steps in ((1000, 1000),) if q else ((1000, 1000), (10000, 1000)):
+HERE = os.path.dirname(os.path.abspath(__file__))
+TITLE = "# Langevin engine: speed and accuracy\n"
+
+
+def measure(quick: bool) -> dict:
+    """Every measurement of the benchmark, as plain numbers (the json kept beside the table)."""
+    res = {"quick": quick, "throughput": []}
+    for n_paths, n_steps in ((1000, 1000),) if quick else ((1000, 1000), (10000, 1000)):
         for dtype in ("float64", "float32"):
             rows = throughput(n_paths, n_steps, dtype)
-            lines += [f"## OU throughput, {n_paths} paths x {n_steps} steps, {dtype}", "",
-                      "| method | time (s) | particle-steps/s |", "|---|---:|---:|"]
-            lines += [f"| {n} | {t:.4f} | {r:.3g} |" for n, t, r in rows]
-            lines.append("")
-            print("\n".join(lines[-len(rows) - 4:]), flush=True)
-    ec = error_vs_cost(4000 if q else 40000, [0.4, 0.2, 0.1, 0.05, 0.025])
+            res["throughput"].append({"n_paths": n_paths, "n_steps": n_steps, "dtype": dtype,
+                                      "rows": [[n, float(t), float(r)] for n, t, r in rows]})
+            print(res["throughput"][-1], flush=True)
+    res["error_vs_cost"] = error_vs_cost(4000 if quick else 40000, [0.4, 0.2, 0.1, 0.05, 0.025])
+    res["gamma_tau"] = gamma_tau_bias(5000 if quick else 20000, [0.1, 1.0, 10.0, 100.0])
+    res["gamma_tau_paths"] = 5000 if quick else 20000
+    res["appendix_a"] = appendix_a_bias(20000 if quick else 80000, [0.2, 0.1, 0.05, 0.01])
+    res["self_consistent"] = self_consistent(4000 if quick else 40000)
+    return res
+
+
+def render(res: dict) -> list:
+    """The markdown lines of the generated block, from :func:`measure`'s results alone."""
+    lines = []
+    for blk in res["throughput"]:
+        lines += [f"## OU throughput, {blk['n_paths']} paths x {blk['n_steps']} steps, "
+                  f"{blk['dtype']}", "",
+                  "| method | time (s) | particle-steps/s |", "|---|---:|---:|"]
+        lines += [f"| {n} | {t:.4f} | {r:.3g} |" for n, t, r in blk["rows"]]
+        lines.append("")
+    ec = res["error_vs_cost"]
     lines += ["## Error versus cost (stationary <v^2> - 1, T = 1, gamma = 1, 400 steps)", "",
               "| dt | EM bias | EM theory dt/(2-dt) | exact-step bias | ns/particle-step exact | "
               "ns/particle-step EM |", "|---:|---:|---:|---:|---:|---:|"]
@@ -223,7 +238,7 @@ def main(argv=None):
               for r in ec]
     slope = np.polyfit(np.log([r["dt"] for r in ec]), np.log([r["em_bias"] for r in ec]), 1)[0]
     lines += ["", f"EM weak order (log-log slope of the bias): {slope:.3f}.", ""]
-    gtb = gamma_tau_bias(5000 if q else 20000, [0.1, 1.0, 10.0, 100.0])
+    gtb = res["gamma_tau"]
     lines += ["## Stationary law versus gamma*tau (chi-square source n = 3, beta0 = 3)", "",
               "KS distance D of the velocities at t_end (one per path, from v = 0) to the "
               "Student-t marginal, Eq. (12); D_crit is the 1e-4 KS critical value.", "",
@@ -232,12 +247,12 @@ def main(argv=None):
     lines += [f"| {r['gt']} | {r['dt']} | {r['t_end']} | {r['D']:.4f} | {r['p']:.2g} | "
               f"{r['crit']:.4f} | {r['tail']:.4f} | {r['tail_ref']:.4f} |" for r in gtb]
     lines.append("")
-    aa = appendix_a_bias(20000 if q else 80000, [0.2, 0.1, 0.05, 0.01])
+    aa = res["appendix_a"]
     lines += ["## Appendix A, Ito Euler-Maruyama (gamma = 1, a = 1, b = 0.5; exact <x^2> = 2/3)",
               "", "| dt | <x^2> measured | discrete-time value 1/(1.5 - dt) |", "|---:|---:|---:|"]
     lines += [f"| {r['dt']} | {r['m']:.4f} +- {r['se']:.4f} | {r['disc']:.4f} |" for r in aa]
     lines.append("")
-    sc = self_consistent(4000 if q else 40000)
+    sc = res["self_consistent"]
     lines += ["## Self-consistent source (normalised, gamma*tau = 200)", "",
               "Tail fractions in units of the median |v| and a Hill estimate of the tail "
               "exponent alpha (P(|v| > x) ~ x^-alpha; top 1% of |v|). For reference: Gaussian "
@@ -249,10 +264,71 @@ def main(argv=None):
               "|---|---:|---:|---:|---:|"]
     lines += [f"| {r['start']} | {r['t']:.2f} | {r['tail10']:.2e} | {r['tail30']:.2e} | "
               f"{r['hill']:.2f} |" for r in sc]
-    lines.append("")
-    with open(args.out, "w") as fh:
-        fh.write("\n".join(lines))
-    print("\n".join(lines))
+    # what the tables say, read from the same results
+    within = [r["ex_bias"] for r in ec if abs(r["ex_bias"]) <= 3 * r["ex_se"]]
+    near = [r["gt"] for r in gtb if r["D"] < r["crit"]]
+    far = [r["gt"] for r in gtb if r["D"] >= r["crit"]]
+    lines += ["", "What the tables show:", "",
+              f"- Exact step: the bias is within 3 standard errors of zero at {len(within)} of "
+              f"{len(ec)} values of dt. Euler-Maruyama: bias dt/(2 - dt) at gamma = 1 (weak "
+              "order 1).",
+              f"- gamma*tau: D below D_crit (indistinguishable from Eq. (12) with "
+              f"{res['gamma_tau_paths']} samples) at gamma*tau = "
+              f"{', '.join(f'{g:g}' for g in near) or 'none'}; rejected at "
+              f"{', '.join(f'{g:g}' for g in far) or 'none'} (the velocity averages over "
+              "many temperatures and the law moves towards a Gaussian).",
+              "- Timings are from the machine named above; on a shared machine they are only "
+              "indicative."]
+    return lines
+
+
+NOTE = "raw results in benchmarks/langevin.json (`--from-json` rebuilds this block)"
+
+
+def block(stored: dict) -> str:
+    """The generated block (markers included) for the stored json ``stored``."""
+    sys.path.insert(0, HERE)
+    from _blocks import generated_body
+
+    cmd = "python benchmarks/bench_langevin.py" + "".join(" " + a for a in stored["argv"])
+    return generated_body("bench_langevin", cmd, NOTE, stored["machine"],
+                          render(stored["results"]))
+
+
+def write(stored: dict, out: str) -> None:
+    """Write the generated block of ``out`` from the stored results."""
+    sys.path.insert(0, HERE)
+    from _blocks import replace_block
+
+    name = "bench_langevin"
+    replace_block(out, f"<!-- BEGIN {name} -->", f"<!-- END {name} -->", block(stored), TITLE)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description="Langevin engine benchmarks")
+    p.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
+    p.add_argument("--out", default=os.path.join(HERE, "langevin.md"))
+    p.add_argument("--json", default=os.path.join(HERE, "langevin.json"),
+                   help="raw results, written beside the table ('' for none)")
+    p.add_argument("--from-json", default=None, metavar="PATH",
+                   help="rebuild the block from stored results (no measurement)")
+    args = p.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            write(json.load(fh), args.out)
+        return
+    sys.path.insert(0, HERE)
+    from _blocks import command_and_machine
+
+    given = sys.argv[1:] if argv is None else list(argv)
+    res = json.loads(json.dumps(measure(args.quick), default=float))
+    stored = {"argv": given, "machine": command_and_machine("bench_langevin.py", given)[1],
+              "results": res}
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(stored, fh, indent=1)
+    write(stored, args.out)
+    print("\n".join(render(res)))
 
 
 if __name__ == "__main__":

@@ -317,7 +317,7 @@ def main(argv=None):
     import jax
 
     import superstat
-    from superstat.collisions.numba_exact import choose_backend
+    from superstat.collisions.schemes import choose_backend
 
     superstat.enable_x64()
     writer = jax.process_index() == 0

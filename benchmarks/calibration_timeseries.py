@@ -1,7 +1,7 @@
 """Coverage of the time-series superstatistics interval for n (docs/theory.md §7.2-§7.4).
 
 For each n and each source of series, ``--replicas`` series with fresh seeds
-are analysed by :func:`superstat.inference.superstat_analysis` (the whole
+are analysed by :func:`superstat.inference.analyze_series` (the whole
 pipeline: kurtosis time scale, window sums, correlation handling, composite
 weight, NUTS fit of the chi-square window-sum model) and the fraction of 95%
 intervals (HDI) of n that cover the true n is recorded, with the binomial 99%
@@ -30,11 +30,27 @@ compilation per fit), and ``--nuts-check`` replicas per case are refitted with
 NUTS so that the two can be compared in the same table.
 
 Run: ``python benchmarks/calibration_timeseries.py`` (about 10-15 minutes on 2 cores).
+
+Model choice (``--study classes``, block ``classes``): series whose beta is
+chi-square (n = 3, 10), inverse chi-square (n = 3, 10) or log-normal
+(s = 0.5, 1; mean of beta near 2), renewed after geometric holding times of
+mean ``--class-holds`` samples (long against the window, and comparable to
+it), each analysed by :func:`superstat.inference.analyze_series` with all
+three classes (grid route). Written: the confusion table of the verdict
+(the class of largest LOO weight when that weight is at least 0.9, else
+"undecided") against the true class, and the coverage of the true class's
+two parameters by their 95% HDIs.
+
+Interval width on Langevin series (``--study width``, block ``width``): the
+ratio of the RMS posterior sd of n to the sd of the posterior means over
+replicas, with the kurtosis T (a different window for each replica) and with
+one fixed T for all, to tell apart the two sources of the excess scatter.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import multiprocessing as mp
 import os
@@ -82,17 +98,18 @@ def _series(source, n, replicas, blocks, hold, seed):
 
 def _analyse(job):
     _setup()
-    from superstat.inference import DiagnosticsWarning, superstat_analysis
+    from superstat.inference import DiagnosticsWarning, analyze_series
 
     case, rep, u, n_true, fit_kw, nuts_check = job
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DiagnosticsWarning)
-        res = superstat_analysis(u, seed=rep, classes=("chi2",), **fit_kw)
+        kw = {k: v for k, v in fit_kw.items() if k != "num_warmup" or fit_kw["method"] != "grid"}
+        res = analyze_series(u, seed=rep, classes=("chi2",), **kw)
         nuts = None
         if nuts_check:
             kw = {k: v for k, v in fit_kw.items() if k != "method"}
-            nuts = superstat_analysis(u, seed=rep, classes=("chi2",), method="nuts", **kw)
+            nuts = analyze_series(u, seed=rep, classes=("chi2",), method="nuts", **kw)
     s = res.n
     f = res.fits["chi2"]
     out = {}
@@ -102,7 +119,8 @@ def _analyse(job):
     return out | {
         "case": case, "rep": rep, "mean": s["mean"], "sd": s["sd"], "lo": s["hdi95"][0],
         "hi": s["hdi95"][1], "covers": bool(s["hdi95"][0] <= n_true <= s["hdi95"][1]),
-        "ok": bool(f.ok), "problems": list(f.problems), "T": res.window, "k": res.dof,
+        "ok": bool(getattr(f, "ok", s["ess"] >= 400)),
+        "problems": list(getattr(f, "problems", [])), "T": res.window, "k": res.dof,
         "c": res.scale, "weight": res.weight["weight"], "n_mle": res.weight["n_mle"],
         "seconds": time.perf_counter() - t0,
     }
@@ -142,8 +160,172 @@ def _correlation_table(series, n_true, windows):
     return rows
 
 
+def beta_series(rng, law, a, beta0, size, hold):
+    """Series of ``size`` samples whose beta follows ``law`` (chi2 / inv_chi2: shape n = a,
+    mean beta0; lognormal: s = a, mu = log beta0 - s^2/2), renewed after geometric holding
+    times of mean ``hold``; Gaussian samples given beta. Returns (u, true parameters)."""
+    lengths = rng.geometric(1.0 / hold, size=4 * (size // hold) + 10)
+    starts = np.cumsum(lengths)
+    nb = int(np.searchsorted(starts, size)) + 1
+    if law == "chi2":
+        b = rng.gamma(0.5 * a, 2.0 * beta0 / a, size=nb)
+        truth = {"n": a, "beta0": beta0}
+    elif law == "inv_chi2":
+        b = 1.0 / rng.gamma(0.5 * a + 1.0, 1.0 / (0.5 * a * beta0), size=nb)
+        truth = {"n": a, "beta0": beta0}
+    else:
+        mu = math.log(beta0) - 0.5 * a * a
+        b = np.exp(rng.normal(mu, a, size=nb))
+        truth = {"mu": mu, "s": a}
+    block = np.searchsorted(starts, np.arange(size), side="right")
+    return rng.standard_normal(size) / np.sqrt(b[block]), truth
+
+
+CLASS_CASES = [("chi2", 3.0), ("chi2", 10.0), ("inv_chi2", 3.0), ("inv_chi2", 10.0),
+               ("lognormal", 0.5), ("lognormal", 1.0)]
+
+
+def _class_job(job):
+    _setup()
+    from superstat.inference import analyze_series
+
+    law, a, hold, rep, size, seed = job
+    rng = np.random.default_rng([seed, rep, int(a * 100), hold, len(law)])
+    u, truth = beta_series(rng, law, a, BETA0, size, hold)
+    t0 = time.perf_counter()
+    try:
+        res = analyze_series(u, seed=rep)
+    except (ValueError, RuntimeError) as exc:
+        return {"law": law, "a": a, "hold": hold, "rep": rep, "refused": str(exc)}
+    r2 = res.rms ** 2
+    scaled = dict(truth)
+    if "beta0" in scaled:
+        scaled["beta0"] = truth["beta0"] * r2
+    else:
+        scaled["mu"] = truth["mu"] + math.log(r2)
+    cover = {}
+    for k, v in scaled.items():
+        lo, hi = res.params[law][k]["hdi95"]
+        cover[k] = bool(lo <= v <= hi)
+    return {"law": law, "a": a, "hold": hold, "rep": rep, "verdict": res.verdict,
+            "best": res.best, "weights": res.loo_weights, "cover": cover, "T": res.window,
+            "weight": res.weight["weight"], "seconds": time.perf_counter() - t0}
+
+
+def class_study(args, argv):
+    """Confusion table and coverage per class (module docstring)."""
+    t0 = time.perf_counter()
+    jobs = [(law, a, hold, r, args.class_size, args.seed) for hold in args.class_holds
+            for law, a in CLASS_CASES for r in range(args.replicas)]
+    print(f"{len(jobs)} analyses", flush=True)
+    out = []
+    with mp.get_context("spawn").Pool(args.workers) as pool:
+        for r in pool.imap_unordered(_class_job, jobs):
+            out.append(r)
+            print(r.get("law"), r.get("a"), r.get("hold"), r.get("rep"),
+                  r.get("verdict", r.get("refused")), flush=True)
+    wall = time.perf_counter() - t0
+    names = ["chi2", "inv_chi2", "lognormal", "undecided"]
+    lines = [f"Series of {args.class_size} samples, mean of beta near {BETA0:g}; "
+             f"{args.replicas} replicas per case; verdict rule: the class of largest LOO "
+             "weight when that weight is >= 0.9, else undecided (docs/series.md).", "",
+             "| true class | shape | mean holding time | chi2 | inv_chi2 | lognormal | "
+             "undecided | refused | coverage of the true class's parameters (95% HDI) | "
+             "mean T | mean weight |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for hold in args.class_holds:
+        for law, a in CLASS_CASES:
+            rs = [r for r in out if r["law"] == law and r["a"] == a and r["hold"] == hold]
+            ok = [r for r in rs if "refused" not in r]
+            counts = {k: sum(r["verdict"] == k for r in ok) for k in names}
+            cov = ", ".join(f"{k} {sum(r['cover'][k] for r in ok)}/{len(ok)}"
+                            for k in (ok[0]["cover"] if ok else {}))
+            shape = f"n = {a:g}" if law != "lognormal" else f"s = {a:g}"
+            lines.append(
+                f"| {law} | {shape} | {hold} | " + " | ".join(str(counts[k]) for k in names)
+                + f" | {len(rs) - len(ok)} | {cov} | "
+                + (f"{np.mean([r['T'] for r in ok]):.0f} | "
+                   f"{np.mean([r['weight'] for r in ok]):.3f} |" if ok else " | |"))
+    lo, hi = _band(args.replicas)
+    lines += ["", f"Coverage band: with exact intervals the count of {args.replicas} covering "
+              f"is Binomial({args.replicas}, 0.95), 99% band [{lo}, {hi}]."]
+    if args.replicas < 20:
+        lines.insert(0, f"**Reduced study: {args.replicas} replicas per case (the full study "
+                     "has 20).**")
+    note = f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average " \
+           f"{os.getloadavg()[0]:.1f} at the end"
+    sys.path.insert(0, HERE)
+    from _blocks import write_generated
+
+    if not args.no_write:
+        write_generated(args.out, "classes", "calibration_timeseries.py", argv, note, lines, "")
+        with open(os.path.join(HERE, "calibration_timeseries_classes.json"), "w") as fh:
+            json.dump(out, fh, indent=1)
+    print("\n".join(lines))
+    return out
+
+
+def _width_job(job):
+    _setup()
+    from superstat.inference import analyze_series
+
+    rep, u, T = job
+    res = analyze_series(u, T=T, seed=rep, classes="chi2")
+    return {"rep": rep, "T": res.window, "mean": res.n["mean"], "sd": res.n["sd"],
+            "lo": res.n["hdi95"][0], "hi": res.n["hdi95"][1], "fixed": T is not None}
+
+
+def width_study(args, argv):
+    """Langevin series, n = 3: posterior sd against the spread of the posterior means, with
+    the kurtosis T and with fixed windows."""
+    from scipy import stats
+
+    t0 = time.perf_counter()
+    ser = _series("langevin", 3.0, args.replicas, args.blocks, args.hold, args.seed)
+    jobs = [(i, u, T) for T in [None] + list(args.width_T) for i, u in enumerate(ser)]
+    with mp.get_context("spawn").Pool(args.workers) as pool:
+        out = list(pool.imap_unordered(_width_job, jobs))
+    wall = time.perf_counter() - t0
+    R = args.replicas
+    lo_q, hi_q = stats.chi2.ppf([0.005, 0.995], R - 1)
+    lines = [f"Langevin series, n = 3, {R} replicas of {args.blocks * args.hold} samples "
+             f"(mean holding time {args.hold} samples, gamma = {GAMMA:g}, dt = {DT:g}); "
+             "chi-square class, grid route.", "",
+             "| T | mean T | covered | mean n | RMS posterior sd | sd of posterior means | "
+             "ratio | 99% band of the ratio (exact posteriors) | IQR/1.349 of posterior means "
+             "| replicas with abs(mean - n) > 2.6 posterior sd |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for T in [None] + list(args.width_T):
+        rs = [r for r in out if (r["fixed"] and r["T"] == T) or (T is None and not r["fixed"])]
+        m = np.array([r["mean"] for r in rs])
+        sd = math.sqrt(np.mean([r["sd"] ** 2 for r in rs]))
+        cov = sum(r["lo"] <= 3.0 <= r["hi"] for r in rs)
+        iqr = float(np.subtract(*np.percentile(m, [75, 25]))) / 1.349
+        far = sum(abs(r["mean"] - 3.0) > 2.6 * r["sd"] for r in rs)
+        lines.append(f"| {'kurtosis' if T is None else T} | {np.mean([r['T'] for r in rs]):.0f}"
+                     f" | {cov}/{len(rs)} | {m.mean():.3f} | {sd:.3f} | {m.std(ddof=1):.3f} | "
+                     f"{m.std(ddof=1) / sd:.2f} | [{math.sqrt(lo_q / (R - 1)):.2f}, "
+                     f"{math.sqrt(hi_q / (R - 1)):.2f}] | {iqr:.3f} | {far} |")
+    note = f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average " \
+           f"{os.getloadavg()[0]:.1f} at the end"
+    sys.path.insert(0, HERE)
+    from _blocks import write_generated
+
+    if not args.no_write:
+        write_generated(args.out, "width", "calibration_timeseries.py", argv, note, lines, "")
+        with open(os.path.join(HERE, "calibration_timeseries_width.json"), "w") as fh:
+            json.dump(out, fh, indent=1)
+    print("\n".join(lines))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--study", default="n", choices=["n", "classes", "width"],
+                    help="n: coverage of n (block timeseries); classes: model choice; "
+                         "width: Langevin interval width")
+    ap.add_argument("--class-size", type=int, default=100_000)
+    ap.add_argument("--class-holds", type=int, nargs="+", default=[2000, 100])
+    ap.add_argument("--width-T", type=int, nargs="+", default=[50])
     ap.add_argument("--n", type=float, nargs="+", default=[1.5, 3.0, 10.0])
     ap.add_argument("--sources", nargs="+", default=["iid", "langevin"],
                     choices=["iid", "langevin"])
@@ -152,8 +334,9 @@ def main(argv=None):
     ap.add_argument("--hold", type=int, default=2000, help="mean holding time of beta, samples")
     ap.add_argument("--num-warmup", type=int, default=300)
     ap.add_argument("--num-samples", type=int, default=600)
-    ap.add_argument("--method", default="svi", choices=["svi", "nuts"],
-                    help="fit method for the replicas (svi: full-rank Gaussian guide)")
+    ap.add_argument("--method", default="grid", choices=["grid", "svi", "nuts"],
+                    help="fit method for the replicas (grid: quadrature, the default of "
+                         "analyze_series; svi: full-rank Gaussian guide)")
     ap.add_argument("--nuts-check", type=int, default=1,
                     help="replicas per case also fitted with NUTS, to compare with --method")
     ap.add_argument("--workers", type=int, default=2)
@@ -162,6 +345,10 @@ def main(argv=None):
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args(argv)
     _setup()
+    if args.study == "classes":
+        return class_study(args, argv)
+    if args.study == "width":
+        return width_study(args, argv)
     t_start = time.perf_counter()
     fit_kw = {"num_warmup": args.num_warmup, "num_samples": args.num_samples,
               "method": args.method}

@@ -28,7 +28,7 @@ compilation, and is out of the compute budget for 65+ replicas; ``--nuts-check``
 runs it on a few replicas and prints the two posteriors side by side.
 ``n`` and ``sigma`` are fitted separately, so the difference
 ``n - (2 sigma - 1)`` pairs independent draws of the two posteriors (as
-:func:`superstat.inference.beck_test` does).
+:func:`superstat.inference.verdict` does).
 
 Per size the table reports, for each quantity: coverage of the 95% HDI over
 ``R`` replicas with the central 99% binomial band, the mean bias in units of

@@ -4,7 +4,7 @@ Eq. (7) of the seed with a fluctuating inverse temperature beta, redrawn from
 the chi-square law Eq. (10) (n degrees of freedom, mean beta0) on a time scale
 tau much longer than the relaxation time 1/gamma (``superstat.langevin``).
 The superstatistical analysis of one tagged particle's velocity series
-(``superstat.inference.superstat_analysis``: local-kurtosis time scale T,
+(``superstat.inference.analyze_series``: local-kurtosis time scale T,
 window sums of squares with each window's beta integrated out, effective
 degrees of freedom for the within-window Ornstein-Uhlenbeck correlations,
 a composite-likelihood weight for windows that share a beta, Bayesian fits
@@ -34,14 +34,16 @@ def main(argv=None) -> dict:
     p.add_argument("--dt", type=positive, default=0.1, help="time step, units of 1/gamma")
     p.add_argument("--steps", type=integer(1), default=400_000)
     p.add_argument("--samples", type=integer(1), default=1000)
-    p.add_argument("--warmup", type=integer(1), default=500)
+    p.add_argument("--warmup", type=integer(1), default=500, help="NUTS warm-up (--method nuts)")
+    p.add_argument("--method", choices=["grid", "nuts"], default="grid",
+                   help="grid quadrature (seconds) or NUTS with PSIS-LOO (minutes)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
 
     import jax
 
-    from superstat.inference import superstat_analysis
+    from superstat.inference import analyze_series
     from superstat.langevin import BeckChiSquare, simulate_langevin
 
     setup()
@@ -55,20 +57,24 @@ def main(argv=None) -> dict:
         n_paths=1,
     )
     u = np.asarray(run.v)[0]
-    res = superstat_analysis(u, seed=args.seed, num_samples=args.samples, num_warmup=args.warmup)
+    kw = {"num_warmup": args.warmup} if args.method == "nuts" else {}
+    res = analyze_series(u, seed=args.seed, num_samples=args.samples, method=args.method, **kw)
     out = {
         "n_chi2": res.n,
         "T_samples": res.T,
-        "n_windows": int(res.betas.size),
+        "n_windows": int(res.Q.size),
         "best_class": res.best,
-        "elpd": {k: float(v) for k, v in res.comparison.iloc[:, 1].items()},
+        "verdict": res.verdict,
+        "elpd": res.elpd,
+        "loo_weights": res.loo_weights,
+        "analysis": res.to_dict(),
         "runtime_s": time.perf_counter() - t0,
         "scene": {"n": args.n, "beta0": args.beta0, "gamma_tau": args.gamma_tau, "dt": args.dt},
-        "settings": {"steps": args.steps, "samples": args.samples},
+        "settings": {"steps": args.steps, "samples": args.samples, "method": args.method},
     }
-    print(f"T = {res.T:.1f} samples ({res.T * args.dt:.1f}/gamma), {res.betas.size} windows")
-    print(res.comparison)
-    print(f"n (chi-square): {interval_line(res.n, 3)}; true n = {args.n}; best class: {res.best}")
+    print(f"T = {res.T:.1f} samples ({res.T * args.dt:.1f}/gamma), {res.Q.size} windows")
+    print(res.table())
+    print(f"n (chi-square): {interval_line(res.n, 3)}; true n = {args.n}; verdict: {res.verdict}")
     print(f"runtime {out['runtime_s']:.1f} s")
     write_json(args.json, out)
     return out

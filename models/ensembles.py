@@ -43,7 +43,7 @@ import numpyro.distributions as dist
 
 from .observations import observe_ensembles
 from .priors import n_prior
-from .tail import LorentzianTail
+from .tail import LorentzianTail, tail_scale
 
 __all__ = [
     "beck_marginal_ensembles",
@@ -104,13 +104,13 @@ def lorentzian_tail_ensembles(x, *, xmin: float):
     """Truncated Lorentzian tail per ensemble, ``sigma_e`` around ``sigma``, ``b`` shared.
 
     ``x``: ``(E, K)`` speeds above ``xmin`` padded with ``nan`` (or the binned
-    form). Sites ``sigma``, ``b`` (``b = theta xmin^2``, ``theta ~ Uniform(0, 1)``), ``tau``.
+    form). Sites ``sigma``, ``b`` (``b = xmin^2 y / (1 - y)``, ``y ~ Uniform(0, 1)``:
+    every ``b > 0``, :func:`models.tail.tail_scale`), ``tau``.
     """
     E = _n_groups(x)
     m = numpyro.sample("m", dist.Gamma(2.0, 0.1))  # m = 2 sigma - 1 > 0
     numpyro.deterministic("sigma", 0.5 * (m + 1.0))
-    theta = numpyro.sample("theta", dist.Uniform(0.0, 1.0))
-    b = numpyro.deterministic("b", theta * xmin * xmin)
+    b = tail_scale(xmin)
     m_e = _random_effect("m", m, E)
     observe_ensembles("x", LorentzianTail(0.5 * (m_e[:, None] + 1.0), b, xmin), x)
 

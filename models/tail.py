@@ -32,6 +32,7 @@ __all__ = [
     "ParetoTail",
     "LorentzianTail",
     "lorentzian_tail_log_norm",
+    "tail_scale",
 ]
 
 
@@ -58,46 +59,73 @@ class ParetoTail(dist.Distribution):
         return self.xmin * u ** (-1.0 / self.a)
 
 
-_HYP_TERMS = 64
+Y_SWITCH = 0.97  # y = b / (b + xmin^2) above which the complement form is used
+_DIRECT_TERMS = 1024
+_COMPLEMENT_TERMS = 256
+
+
+def _cum_terms(ratio):
+    """``[1, r_0, r_0 r_1, ...]`` along the last axis (the terms of a hypergeometric series)."""
+    ones = jnp.ones(ratio.shape[:-1] + (1,), ratio.dtype)
+    return jnp.concatenate([ones, jnp.cumprod(ratio[..., :-1], axis=-1)], -1)
 
 
 def lorentzian_tail_log_norm(sigma, b, xmin):
-    r"""``log int_xmin^inf (1 + x^2/b)^-sigma dx`` for ``sigma > 1/2``, ``0 < b <= xmin^2``.
+    r"""``log int_xmin^inf (1 + x^2/b)^-sigma dx`` for ``sigma > 1/2``, any ``b > 0``.
 
-    With ``theta = b / xmin^2`` the integral is
-    ``xmin^(1-2 sigma) b^sigma / (2 sigma - 1) 2F1(sigma, sigma - 1/2; sigma + 1/2; -theta)``,
-    and Pfaff's transformation turns the hypergeometric function into
-    ``(1 + theta)^(1/2 - sigma) 2F1(1/2, sigma - 1/2; sigma + 1/2; y)``,
-    ``y = theta / (1 + theta) <= 1/2``: a series of positive terms whose ratio
-    tends to ``y``, summed to 64 terms (error below ``2^-64``). Differentiable.
+    With ``x = sqrt(b) tan(phi)`` and ``w = cos^2(phi)`` the integral is
+    ``(sqrt(b)/2) B(y; sigma - 1/2, 1/2)``, the incomplete beta function at
+    ``y = b / (b + xmin^2)`` in ``(0, 1)``. Two exact forms, each a series of
+    positive terms (superstat.inference._stage1_numpy states the error bounds):
+
+    - ``y <= 0.97``: ``y^(sigma - 1/2) / (2 sigma - 1) 2F1(1/2, sigma - 1/2; sigma + 1/2; y)``
+      (1024 terms, ratio below ``y``; for ``b <= xmin^2`` this is Pfaff's form of
+      ``xmin^(1-2 sigma) b^sigma / (2 sigma - 1) 2F1(sigma, sigma - 1/2; sigma + 1/2; -b/xmin^2)``);
+    - ``y > 0.97``: ``(sqrt(pi)/2) Gamma(sigma - 1/2)/Gamma(sigma)
+      - sqrt(1 - y) y^(sigma - 1/2) 2F1(sigma, 1; 3/2; 1 - y)`` (256 terms, ``1 - y < 0.03``).
+
+    Differentiable in ``sigma`` and ``b`` (each branch is evaluated on inputs
+    clamped to its own domain, so the unused one adds no NaN to a gradient).
     """
+    from jax.scipy.special import gammaln
+
     sigma = jnp.asarray(sigma)
-    theta = b / (xmin * xmin)
-    y = theta / (1.0 + theta)
-    j = jnp.arange(_HYP_TERMS, dtype=jnp.result_type(sigma, float))
-    sh = jnp.shape(sigma)
-    jj = j.reshape((1,) * len(sh) + (-1,))
+    b = jnp.asarray(b)
+    dtype = jnp.result_type(sigma, b, float)
+    sigma, b = jnp.broadcast_arrays(sigma.astype(dtype), b.astype(dtype))
+    x2 = jnp.asarray(xmin, dtype) ** 2
+    y = b / (b + x2)
+    z = x2 / (b + x2)
+    comp = y > Y_SWITCH
     s = sigma[..., None]
-    ratio = (0.5 + jj) * (s - 0.5 + jj) / ((s + 0.5 + jj) * (jj + 1.0)) * jnp.asarray(y)[..., None]
-    terms = jnp.concatenate(
-        [jnp.ones(sh + (1,), ratio.dtype), jnp.cumprod(ratio, axis=-1)[..., :-1]], -1
-    )
-    log_f = jnp.log(jnp.sum(terms, axis=-1))
-    return (
-        (1.0 - 2.0 * sigma) * jnp.log(xmin)
-        + sigma * jnp.log(b)
-        - jnp.log(2.0 * sigma - 1.0)
-        + (0.5 - sigma) * jnp.log1p(theta)
-        + log_f
-    )
+    # direct form (y clamped to its domain)
+    yd = jnp.where(comp, 0.5, y)
+    j = jnp.arange(_DIRECT_TERMS, dtype=dtype)
+    ratio = (0.5 + j) * (s - 0.5 + j) / ((s + 0.5 + j) * (j + 1.0)) * yd[..., None]
+    log_f = jnp.log(jnp.sum(_cum_terms(ratio), axis=-1))
+    k_direct = (sigma - 0.5) * jnp.log(yd) - jnp.log(2.0 * sigma - 1.0) + log_f
+    # complement form (z clamped to its domain)
+    zc = jnp.where(comp, z, 0.01)
+    yc = 1.0 - zc
+    jc = jnp.arange(_COMPLEMENT_TERMS, dtype=dtype)
+    rc = (s + jc) / (1.5 + jc) * zc[..., None]
+    log_g = jnp.log(jnp.sum(_cum_terms(rc), axis=-1))
+    log_p = 0.5 * jnp.log(jnp.pi) - jnp.log(2.0) + gammaln(sigma - 0.5) - gammaln(sigma)
+    log_c = 0.5 * jnp.log(zc) + (sigma - 0.5) * jnp.log(yc) + log_g
+    rho = jnp.minimum(jnp.exp(log_c - log_p), 1.0 - jnp.finfo(dtype).eps)
+    k_comp = log_p + jnp.log1p(-rho)
+    return 0.5 * jnp.log(b) + jnp.where(comp, k_comp, k_direct)
 
 
 class LorentzianTail(dist.Distribution):
-    """``p(x) = (1 + x^2/b)^-sigma / Z`` on ``x > xmin`` (sigma > 1/2, 0 < b <= xmin^2).
+    """``p(x) = (1 + x^2/b)^-sigma / Z`` on ``x > xmin`` (sigma > 1/2, b > 0).
 
     The tail of the seed's ansatz Eq. (4), (14) with its own scale ``b`` (the
     square of ``v0``): exact for Eq. (2) with ``sigma = 2``, ``b = 1``, at any
-    threshold, unlike a pure power law above ``xmin`` (docs/theory.md §7.1).
+    threshold ``xmin > 0``, unlike a pure power law above ``xmin``
+    (docs/theory.md §7.1). ``b`` is not bounded by ``xmin^2``: a threshold
+    below the Lorentzian's own scale (``xmin < 1`` for Eq. (2), a tail fraction
+    above about 0.18) needs ``b > xmin^2``.
     """
 
     arg_constraints = {"sigma": dist.constraints.greater_than(0.5), "b": dist.constraints.positive}
@@ -117,15 +145,27 @@ class LorentzianTail(dist.Distribution):
         )
 
 
+def tail_scale(xmin):
+    """``b = xmin^2 y / (1 - y)`` with ``y ~ Uniform(0, 1)``: the tail models' site ``y``.
+
+    ``y = b / (b + xmin^2)`` (the argument of the normaliser's incomplete beta
+    function); the uniform prior on it is proper over every ``b > 0``, with
+    density ``xmin^2 / (b + xmin^2)^2`` in ``b``, and it puts half its mass on
+    ``b < xmin^2``.
+    """
+    y = numpyro.sample("y", dist.Uniform(0.0, 1.0))
+    return numpyro.deterministic("b", xmin * xmin * y / (1.0 - y))
+
+
 def lorentzian_tail(x, *, xmin: float):
     """Truncated Lorentzian tail of the speeds above ``xmin``: sites ``sigma``, ``b``.
 
-    ``m = 2 sigma - 1 ~ Gamma(2, 0.1)``; ``b = theta xmin^2``, ``theta ~ Uniform(0, 1)``.
+    ``m = 2 sigma - 1 ~ Gamma(2, 0.1)``; ``b = xmin^2 y / (1 - y)``,
+    ``y ~ Uniform(0, 1)`` (:func:`tail_scale`: every ``b > 0``).
     """
     m = numpyro.sample("m", dist.Gamma(2.0, 0.1))
     sigma = numpyro.deterministic("sigma", 0.5 * (m + 1.0))
-    theta = numpyro.sample("theta", dist.Uniform(0.0, 1.0))
-    b = numpyro.deterministic("b", theta * xmin * xmin)
+    b = tail_scale(xmin)
     observe("x", LorentzianTail(sigma, b, xmin), x)
 
 

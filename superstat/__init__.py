@@ -6,7 +6,21 @@ Eq. (1)), follows Beck's fluctuating inverse temperature through the dynamics,
 and asks with a posterior whether Beck's superstatistics (chi-square beta with
 n = 3 degrees of freedom) explains the power-law velocity distribution.
 
-Subpackages (each re-exports its public names):
+Start here::
+
+    import superstat
+    res = superstat.beck_test(superstat.PureGas(r=0.5), seed=0)   # plan, simulate, analyse
+    print(res.table()); res.plot("beck_n3_output")
+
+The top level holds what a user starts from: the scenes (:class:`PureGas`,
+:class:`Mixture`, :class:`Impurity`), the schemes (:class:`Exact`,
+:class:`Batch`), :func:`simulate`, :func:`plan`, :func:`beck_test`,
+:func:`fit`, :func:`analyze_series`, the Langevin entry points
+(:func:`simulate_langevin`, :func:`simulate_multiplicative`; the beta sources
+live in :mod:`superstat.langevin`), :func:`enable_x64` and
+:func:`enable_compilation_cache`.
+
+Subpackages (each states its own ``__all__``):
 
 * :mod:`superstat.scenes` -- the physical set-ups: :class:`PureGas`,
   :class:`Mixture`, :class:`Impurity`.
@@ -20,6 +34,8 @@ Subpackages (each re-exports its public names):
   (models live in the top-level :mod:`models` package).
 * :mod:`superstat.planning` -- expected accuracy and cost of a setting, and
   the cheapest setting for a target.
+* :mod:`superstat.study` -- the Beck test as one call: :func:`plan`,
+  :func:`beck_test` and their typed results.
 
 Units: time ``t`` counts collisions per particle in the gas (every particle
 collides at Poisson rate 1) and is in units of ``1/gamma`` in the Langevin
@@ -27,36 +43,42 @@ engine; temperatures are in units of the initial temperature, velocities of
 the gas are scaled by ``v0(t) = sqrt(T(t)/T0)``.
 """
 
-from superstat import collisions, langevin, planning, sampling, scenes, theory
+from superstat import collisions, langevin, planning, sampling, scenes, study, theory
 from superstat._cache import enable_compilation_cache
-from superstat._precision import enable_x64, resolve_dtype
+from superstat._precision import enable_x64
+from superstat._version import __version__
 from superstat.collisions import GasRun, simulate
-from superstat.langevin import (
-    BeckChiSquare,
-    DerivedFromDensity,
-    EulerMaruyama,
-    ExactOU,
-    FixedBeta,
-    FromCollisions,
-    FromSamples,
-    InverseChiSquare,
-    LangevinRun,
-    LogNormal,
-    MultiplicativeNoise,
-    SelfConsistent,
-    simulate_langevin,
-    simulate_multiplicative,
-)
-from superstat.planning import expected_accuracy, propose_settings, run_expected_accuracy
+from superstat.collisions.schemes import Batch, Exact
+from superstat.langevin import LangevinRun, simulate_langevin, simulate_multiplicative
 from superstat.scenes import Impurity, Mixture, PureGas
-
-__version__ = "0.1.0"
+from superstat.study import BeckResult, Plan, beck_test, plan
 
 __all__ = [
     "__version__",
+    # scenes and schemes
+    "PureGas",
+    "Mixture",
+    "Impurity",
+    "Exact",
+    "Batch",
+    # the collision Monte Carlo
+    "simulate",
+    "GasRun",
+    # the Beck test
+    "plan",
+    "Plan",
+    "beck_test",
+    "BeckResult",
+    # inference (imported on first use)
+    "fit",
+    "analyze_series",
+    # the Langevin engine
+    "simulate_langevin",
+    "simulate_multiplicative",
+    "LangevinRun",
+    # settings
     "enable_x64",
     "enable_compilation_cache",
-    "resolve_dtype",
     # modules
     "scenes",
     "collisions",
@@ -65,39 +87,19 @@ __all__ = [
     "sampling",
     "inference",
     "planning",
-    # scenes and the collision Monte Carlo
-    "PureGas",
-    "Mixture",
-    "Impurity",
-    "simulate",
-    "GasRun",
-    # the Langevin engine
-    "simulate_langevin",
-    "LangevinRun",
-    "FixedBeta",
-    "BeckChiSquare",
-    "InverseChiSquare",
-    "LogNormal",
-    "DerivedFromDensity",
-    "FromSamples",
-    "FromCollisions",
-    "SelfConsistent",
-    "ExactOU",
-    "EulerMaruyama",
-    "MultiplicativeNoise",
-    "simulate_multiplicative",
-    # planning
-    "expected_accuracy",
-    "run_expected_accuracy",
-    "propose_settings",
+    "study",
 ]
+
+_LAZY = {"fit": "fit", "analyze_series": "analyze_series"}
 
 
 def __getattr__(name):
     # numpyro and arviz are imported only when inference is first used, so a
     # user who only simulates does not pay for them at import time.
-    if name == "inference":
-        import importlib
+    import importlib
 
+    if name == "inference":
         return importlib.import_module("superstat.inference")
+    if name in _LAZY:
+        return getattr(importlib.import_module("superstat.inference"), _LAZY[name])
     raise AttributeError(f"module 'superstat' has no attribute {name!r}")

@@ -38,6 +38,7 @@ __all__ = [
     "print_intervals",
     "write_json",
     "print_species_report",
+    "species_report_lines",
 ]
 
 
@@ -165,6 +166,21 @@ def print_species_report(res, plan, *, tail_q: float, say=print) -> None:
     be seen (a species without a Student-t law, notes, a bias warning) are
     printed whatever ``say`` is.
     """
+    for always, line in species_report_lines(res, plan, tail_q=tail_q):
+        (print if always else say)(line)
+
+
+def species_report_lines(res, plan, *, tail_q: float) -> list:
+    """The lines of :func:`print_species_report` as ``[(always, text)]``: ``always`` marks
+    the lines to show even when quiet."""
+    out = []
+
+    def say(line):
+        out.append((False, line))
+
+    def shout(line):
+        out.append((True, line))
+
     names = {"n_velocities": "n (velocities)", "sigma_tail": f"sigma (tail, q={tail_q:g})",
              "n_beta": "n (beta = 1/S)"}
     for a, d in res["species"].items():
@@ -172,7 +188,7 @@ def print_species_report(res, plan, *, tail_q: float, say=print) -> None:
             f"{d['tail_exponent_theory']:.4f} -> n_theory {d['n_theory']:.4f}, sigma_theory "
             f"{d['sigma_theory']:.4f}")
         if not d["student_t_law"]:
-            print(f"!! species {a}: NO STUDENT-T LAW. {d['note']}")
+            shout(f"!! species {a}: NO STUDENT-T LAW. {d['note']}")
         say(f"  {'quantity':<24}{'mean':>8}{'hdi95_lo':>10}{'hdi95_hi':>10}{'theory':>8}{'cov':>5}"
             f"{'pseudo':>8}{'cov':>5}{'exp.bias':>10}{'(time)':>9}{'r_hat':>7}{'ess':>6}")
         for k in ("n_velocities", "sigma_tail", "n_beta"):
@@ -198,8 +214,9 @@ def print_species_report(res, plan, *, tail_q: float, say=print) -> None:
         say(f"log(T1/T2): {meas['log_T1_over_T2']:.4f} +- {se:.4f}"
             f" (theory {meas['log_T1_over_T2_theory']:.4f})")
     for note in res["notes"]:
-        print("!! NOTE:", note)
+        shout("!! NOTE: " + note)
     if not plan.ok:
-        print("!! WARNING: the expected finite-time bias is not small against the interval width:")
+        shout("!! WARNING: the expected finite-time bias is not small against the interval width:")
         for pr in plan.problems:
-            print("!!   " + pr)
+            shout("!!   " + pr)
+    return out

@@ -35,12 +35,31 @@ Example::
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from superstat._pytree import pytree_dataclass
 from superstat._validation import check_each_range, is_inspectable
 
-__all__ = ["PureGas", "Mixture", "Impurity", "Scene"]
+__all__ = ["PureGas", "Mixture", "Impurity", "Scene", "Channels", "impurity_mass_range",
+           "check_scaling_state"]
+
+
+class Channels(NamedTuple):
+    """A scene's collision channels, the one source of its mean-field physics.
+
+    ``weight[a][b]``: the probability that a collision of an ``a`` particle is
+    with a ``b`` particle (rows sum to 1); ``g[a][b]``: the gain of Eq. (5),
+    ``v_a' = v_a - g_ab (v_a - v_b)``, ``g_ab = (1 + r_ab) m_b / (m_a + m_b)``;
+    ``names``: the species. The Boltzmann equation of the characteristic
+    functions is ``dF_a/dt = -F_a(k) + sum_b w_ab F_a((1 - g_ab) k) F_b(g_ab k)``
+    (docs/theory.md §10.2).
+    """
+
+    weight: tuple
+    g: tuple
+    names: tuple
 
 
 def _field(obj, name, lo, hi, **kw):
@@ -79,6 +98,15 @@ class PureGas:
     def __post_init__(self):
         _unit(self, "r")
 
+    @property
+    def gain(self):
+        """``eps = (1 + r)/2``, the gain of Eq. (5) for equal masses (array-valued for a sweep)."""
+        return (1.0 + self.r) / 2.0
+
+    def channels(self) -> Channels:
+        """One channel: every collision is with the gas, gain ``eps``."""
+        return Channels(((1.0,),), ((float(self.gain),),), ("gas",))
+
 
 @pytree_dataclass
 class Mixture:
@@ -104,6 +132,19 @@ class Mixture:
         _unit(self, "r22")
         _unit(self, "r12")
 
+    @property
+    def gains(self):
+        """``((g11, g12), (g21, g22))``, ``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` (Eq. (1), (5))."""
+        m = self.m1 + self.m2
+        return (((1.0 + self.r11) / 2.0, (1.0 + self.r12) * self.m2 / m),
+                ((1.0 + self.r12) * self.m1 / m, (1.0 + self.r22) / 2.0))
+
+    def channels(self) -> Channels:
+        """Partners regardless of species: ``w_ab = x_b`` (``x_1 = p``), gains :attr:`gains`."""
+        p = float(self.p)
+        g = tuple(tuple(float(x) for x in row) for row in self.gains)
+        return Channels(((p, 1.0 - p), (p, 1.0 - p)), g, ("1", "2"))
+
 
 @pytree_dataclass
 class Impurity:
@@ -124,5 +165,79 @@ class Impurity:
         _unit(self, "r0")
         _pos(self, "mass_ratio")
 
+    @property
+    def Q(self):
+        """``Q = 1 - (1 + r0) m / (m + M) = (M/m - r0)/(M/m + 1)`` (Ben-Naim & Krapivsky's
+        coefficient, docs/theory.md §4.1): ``w' = Q w + (1 - Q) v``."""
+        return (self.mass_ratio - self.r0) / (self.mass_ratio + 1.0)
+
+    @property
+    def gain(self):
+        """The impurity's gain ``1 - Q = (1 + r0) m / (m + M)`` against the fluid."""
+        return (1.0 + self.r0) / (1.0 + self.mass_ratio)
+
+    @property
+    def fluid_gain(self):
+        """The fluid's own gain ``eps = (1 + r)/2``."""
+        return (1.0 + self.r) / 2.0
+
+    @property
+    def Q_c(self):
+        """``Q_c = sqrt((1 + r^2)/2)``: a scaling state needs ``|Q| < Q_c`` (§4.4)."""
+        return np.sqrt((1.0 + np.asarray(self.r, dtype=np.float64) ** 2) / 2.0)
+
+    def channels(self) -> Channels:
+        """Fluid meets fluid (gain ``eps``); an impurity meets the fluid (gain ``1 - Q``)."""
+        w = ((1.0, 0.0), (1.0, 0.0))  # both meet only the fluid (species 0)
+        g = ((float(self.fluid_gain), 0.0), (float(self.gain), 0.0))
+        return Channels(w, g, ("fluid", "impurity"))
+
 
 Scene = PureGas | Mixture | Impurity
+
+
+def impurity_mass_range(r, r0) -> tuple[float, float]:
+    r"""The open interval of ``mass_ratio = M/m`` with a scaling state at ``r``, ``r0``.
+
+    The impurity's scaled velocity has a stationary law only for
+    ``|Q| < Q_c = sqrt((1 + r^2)/2)``, ``Q = 1 - (1 + r0)/(1 + M) = (M - r0)/(M + 1)``
+    (docs/theory.md §4.1-4.4; at ``Q_c`` its temperature ratio ``theta``
+    diverges). ``Q`` increases with ``M`` from ``-r0`` to 1, so the condition is
+    ``(r0 - Q_c)/(1 + Q_c) < M < (Q_c + r0)/(1 - Q_c)``; the lower end is 0
+    when ``r0 < Q_c``, the upper one ``inf`` at ``r = 1``. Returns ``(lo, hi)``;
+    empty (``lo >= hi``) never happens for ``r, r0`` in [0, 1].
+    """
+    r = float(r)
+    r0 = float(r0)
+    qc = float(np.sqrt(0.5 * (1.0 + r * r)))
+    lo = max(0.0, (r0 - qc) / (1.0 + qc))
+    hi = float("inf") if qc >= 1.0 else (qc + r0) / (1.0 - qc)
+    return lo, hi
+
+
+def check_scaling_state(scene) -> None:
+    """Raise ValueError unless ``scene`` has a scaling state (every element of a sweep).
+
+    A pure gas and a mixture always have one (r <= 1); an :class:`Impurity`
+    needs ``|Q| < Q_c`` (:func:`impurity_mass_range`): refused naming
+    ``mass_ratio`` and its allowed range at the given ``r``, ``r0``. The
+    mean-field theory of the scaled velocities (planning, the species Beck
+    test) needs it; a simulation of raw velocities does not. Traced fields
+    pass unchecked.
+    """
+    if not isinstance(scene, Impurity):
+        return
+    if not all(is_inspectable(getattr(scene, k)) for k in ("r", "r0", "mass_ratio")):
+        return
+    r, r0, m = np.broadcast_arrays(*(np.asarray(getattr(scene, k), dtype=np.float64)
+                                     for k in ("r", "r0", "mass_ratio")))
+    for ri, r0i, mi in zip(r.ravel(), r0.ravel(), m.ravel(), strict=True):
+        lo, hi = impurity_mass_range(ri, r0i)
+        if not lo < mi < hi:
+            q = (mi - r0i) / (mi + 1.0)
+            qc = float(np.sqrt(0.5 * (1.0 + ri * ri)))
+            raise ValueError(
+                f"mass_ratio must be in ({lo:.6g}, {hi:.6g}) at r = {ri:g}, r0 = {r0i:g} "
+                f"(|Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g}: a scaling state), got {mi:g} "
+                f"(Q = {q:.6g})"
+            )

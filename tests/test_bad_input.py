@@ -18,7 +18,7 @@ import pytest
 
 from superstat.collisions import simulate
 from superstat.collisions.driver import advance
-from superstat.inference.beck_test import beck_test
+from superstat.inference.verdict import beck_verdict
 from superstat.langevin import (
     BeckChiSquare,
     DerivedFromDensity,
@@ -298,14 +298,31 @@ def test_simulate_multiplicative(i):
     assert _driver.scan_saves._cache_size() == before
 
 
-def test_multiplicative_stable_step_is_accepted():
-    """Just inside the Euler limit dt < (2 gamma - b)/gamma^2 = 1.5: accepted and finite."""
-    run = simulate_multiplicative(KEY, MultiplicativeNoise(1.0, 1.0, 0.5), dt=0.5, n_steps=20,
-                                  n_paths=64, save_every=20)
-    assert np.all(np.isfinite(run.x))
+def test_multiplicative_stable_step_gives_euler_s_exact_moment():
+    """A step inside the Euler limit dt < (2 gamma - b)/gamma^2 = 1.5 is accepted and gives
+    the right answer: Ito Euler-Maruyama ``x' = (1 - gamma dt) x + sqrt(a + b x^2) sqrt(dt) z``
+    has ``m2' = ((1 - gamma dt)^2 + b dt) m2 + a dt`` and
+    ``m4' = (1 - gamma dt)^4 m4 + 6 (1 - gamma dt)^2 dt (a m2 + b m4) + 3 dt^2 (a^2 + 2 a b m2
+    + b^2 m4)`` exactly, from x0 = 0. The mean of x^2 over 20000 paths after 20 steps of
+    dt = 0.5 against m2, in units of its standard error sqrt((m4 - m2^2)/n): two-sided
+    false-alarm rate 1e-4 (|z| < 3.89)."""
+    g, a, b, dt, n = 1.0, 1.0, 0.5, 0.5, 20000
+    run = simulate_multiplicative(KEY, MultiplicativeNoise(g, a, b), dt=dt, n_steps=20,
+                                  n_paths=n, save_every=20, dtype="float64")
+    x = np.asarray(run.x[:, -1], np.float64)
+    assert np.all(np.isfinite(x))
+    al = 1.0 - g * dt
+    m2 = m4 = 0.0
+    for _ in range(20):
+        m4 = (al**4 * m4 + 6 * al**2 * dt * (a * m2 + b * m4)
+              + 3 * dt**2 * (a * a + 2 * a * b * m2 + b * b * m4))
+        m2 = (al**2 + b * dt) * m2 + a * dt
+    assert m2 == pytest.approx(1.0 - 0.5**20, rel=1e-12)  # the fixed point a dt/(1 - 0.5) = 1
+    z = (np.mean(x * x) - m2) / math.sqrt((m4 - m2 * m2) / n)
+    assert abs(z) < 3.89, (np.mean(x * x), m2, z)
 
 
-# --------------------------------------------------------------------- beck_test
+# --------------------------------------------------------------------- beck_verdict
 GOOD_N = np.random.default_rng(0).gamma(30.0, 0.1, size=200)
 BECK_CASES = [
     (dict(n_draws=None), "n_draws"),
@@ -326,11 +343,11 @@ BECK_CASES = [
 
 
 @pytest.mark.parametrize("i", range(len(BECK_CASES)))
-def test_beck_test(i):
+def test_beck_verdict(i):
     kw, name = BECK_CASES[i]
     args = dict(n_draws=GOOD_N)
     args.update(kw)
-    _raises_naming(lambda: beck_test(args.pop("n_draws"), **args), name)
+    _raises_naming(lambda: beck_verdict(args.pop("n_draws"), **args), name)
 
 
 # ------------------------------------------------------------------------ theory

@@ -50,11 +50,29 @@ def test_interval_line_print_table_and_json(tmp_path, capsys):
     assert json.loads(path.read_text()) == s
 
 
-def test_importing_inference_prints_no_arviz_banner(tmp_path):
-    """arviz's once-a-day FutureWarning is silenced where the package imports arviz."""
+def _stderr_of(code, tmp_path):
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}  # a fresh arviz stamp: it would warn
-    code = "import warnings; warnings.simplefilter('default'); import superstat.inference"
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        timeout=300, env=env)
     assert p.returncode == 0, p.stderr
-    assert "ArviZ is undergoing" not in p.stderr, p.stderr
+    return p.stdout, p.stderr
+
+
+BANNER = "ArviZ is undergoing"
+
+
+def test_package_import_of_arviz_prints_no_banner(tmp_path):
+    """arviz's once-a-day FutureWarning is silenced where the package imports arviz
+    (``superstat.inference._arviz.arviz``). The same fresh stamp with a plain
+    ``import arviz`` prints the banner (arviz 0.x), so the check can fail: without
+    the silencing the first call would print it too."""
+    import arviz
+
+    warm = "import warnings; warnings.simplefilter('default'); "
+    out, err = _stderr_of(warm + "from superstat.inference._arviz import arviz; az = arviz(); "
+                          "import sys; print('arviz' in sys.modules)", tmp_path / "pkg")
+    assert out.strip() == "True"  # arviz really was imported
+    assert BANNER not in err, err
+    if int(arviz.__version__.split(".")[0]) == 0:  # the banner exists in arviz 0.x only
+        _, plain = _stderr_of(warm + "import arviz", tmp_path / "plain")
+        assert BANNER in plain, plain

@@ -21,7 +21,7 @@ from superstat.collisions.exact import (
     sequential_reference,
 )
 from superstat.collisions.feistel import feistel_indices
-from superstat.collisions.schemes import init
+from superstat.collisions.schemes import Batch, Exact, as_scheme, init, scheme_of
 from superstat.collisions.simulation import GasRun, simulate
 from superstat.collisions.state import Info, renormalise
 
@@ -37,17 +37,16 @@ def step(key, state, scene, cfg, limit=None):
     import jax.numpy as jnp
 
     states = jax.tree_util.tree_map(lambda a: a[None], state)
-    keys = key[None]
-    if cfg.method == "batch":
-        new, info = batch_step_members(keys, states, scene, cfg)
-    else:
-        lim = jnp.asarray([cfg.n_candidates if limit is None else limit], jnp.int32)
-        new, info = exact_step_members(keys, states, scene, cfg, lim)
+    lim = jnp.asarray([cfg.n_candidates if limit is None else limit], jnp.int32)
+    new, info = scheme_of(cfg).step_members(key[None], states, scene, cfg, lim)
     return jax.tree_util.tree_map(lambda a: a[0], (new, info))
 
 
 __all__ = [
     "simulate",
+    "Exact",
+    "Batch",
+    "as_scheme",
     "GasRun",
     "init",
     "step",

@@ -31,11 +31,12 @@ def jax_stepper(ens, cfg, big):
 def numba_stepper(scene, cfg, key_data, n_e):
     """``advance(states, u) -> states`` on the host (states: writable NumPy copies),
     by the compiled loop of the scheme ``cfg.method``."""
-    from superstat.collisions import numba_batch, numba_exact
+    from superstat.collisions import numba_exact
+    from superstat.collisions.schemes import scheme_of
 
     seeds = numba_exact.member_seeds(key_data)
     tables = numba_exact.coefficient_tables(scene, cfg, n_e)
-    advance_host = numba_batch.advance_host if cfg.method == "batch" else numba_exact.advance_host
+    advance_host = scheme_of(cfg).compiled_module().advance_host
 
     def step_to(states, u):
         advance_host(states, seeds, tables, u, cfg)

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from superstat.collisions.feistel import feistel_indices
-from superstat.collisions.kernels import collide, impurity_gain, member_scene, pair_coefficients
+from superstat.collisions.kernels import collide, member_scene, pair_coefficients
 from superstat.collisions.state import Info, initial_fields, start
 
 __all__ = ["BatchState", "init", "batch_step_members"]
@@ -111,7 +111,7 @@ def batch_step_members(keys, states: BatchState, scene, cfg, scene_axis=None):
         hit, j = jax.vmap(draws)(ki)
         w = x[:, n:]
         v = jnp.take_along_axis(x, j[:, :, None], axis=1)
-        g = impurity_gain(sc)
+        g = sc.gain  # 1 - Q of the impurity
         nw, _ = collide(w, v, jnp.asarray(g, dtype), jnp.zeros((), dtype), cfg.track_S)
         x = x.at[:, n:].set(jnp.where(hit[:, :, None], nw, w))
         if cfg.track_counts:

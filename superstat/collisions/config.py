@@ -19,15 +19,15 @@ import math
 from superstat._precision import resolve_dtype
 from superstat._validation import check_choice, check_int, check_range
 from superstat.collisions.rules import rules_for
+from superstat.collisions.schemes import DEFAULT_FRACTION, SCHEMES
 
 __all__ = ["CollisionConfig", "make_config", "DEFAULT_FRACTION", "OBSERVABLES", "METHODS"]
 
 #: Default fraction of particles collided per batch step. Chosen by measurement
 #: (benchmarks/collisions.md): its stationary-shape bias is below the Monte
 #: Carlo noise of a default run.
-DEFAULT_FRACTION = 0.02
 
-METHODS = ("batch", "exact")
+METHODS = tuple(sorted(SCHEMES))
 OBSERVABLES = ("velocities", "S", "temperature", "counts", "ecf", "histogram")
 
 
@@ -65,9 +65,7 @@ class CollisionConfig:
     @property
     def units_per_t(self) -> float:
         """Counter units (batch steps or exact events) per unit of t."""
-        if self.method == "batch":
-            return self.n_particles / (2.0 * self.n_pairs)
-        return self.n_particles / 2.0 + self.n_impurities
+        return SCHEMES[self.method].units_per_t(self)
 
     @property
     def units_per_block(self) -> int:
@@ -115,10 +113,7 @@ def make_config(
     else:
         n_imp = check_int("n_impurities", n_impurities, 0, 0)
     k = int(math.floor(f * n / 2))
-    if method == "batch" and k < 1:
-        raise ValueError(
-            f"fraction={f:g} with n_particles={n} pairs nobody per step: need fraction >= {2 / n:g}"
-        )
+    SCHEMES[method].check_pairs(k, n, f)
     kc = max(4, int(math.ceil(1.2 * math.sqrt(n + n_imp))))
     return CollisionConfig(
         kind=kind,

@@ -20,8 +20,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
-from superstat.collisions.batch import batch_step_members
-from superstat.collisions.exact import exact_step_members
+from superstat.collisions.schemes import scheme_of
 from superstat.collisions.state import renormalise
 
 __all__ = ["advance"]
@@ -39,25 +38,11 @@ def advance(states, keys, scene, target_block, target_within, *, cfg, scene_axis
     big = cfg.units_per_block
     vren = jax.vmap(lambda s, sc: renormalise(s, sc, cfg), in_axes=(0, scene_axis))
 
-    if cfg.method == "batch":
+    code = scheme_of(cfg)
 
-        def one(_, s):
-            return batch_step_members(_keys_now(keys, s), s, scene, cfg, scene_axis)[0]
-
-        def inner(states, wt):
-            return lax.fori_loop(0, wt - states.within[0], one, states)
-
-    else:
-
-        def inner(states, wt):
-            def cond(s):
-                return jnp.any(s.within < wt)
-
-            def body(s):
-                lim = wt - s.within
-                return exact_step_members(_keys_now(keys, s), s, scene, cfg, lim, scene_axis)[0]
-
-            return lax.while_loop(cond, body, states)
+    def inner(states, wt):
+        return code.advance_within(states, wt, lambda s: _keys_now(keys, s), scene, cfg,
+                                   scene_axis)
 
     def cond(states):
         blk, wit = states.block[0], states.within[0]

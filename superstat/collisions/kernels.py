@@ -22,10 +22,9 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from superstat.collisions.rules import rules_for
-from superstat.collisions.rules.impurity import impurity_gain
 from superstat.collisions.rules.mixture import n_species1
 
-__all__ = ["pair_coefficients", "collide", "masses", "impurity_gain", "n_species1"]
+__all__ = ["pair_coefficients", "collide", "masses", "n_species1"]
 
 
 def member_scene(scene, scene_axis):

@@ -44,7 +44,7 @@ from typing import NamedTuple
 import numpy as np
 
 __all__ = [
-    "available", "need_numba", "host_arguments", "choose_backend", "advance_host", "events",
+    "available", "need_numba", "host_arguments", "advance_host", "events",
     "member_seeds", "coefficient_tables", "Tables", "run_members",
 ]
 
@@ -72,21 +72,6 @@ def available() -> bool:
 # --- the stream in plain Python (tests, and the specification) --------------
 
 _MASK = (1 << 64) - 1
-
-
-def choose_backend(backend: str, method: str) -> str:
-    """``"jax"`` or ``"numba"`` for a requested ``backend`` (``"auto"``, ``"jax"``, ``"numba"``).
-
-    ``"auto"`` is ``"numba"`` for ``method="exact"`` when numba is installed and
-    JAX's default device is the CPU, ``"jax"`` otherwise (the same rule as
-    :func:`superstat.collisions.simulate`).
-    """
-    if backend != "auto":
-        return backend
-    import jax
-
-    use = method == "exact" and jax.default_backend() == "cpu" and available()
-    return "numba" if use else "jax"
 
 
 def _mix_py(z):

@@ -40,6 +40,7 @@ from superstat.collisions._loop import host_states, jax_stepper, numba_stepper, 
 from superstat.collisions._schedule import stop_schedule
 from superstat.collisions.config import DEFAULT_FRACTION, CollisionConfig, make_config
 from superstat.collisions.rules import rules_for
+from superstat.collisions.schemes import choose_backend
 
 __all__ = ["GasRun", "simulate", "DEFAULT_FRACTION"]
 
@@ -89,6 +90,15 @@ class GasRun:
     backend: str = "jax"
 
     @property
+    def scheme(self):
+        """The collision scheme of the run, :class:`~superstat.collisions.schemes.Exact` or
+        :class:`~superstat.collisions.schemes.Batch`."""
+        from superstat.collisions.schemes import SCHEMES
+
+        cls = SCHEMES[self.method]
+        return cls(self.fraction) if cls.discrete else cls()
+
+    @property
     def beta(self):
         """Beck's fluctuating inverse temperature ``1/S`` (units of ``1/v0^2``)."""
         return None if self.S is None else 1.0 / self.S
@@ -134,7 +144,7 @@ def _resolve_backend(backend, cfg):
     from superstat.collisions import numba_exact
 
     if backend == "auto":
-        return numba_exact.choose_backend(backend, cfg.method)
+        return choose_backend(backend, cfg.method)
     if backend == "numba":
         if not numba_exact.available():
             raise ValueError("backend='numba' needs numba (pip install numba); use backend='jax'")
@@ -236,6 +246,19 @@ def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edge
     )
 
 
+def _scheme_arguments(scheme, method, fraction):
+    """``(method, fraction)`` for the lower layers from a scheme object or a method name."""
+    if scheme is None:
+        return ("batch" if method is None else method), fraction
+    if method is not None:
+        raise ValueError(f"give scheme= or method=, not both (scheme={scheme!r}, "
+                         f"method={method!r})")
+    from superstat.collisions.schemes import as_scheme
+
+    s = as_scheme(scheme, fraction=fraction)
+    return s.name, s.fraction
+
+
 def simulate(
     key,
     scene,
@@ -243,7 +266,8 @@ def simulate(
     n_particles: int,
     times,
     n_ensembles: int = 1,
-    method: str = "batch",
+    scheme=None,
+    method: str | None = None,
     fraction: float | None = None,
     n_impurities: int = 0,
     dtype="float64",
@@ -283,8 +307,12 @@ def simulate(
         N - 1`` (else ``ValueError``: an empty species has no temperature).
       times: sorted non-negative times (t = collisions per particle) at which
         to observe.
-      method: ``"batch"`` (fraction ``f`` of the particles per step; the seed's
-        scheme) or ``"exact"`` (the continuous-time process, exactly).
+      scheme: the collision scheme, :class:`~superstat.collisions.schemes.Exact`
+        (the continuous-time process, exactly) or
+        :class:`~superstat.collisions.schemes.Batch` (a fraction ``f`` of the
+        particles per step; the seed's scheme); give it or ``method``, not both.
+      method: the scheme by its short name, ``"batch"`` (the default when
+        neither is given) or ``"exact"``, with ``fraction``.
       fraction: ``f`` in (0, 1] for the batch scheme; ``None`` means
         ``DEFAULT_FRACTION`` (0.02; at least one pair per step), whose bias is
         below the noise of a 2.6e5-particle run (benchmarks/collisions.md).
@@ -329,6 +357,7 @@ def simulate(
         >>> run.velocities.shape
         (1, 2, 1024)
     """
+    method, fraction = _scheme_arguments(scheme, method, fraction)
     cfg = make_config(scene, n_particles=n_particles, method=method, fraction=fraction,
                       n_impurities=n_impurities, dtype=dtype, observe=observe)
     names = (observe,) if isinstance(observe, str) else tuple(observe)

@@ -1,6 +1,5 @@
 """Inference layer: numpyro runs, diagnostics, the Beck test, time-series superstatistics."""
 
-from superstat.inference.beck_test import BeckTest, beck_test, savage_dickey
 from superstat.inference.compare import compare_models, prior_sensitivity
 from superstat.inference.diagnostics import (
     ESS_MIN,
@@ -18,21 +17,29 @@ from superstat.inference.ensembles import (
     quick_n_student_t,
 )
 from superstat.inference.fit import FLOAT32_MAX_N, METHODS, Fit, PrecisionWarning, fit
-from superstat.inference.methods import Auto, BinnedNUTS, FullNUTS, GaussianSVI, SubsampleHMC
+from superstat.inference.methods import (
+    Auto,
+    BinnedNUTS,
+    FullNUTS,
+    GaussianSVI,
+    GridQuadrature,
+    SubsampleHMC,
+)
 from superstat.inference.pure_gas import BeckAnalysis, beck_analysis, ensemble_tail
+from superstat.inference.series_result import SeriesAnalysis
 from superstat.inference.tail import TailData, pareto_conjugate, tail_data, threshold_scan
 from superstat.inference.timeseries import (
-    SuperstatAnalysis,
+    analyze_series,
     beta_per_window,
     chi2_beta_series,
     composite_weight,
     effective_dof,
     local_kurtosis,
     long_time_scale,
-    superstat_analysis,
     window_autocorrelation,
     window_sums,
 )
+from superstat.inference.verdict import BeckVerdict, beck_verdict, savage_dickey
 
 __all__ = [
     "ESS_MIN",
@@ -47,8 +54,8 @@ __all__ = [
     "Fit",
     "PrecisionWarning",
     "fit",
-    "BeckTest",
-    "beck_test",
+    "BeckVerdict",
+    "beck_verdict",
     "savage_dickey",
     "compare_models",
     "prior_sensitivity",
@@ -60,12 +67,12 @@ __all__ = [
     "pareto_conjugate",
     "tail_data",
     "threshold_scan",
-    "SuperstatAnalysis",
+    "analyze_series",
+    "SeriesAnalysis",
     "beta_per_window",
     "chi2_beta_series",
     "local_kurtosis",
     "long_time_scale",
-    "superstat_analysis",
     "window_sums",
     "window_autocorrelation",
     "effective_dof",
@@ -77,5 +84,6 @@ __all__ = [
     "BinnedNUTS",
     "GaussianSVI",
     "SubsampleHMC",
+    "GridQuadrature",
     "Auto",
 ]

@@ -91,9 +91,16 @@ def posterior_array(idata, name: str) -> np.ndarray:
 
 
 def hdi(draws, prob: float = 0.95) -> tuple[float, float]:
-    """Highest-density interval of (chain, draw) draws (shortest interval, as arviz)."""
+    """Highest-density interval of (chain, draw) draws (shortest interval, as arviz).
+
+    Raises ``ValueError`` for no draws at all, or ``prob`` outside (0, 1).
+    """
+    if not 0.0 < prob < 1.0:
+        raise ValueError(f"prob must be in (0, 1), got {prob!r}")
     x = np.sort(np.ravel(draws))
     n = x.size
+    if n == 0:
+        raise ValueError("no draws to take an interval of (num_samples must be >= 1)")
     k = int(np.floor(prob * n))
     if k < 1 or k >= n:
         return float(x[0]), float(x[-1])

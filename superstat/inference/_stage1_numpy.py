@@ -44,21 +44,40 @@ The node log densities and their derivatives, analytic:
   ``l_11 = l_1 + a (1 - a psi'(a))``, ``l_12 = a (t - 1)``, ``l_22 = -a t``.
 
 **Truncated Lorentzian tail** (``"tail"``), exact likelihood of the ``K``
-speeds above ``xmin``, ``theta = (log(sigma - 1/2), logit(b / xmin^2))``:
+speeds above ``xmin``, ``theta = (log(sigma - 1/2), log(b / xmin^2))`` (``b``
+unbounded: for Eq. (2) ``b = 1`` at every threshold):
 
 .. math::
 
     -\log L = \sigma \sum_i \log(1 + x_i^2 / b) + K \log Z(\sigma, b),
+    \qquad \log Z = \tfrac12 \log b + \kappa(\sigma, y),
 
-``log Z`` of :func:`models.tail.lorentzian_tail_log_norm`:
-``(1 - 2 sigma) log xmin + sigma log b - log(2 sigma - 1)
-+ (1/2 - sigma) log(1 + vartheta) + log F``, ``vartheta = b / xmin^2``,
-``F = sum_{j<64} T_j``, ``T_0 = 1``,
-``T_{j+1} = T_j (1/2 + j)(sigma - 1/2 + j) y / ((sigma + 1/2 + j)(j + 1))``,
-``y = vartheta / (1 + vartheta)``. The series is differentiated term by term:
-``d log T_j / d sigma = sum_{i<j} [1/(sigma - 1/2 + i) - 1/(sigma + 1/2 + i)]``,
-``d log T_j / d log y = j``; then the chain rule through ``sigma = 1/2 + e^{theta_1}``,
-``vartheta = expit(theta_2)``, ``log y = -log(2 + e^{-theta_2})``.
+``y = b / (b + xmin^2) = expit(theta_2)`` in ``(0, 1)``, ``z = 1 - y``. The
+normaliser is an incomplete beta function: with ``x = sqrt(b) tan(phi)`` and
+``w = cos^2(phi)``, ``int_xmin^inf (1 + x^2/b)^-sigma dx
+= (sqrt(b) / 2) B(y; sigma - 1/2, 1/2)``
+(:func:`models.tail.lorentzian_tail_log_norm`). Two exact forms of
+``kappa = log(B(y; sigma - 1/2, 1/2) / 2)``:
+
+- ``y <= Y_SWITCH = 0.97`` (direct): ``kappa = (sigma - 1/2) log y - log(2 sigma - 1)
+  + log F``, ``F = 2F1(1/2, sigma - 1/2; sigma + 1/2; y) = sum_{j<1024} T_j``,
+  ``T_0 = 1``, ``T_{j+1} = T_j (1/2 + j)(sigma - 1/2 + j) y / ((sigma + 1/2 + j)(j + 1))``;
+  the ratio of the positive terms is below ``y``, so the truncation error is
+  below ``y^1024 / (1 - y) < 1e-12`` relative;
+- ``y > Y_SWITCH`` (complement, ``B(y; a, 1/2) = B(a, 1/2) - B(z; 1/2, a)``):
+  ``kappa = log(P - C)``, ``P = (sqrt(pi)/2) Gamma(sigma - 1/2) / Gamma(sigma)``,
+  ``C = sqrt(z) y^(sigma - 1/2) Gs``, ``Gs = 2F1(sigma, 1; 3/2; z) = sum_{j<256} t_j``,
+  ``t_{j+1} = t_j (sigma + j) z / (3/2 + j)``; ``z < 0.03``, and ``P - C`` loses
+  no precision while ``(sigma - 1/2) z`` is below about 20 (sigma up to about
+  600; beyond, the law is a Gaussian to the data's precision).
+
+For ``b <= xmin^2`` (``y <= 1/2``) the direct form is the Pfaff series that
+the model used when ``b`` was bounded by ``xmin^2``. Both series are
+differentiated term by term: ``d log T_j / d sigma = sum_{i<j} [1/(sigma - 1/2 + i)
+- 1/(sigma + 1/2 + i)]``, ``d log T_j / d log y = j``, ``d log t_j / d sigma
+= sum_{i<j} 1/(sigma + i)``, ``d log t_j / d log z = j``; then the chain rule
+through ``sigma = 1/2 + e^{theta_1}``, ``d log y / d theta_2 = z``,
+``d log z / d theta_2 = -y``, ``log b = 2 log xmin + theta_2``.
 
 **Optimiser**: the damped Newton iteration of the JAX solver, 60 steps from
 the common start: ``lambda = 1.01 max(0, -lambda_min(H)) + 1e-9 |tr H|``,
@@ -75,10 +94,13 @@ import math
 import numpy as np
 from scipy import special
 
-__all__ = ["binned_nll", "tail_nll", "damped_newton", "solve_stage1", "N_NEWTON"]
+__all__ = ["binned_nll", "tail_nll", "tail_log_kappa", "damped_newton", "solve_stage1",
+           "N_NEWTON", "Y_SWITCH"]
 
 N_NEWTON = 60
-_HYP_TERMS = 64
+Y_SWITCH = 0.97  # y = b / (b + xmin^2) above which kappa is computed from the complement
+DIRECT_TERMS = 1024
+COMPLEMENT_TERMS = 256
 _LOG_PI = math.log(math.pi)
 
 
@@ -186,20 +208,13 @@ def _sym(h):
     return np.stack([np.stack([h[:, 0], h[:, 1]], -1), np.stack([h[:, 1], h[:, 2]], -1)], -2)
 
 
-def _log_f_series(sigma, y):
-    """``log F`` of the Pfaff series and its derivatives in ``sigma`` and ``eta = log y``.
+def _series_moments(T, a1, a2, j):
+    """``log S`` of ``S = sum_j T_j`` and its derivatives from those of ``log T_j``.
 
-    Returns ``(logF, d_sigma, d_eta, d_sigma_sigma, d_sigma_eta, d_eta_eta)``, each (E,).
+    ``a1``, ``a2``: first and second derivatives of ``log T_j`` in ``sigma``; the
+    other variable enters ``log T_j`` as ``j`` times its log. Returns
+    ``(log S, d_s, d_e, d_ss, d_se, d_ee)``.
     """
-    j = np.arange(_HYP_TERMS, dtype=np.float64)[None, :]
-    s = sigma[:, None]
-    ratio = (0.5 + j) * (s - 0.5 + j) / ((s + 0.5 + j) * (j + 1.0)) * y[:, None]
-    T = np.concatenate([np.ones((sigma.size, 1)), np.cumprod(ratio, axis=-1)[:, :-1]], -1)
-    da = 1.0 / (s - 0.5 + j) - 1.0 / (s + 0.5 + j)  # d log ratio_j / d sigma
-    d2a = -1.0 / (s - 0.5 + j) ** 2 + 1.0 / (s + 0.5 + j) ** 2
-    zero = np.zeros((sigma.size, 1))
-    a1 = np.concatenate([zero, np.cumsum(da, axis=-1)[:, :-1]], -1)  # d log T_j / d sigma
-    a2 = np.concatenate([zero, np.cumsum(d2a, axis=-1)[:, :-1]], -1)
     F = np.sum(T, axis=-1)
     Fs = np.sum(T * a1, axis=-1) / F
     Fe = np.sum(T * j, axis=-1) / F
@@ -209,10 +224,99 @@ def _log_f_series(sigma, y):
     return np.log(F), Fs, Fe, Fss, Fse, Fee
 
 
+def _log_f_series(sigma, y, terms: int = DIRECT_TERMS):
+    """``log F`` of the direct series and its derivatives in ``sigma`` and ``eta = log y``.
+
+    Returns ``(logF, d_sigma, d_eta, d_sigma_sigma, d_sigma_eta, d_eta_eta)``, each (E,).
+    """
+    j = np.arange(terms, dtype=np.float64)[None, :]
+    s = sigma[:, None]
+    ratio = (0.5 + j) * (s - 0.5 + j) / ((s + 0.5 + j) * (j + 1.0)) * y[:, None]
+    T = np.concatenate([np.ones((sigma.size, 1)), np.cumprod(ratio, axis=-1)[:, :-1]], -1)
+    da = 1.0 / (s - 0.5 + j) - 1.0 / (s + 0.5 + j)  # d log ratio_j / d sigma
+    d2a = -1.0 / (s - 0.5 + j) ** 2 + 1.0 / (s + 0.5 + j) ** 2
+    zero = np.zeros((sigma.size, 1))
+    a1 = np.concatenate([zero, np.cumsum(da, axis=-1)[:, :-1]], -1)  # d log T_j / d sigma
+    a2 = np.concatenate([zero, np.cumsum(d2a, axis=-1)[:, :-1]], -1)
+    return _series_moments(T, a1, a2, j)
+
+
+def _log_g_series(sigma, z, terms: int = COMPLEMENT_TERMS):
+    """``log Gs``, ``Gs = 2F1(sigma, 1; 3/2; z)``, and its derivatives in ``sigma``, ``log z``."""
+    j = np.arange(terms, dtype=np.float64)[None, :]
+    s = sigma[:, None]
+    ratio = (s + j) / (1.5 + j) * z[:, None]
+    T = np.concatenate([np.ones((sigma.size, 1)), np.cumprod(ratio, axis=-1)[:, :-1]], -1)
+    zero = np.zeros((sigma.size, 1))
+    a1 = np.concatenate([zero, np.cumsum(1.0 / (s + j), axis=-1)[:, :-1]], -1)
+    a2 = np.concatenate([zero, np.cumsum(-1.0 / (s + j) ** 2, axis=-1)[:, :-1]], -1)
+    return _series_moments(T, a1, a2, j)
+
+
+def tail_log_kappa(sigma, th2):
+    """``kappa = log(B(y; sigma - 1/2, 1/2) / 2)``, ``y = expit(th2)``, and its derivatives.
+
+    ``log Z = log(xmin) + th2 / 2 + kappa`` (module docstring). Returns
+    ``(kappa, k_s, k_t, k_ss, k_st, k_tt)``, each (E,), the derivatives in
+    ``sigma`` and ``th2``.
+    """
+    sigma = np.asarray(sigma, dtype=np.float64)
+    th2 = np.asarray(th2, dtype=np.float64)
+    y = special.expit(th2)
+    z = special.expit(-th2)
+    log_y = -np.logaddexp(0.0, -th2)
+    log_z = -np.logaddexp(0.0, th2)
+    out = [np.full(sigma.shape, np.nan) for _ in range(6)]
+    direct = ~(y > Y_SWITCH)
+    if np.any(direct):
+        s, yy, ly, zz = sigma[direct], y[direct], log_y[direct], z[direct]
+        logF, Fs, Fe, Fss, Fse, Fee = _log_f_series(s, yy)
+        a = s - 0.5
+        vals = (
+            a * ly - np.log(2.0 * a) + logF,
+            ly - 1.0 / a + Fs,
+            (a + Fe) * zz,
+            1.0 / (a * a) + Fss,
+            zz * (1.0 + Fse),
+            -(a + Fe) * yy * zz + Fee * zz * zz,
+        )
+        for o, v in zip(out, vals, strict=True):
+            o[direct] = v
+    comp = ~direct
+    if np.any(comp):
+        s, yy, ly, zz, lz = sigma[comp], y[comp], log_y[comp], z[comp], log_z[comp]
+        a = s - 0.5
+        logG, Gs, Ge, Gss, Gse, Gee = _log_g_series(s, zz)
+        # log P and its sigma-derivatives (P depends on sigma only)
+        logP = 0.5 * _LOG_PI - math.log(2.0) + special.gammaln(a) - special.gammaln(s)
+        P1 = special.digamma(a) - special.digamma(s)
+        P2 = special.polygamma(1, a) - special.polygamma(1, s)
+        # log C = log(z)/2 + a log y + log Gs: derivatives in (sigma, th2)
+        logC = 0.5 * lz + a * ly + logG
+        C1 = ly + Gs
+        C2 = 0.5 * (-yy) + a * zz + Ge * (-yy)
+        C11 = Gss
+        C12 = zz + Gse * (-yy)
+        C22 = -(0.5 + a) * yy * zz + Gee * yy * yy - Ge * yy * zz
+        rho = np.exp(logC - logP)  # C / P in (0, 1)
+        kappa = logP + np.log1p(-rho)
+        # d kappa = (P dlogP - C dlogC) / (P - C)
+        w = 1.0 / (1.0 - rho)  # P / (P - C)
+        v = rho * w  # C / (P - C)
+        k1 = w * P1 - v * C1
+        k2 = -v * C2
+        k11 = w * (P2 + P1 * P1) - v * (C11 + C1 * C1) - k1 * k1
+        k12 = -v * (C12 + C1 * C2) - k1 * k2
+        k22 = -v * (C22 + C2 * C2) - k2 * k2
+        for o, val in zip(out, (kappa, k1, k2, k11, k12, k22), strict=True):
+            o[comp] = val
+    return tuple(out)
+
+
 def tail_nll(th, x, xmin):
     """Exact truncated-Lorentzian negative log-likelihood, gradient and Hessian.
 
-    ``th`` (E, 2) ``(log(sigma - 1/2), logit(b / xmin^2))``; ``x`` (E, K), the
+    ``th`` (E, 2) ``(log(sigma - 1/2), log(b / xmin^2))``; ``x`` (E, K), the
     speeds above ``xmin``, ``nan`` for padding. Equations: module docstring.
     """
     th = np.asarray(th, dtype=np.float64)
@@ -220,11 +324,8 @@ def tail_nll(th, x, xmin):
     xmin = float(xmin)
     eps = np.exp(th[:, 0])
     sigma = 0.5 + eps
-    b = xmin * xmin / (1.0 + np.exp(-th[:, 1]))
-    vt = b / (xmin * xmin)  # vartheta = expit(theta_2)
-    omv = special.expit(-th[:, 1])  # 1 - vartheta
-    y = vt / (1.0 + vt)
-    lam = np.log(b)
+    lam = 2.0 * math.log(xmin) + th[:, 1]  # log b
+    b = np.exp(lam)
     ok = np.isfinite(x)
     K = np.sum(ok, axis=1).astype(np.float64)
     xf = np.where(ok, x, 2.0 * xmin)
@@ -234,27 +335,15 @@ def tail_nll(th, x, xmin):
     A = np.sum(np.where(ok, L, 0.0), axis=1)
     A_l = -np.sum(np.where(ok, r, 0.0), axis=1)  # d A / d log b
     A_ll = np.sum(np.where(ok, r * (1.0 - r), 0.0), axis=1)
-    logF, Fs, Fe, Fss, Fse, Fee = _log_f_series(sigma, y)
-    P = np.log1p(vt)
-    log_z = ((1.0 - 2.0 * sigma) * math.log(xmin) + sigma * lam - np.log(2.0 * sigma - 1.0)
-             + (0.5 - sigma) * P + logF)
+    kap, k_s, k_t, k_ss, k_st, k_tt = tail_log_kappa(sigma, th[:, 1])
+    log_z = 0.5 * lam + kap
     f = sigma * A + K * log_z
-    # derivatives in theta_2 (primes) of log b, log(1 + vartheta), log y
-    lam1 = omv
-    lam2 = -vt * omv
-    dv = vt * omv  # d vartheta / d theta_2
-    P1 = dv / (1.0 + vt)
-    P2 = (1.0 - 2.0 * vt - vt * vt) / (1.0 + vt) ** 2 * dv
-    eta1 = 1.0 - 2.0 * y
-    eta2 = -2.0 * y * eta1
-    A1 = A_l * lam1
-    A2 = A_ll * lam1 * lam1 + A_l * lam2
-    # G(sigma, theta_2) and its derivatives
-    G_s = A + K * (-2.0 * math.log(xmin) + lam - 2.0 / (2.0 * sigma - 1.0) - P + Fs)
-    G_ss = K * (4.0 / (2.0 * sigma - 1.0) ** 2 + Fss)
-    G_sp = A1 + K * (lam1 - P1 + Fse * eta1)
-    G_p = sigma * A1 + K * (sigma * lam1 + (0.5 - sigma) * P1 + Fe * eta1)
-    G_pp = sigma * A2 + K * (sigma * lam2 + (0.5 - sigma) * P2 + Fee * eta1 * eta1 + Fe * eta2)
+    # G(sigma, theta_2) and its derivatives (d log b / d theta_2 = 1)
+    G_s = A + K * k_s
+    G_ss = K * k_ss
+    G_sp = A_l + K * k_st
+    G_p = sigma * A_l + K * (0.5 + k_t)
+    G_pp = sigma * A_ll + K * k_tt
     # chain rule through sigma = 1/2 + exp(theta_1)
     g = np.stack([eps * G_s, G_p], -1)
     h = np.stack([eps * eps * G_ss + eps * G_s, eps * G_sp, G_pp], -1)

@@ -78,10 +78,15 @@ def summarize(samples: dict) -> dict:
 
 
 def check_diagnostics(
-    summary: dict, headline, *, n_divergent: int = 0, mcmc: bool = True, on_fail: str = "warn"
+    summary: dict, headline, *, n_divergent: int = 0, mcmc: bool = True, on_fail: str = "warn",
+    extra=(),
 ) -> list[str]:
-    """List the failed checks for the headline parameters; warn or raise if any."""
-    problems = []
+    """List the failed checks for the headline parameters; warn or raise if any.
+
+    ``extra``: problems a method found itself (e.g. an SVI loss without a plateau),
+    listed first and treated like the others.
+    """
+    problems = list(extra)
     for name in headline:
         if name not in summary:
             continue

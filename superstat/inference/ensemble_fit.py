@@ -39,7 +39,9 @@ replicas support, whatever the correlations between the particles of one gas
 (docs/theory.md §8.3).
 
 Shapes, per ensemble ``e``: Student-t ``(log n, log s)``; chi-square
-``(log n, log beta0)``; truncated Lorentzian ``(log(sigma - 1/2), logit(b / xmin^2))``.
+``(log n, log beta0)``; truncated Lorentzian ``(log(sigma - 1/2), log(b / xmin^2))``
+(``b`` unbounded, so that the model is exact for Eq. (2), ``b = 1``, at every
+threshold ``xmin``).
 The estimates enter stage 2 on the log scale (``log n``, ``log(sigma - 1/2)``),
 where the Laplace approximation is most accurate.
 """
@@ -78,7 +80,7 @@ def _neg_loglik(kind, coord):
 
         def f(th, x, xmin):
             sigma = 0.5 + jnp.exp(th[0])
-            b = xmin * xmin / (1.0 + jnp.exp(-th[1]))
+            b = xmin * xmin * jnp.exp(th[1])
             ok = jnp.isfinite(x)
             lp = LorentzianTail(sigma, b, xmin).log_prob(jnp.where(ok, x, 2.0 * xmin))
             return -jnp.sum(jnp.where(ok, lp, 0.0))
@@ -146,7 +148,7 @@ def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int 
     solver); both run the same damped Newton iteration on the same likelihood.
     An ensemble counts as converged when the score of the shape coordinate
     vanishes and its curvature is positive (the nuisance coordinate of the tail
-    model may sit at its bound ``b -> 0`` or ``b -> xmin^2`` for a small tail);
+    model may run off to ``b -> 0``, a pure power law, for a small tail);
     its standard error is then from the full inverse information where that
     is positive definite, else from the shape's own curvature.
     """
@@ -157,11 +159,22 @@ def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int 
     a = np.asarray(data, dtype=np.float64)
     if a.ndim != 2:
         raise ValueError(f"data must have shape (ensembles, points), got {a.shape}")
+    if np.any(np.isinf(a)):
+        raise ValueError(f"data holds {int(np.sum(np.isinf(a)))} infinite value(s)")
+    if kind != "tail" and np.any(np.isnan(a)):
+        # NaN is the padding of the tail's ragged rows only: elsewhere it is bad data
+        raise ValueError(f"data holds {int(np.sum(np.isnan(a)))} NaN value(s) (kind={kind!r} "
+                         "has no padding)")
+    if kind == "chi2" and np.any(a <= 0):
+        raise ValueError(f"data (beta) must be > 0, holds {int(np.sum(a <= 0))} value(s) <= 0")
     if kind == "tail":
         if xmin is None or not xmin > 0:
             raise ValueError("kind='tail' needs xmin > 0")
+        if np.any(a <= xmin):
+            raise ValueError(f"data (the tail) must be > xmin = {xmin!r}, holds "
+                             f"{int(np.sum(a <= xmin))} value(s) <= xmin")
         b0 = min(1.0, 0.5 * xmin * xmin)
-        th0 = np.array([np.log(1.5), np.log(b0 / (xmin * xmin - b0))])
+        th0 = np.array([np.log(1.5), np.log(b0 / (xmin * xmin))])
     elif kind == "student_t":
         th0 = np.array([np.log(4.0), np.log(np.nanmedian(np.abs(a)) / 0.74)])
     else:
@@ -221,10 +234,15 @@ def stage2_log_density(mu, tau, y, se, *, site="n", prior="gamma", offset=0.0):
     mu = np.asarray(mu, dtype=np.float64)
     tau = np.asarray(tau, dtype=np.float64)
     theta = np.exp(mu) + offset
+    # grid points where exp(mu) underflows lie outside the prior's support: -inf there
+    # (evaluated on a placeholder, so that numpyro is never given an out-of-support value)
+    inside = (theta > 0) if site == "n" else (2.0 * theta - 1.0 > 0)
     if site == "n":
-        lp = np.asarray(n_prior(prior).log_prob(theta))
+        lp = np.asarray(n_prior(prior).log_prob(np.where(inside, theta, 1.0)))
     else:
-        lp = np.asarray(dist.Gamma(2.0, 0.1).log_prob(2.0 * theta - 1.0)) + math.log(2.0)
+        m = np.where(inside, 2.0 * theta - 1.0, 1.0)
+        lp = np.asarray(dist.Gamma(2.0, 0.1).log_prob(m)) + math.log(2.0)
+    lp = np.where(inside, lp, -np.inf)
     lp = lp + mu + np.asarray(dist.HalfNormal(TAU0).log_prob(tau))
     var = se[None, :] ** 2 + tau.reshape(-1)[:, None] ** 2
     r = y[None, :] - mu.reshape(-1)[:, None]
@@ -255,24 +273,51 @@ def _grid_posterior(y, se, *, site, prior, offset, num_draws, seed):
 
 def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: int = 200,
                   num_samples: int = 1000, num_chains: int = 2, seed: int = 0,
-                  on_fail: str = "warn", backend: str = "numpy", **unused):
+                  on_fail: str = "warn", backend: str = "numpy", method: str = "two-stage"):
     """Both stages: returns a :class:`superstat.inference.Fit` of the population value.
 
     Sites ``n`` (``kind`` ``"student_t"``/``"chi2"``) or ``sigma`` (``"tail"``), and ``tau``.
     ``fit.info["stage1"]`` holds the per-ensemble estimates; ``backend``: that of
-    stage 1 (:func:`per_ensemble_mle`). MCMC-only options
-    (``num_warmup``, ``method``) are accepted and ignored: stage 2 is exact.
+    stage 1 (:func:`per_ensemble_mle`). ``method`` is only ``"two-stage"`` (or
+    ``"auto"``): the posterior is exact, so an MCMC method does not apply here
+    (:func:`superstat.inference.beck_analysis` takes one and fits the
+    hierarchical models with it). Every argument is checked before stage 1; an
+    ensemble whose maximum likelihood does not converge raises RuntimeError.
     """
     import time
 
+    from superstat._validation import check_choice, check_int
     from superstat.inference.diagnostics import check_diagnostics, summarize
-    from superstat.inference.fit import Fit
+    from superstat.inference.fit import SEED_MAX, Fit
+    from superstat.models.priors import PRIORS
 
+    check_choice("kind", kind, KINDS)
+    if not isinstance(method, str) or method not in ("two-stage", "auto"):
+        raise ValueError(
+            "method must be 'two-stage' (or 'auto'): fit_ensembles is the two-stage fit, "
+            f"got {method!r}; for an MCMC method use beck_analysis(method=...) or fit(...)"
+        )
+    check_choice("prior", prior, PRIORS)
+    check_int("n_bins", n_bins, 2)
+    check_int("num_samples", num_samples, 1)
+    check_int("num_chains", num_chains, 1)
+    check_int("seed", seed, 0, SEED_MAX)
+    if not isinstance(on_fail, str):
+        raise ValueError(f"on_fail must be one of ['ignore', 'raise', 'warn'], got {on_fail!r}")
+    check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
     t0 = time.perf_counter()
     est = per_ensemble_mle(kind, data, xmin=xmin, n_bins=n_bins, backend=backend)
     if not np.all(est.converged):
         bad = np.flatnonzero(~est.converged).tolist()
-        raise RuntimeError(f"per-ensemble maximum likelihood did not converge for ensembles {bad}")
+        what = {"tail": "the tail's speeds above xmin",
+                "student_t": "the velocities", "chi2": "beta"}[kind]
+        counts = np.sum(np.isfinite(np.asarray(data, dtype=np.float64)), axis=1)[bad].tolist()
+        raise RuntimeError(
+            f"per-ensemble maximum likelihood ({kind}) did not converge for ensembles {bad}, "
+            f"with {counts} finite points of {what}; the likelihood has no interior maximum "
+            "there (too few points, or data without a power-law tail): use more particles "
+            "or, for the tail, a larger q"
+        )
     if est.y.size < 2:
         raise ValueError("a two-stage fit needs at least 2 ensembles")
     site = "sigma" if kind == "tail" else "n"

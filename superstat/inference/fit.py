@@ -1,20 +1,33 @@
 """Run a numpyro model on data and return its draws, diagnostics and arviz InferenceData.
 
-One entry point, :func:`fit`, with four speed-accuracy settings (their measured
-cost and bias are in ``benchmarks/inference.md``):
+One entry point, :func:`fit`. How the posterior is computed is a method object of
+:mod:`superstat.inference.methods`, which runs itself (their measured cost and
+bias are in ``benchmarks/inference.md``):
 
-- ``"nuts"``: NUTS on the full data (exact likelihood), cost O(N) per gradient;
-- ``"binned"``: NUTS on a histogram likelihood (:class:`models.Binned`), cost
-  O(n_bins) per gradient after one O(N) binning pass;
-- ``"svi"``: variational inference with a multivariate-normal guide in the
-  unconstrained space; cheap, approximate (no r_hat: the draws are iid from
-  the guide);
-- ``"subsample"``: energy-conserving subsampling HMC (HMCECS, Dang et al.
-  2019) with a Taylor-expansion control variate around the MAP, each step
-  touching ``subsample_size`` points;
-- ``"grid"``: the posterior by quadrature on a grid of nodes
-  (:mod:`superstat.inference.grid`), for models of up to three parameters:
-  deterministic, no warm-up, binned likelihood for large data.
+- :class:`~superstat.inference.methods.Auto` (the default, ``"auto"``): the
+  cheapest of the others that gives the full-data posterior for the model and
+  the data size (its docstring states the rule: grid quadrature for the
+  models of at most three parameters, the binned likelihood from
+  ``AUTO_BINNED_MIN_N`` points on for a model with a binned form, NUTS otherwise);
+- :class:`~superstat.inference.methods.FullNUTS` (``"nuts"``): NUTS on the full
+  data (exact likelihood), cost O(N) per gradient;
+- :class:`~superstat.inference.methods.BinnedNUTS` (``"binned"``): NUTS on a
+  histogram likelihood (:class:`models.Binned`), cost O(n_bins) per gradient
+  after one O(N) binning pass;
+- :class:`~superstat.inference.methods.GaussianSVI` (``"svi"``): variational
+  inference with a multivariate-normal guide in the unconstrained space; cheap,
+  approximate (no r_hat: the draws are iid from the guide), tested for a plateau
+  of its loss;
+- :class:`~superstat.inference.methods.SubsampleHMC` (``"subsample"``):
+  energy-conserving subsampling HMC (HMCECS, Dang et al. 2019) with a
+  Taylor-expansion control variate around the MAP;
+- :class:`~superstat.inference.methods.GridQuadrature` (``"grid"``): the
+  posterior by quadrature on a grid of nodes (:mod:`superstat.inference.grid`),
+  for models of up to three parameters: deterministic, no warm-up.
+
+Every argument, and every combination of the method with the model, the data
+and the options, is checked before anything is compiled: bad values and
+combinations that a method cannot serve raise ``ValueError`` naming them.
 
 Precision. With float32, the potential energy of 10^5..10^6 points is a sum
 whose rounding error (~1e-7 relative, times a potential of order N) exceeds the
@@ -22,41 +35,42 @@ energy differences NUTS needs, and the step size collapses (on this project's
 machine: no 400 iterations in 400 s at N = 10^6, against about 20 s in
 float64). ``dtype=None`` therefore means float64 whenever JAX's 64-bit mode is
 on (call :func:`superstat.enable_x64` first), and a :class:`PrecisionWarning`
-is emitted when float32 is used with more than ``FLOAT32_MAX_N`` points.
+is emitted when float32 NUTS is used with more than ``FLOAT32_MAX_N`` points.
 
 At least two chains are always run, so r_hat is defined.
 """
 
 from __future__ import annotations
 
-import functools
 import time
 import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import numpyro
 from numpyro import handlers
-from numpyro.infer import HMCECS, MCMC, NUTS, SVI, Predictive, Trace_ELBO
 from numpyro.infer import log_likelihood as _log_likelihood
-from numpyro.infer.autoguide import AutoDelta, AutoMultivariateNormal
 
 from superstat._precision import resolve_dtype
-from superstat._validation import check_choice, check_int, check_range
+from superstat._validation import check_choice, check_int, check_range, values_of
 from superstat.inference._arviz import posterior_array, to_idata
 from superstat.inference._data import check_sample
 from superstat.inference.diagnostics import check_diagnostics, summarize
 from superstat.inference.methods import (
     Auto,
+    FullNUTS,
+    Problem,
+    SubsampleHMC,
+    model_traits,
     resolve_method,
 )
-from superstat.models.observations import Subsample, Weighted, make_binned, make_binned_ensembles
 
-__all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N"]
+__all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N", "SEED_MAX"]
 
 METHODS = ("nuts", "binned", "svi", "subsample", "grid", "auto")
 FLOAT32_MAX_N = 100_000
+SEED_MAX = 2**32 - 1
+"""Largest ``seed``: JAX's key from an integer holds 32 bits of it."""
 
 
 class PrecisionWarning(UserWarning):
@@ -134,15 +148,8 @@ class Fit:
                 f"problems={self.problems})")
 
 
-def _split_kwargs(kw: dict):
-    """Model options that fix code paths (str, int, bool, dict, None) vs traced numbers."""
-    static, dynamic = {}, {}
-    for k, v in kw.items():
-        if isinstance(v, (str, bool, int, dict, tuple, type(None))) and not isinstance(v, float):
-            static[k] = v
-        else:
-            dynamic[k] = jnp.asarray(v)
-    return static, dynamic
+def _scalar_sites(samples: dict) -> dict:
+    return {k: v for k, v in samples.items() if np.ndim(v) == 2}
 
 
 def _check_grouped(name, data, support, min_size):
@@ -170,42 +177,119 @@ def _check_grouped(name, data, support, min_size):
     return a
 
 
-def _nuts_sampler(model, static, cfg, num_warmup, num_samples, num_chains):
-    """A fresh NUTS sampler for (model, options); ``cfg`` a FullNUTS or BinnedNUTS.
+def _check_data(model, data, support, grouped, min_size):
+    """The data as float64 NumPy, validated (shape, values, support) before any work."""
+    if grouped:
+        return _check_grouped("data", data, support, min_size)
+    try:
+        nd = np.ndim(data)
+    except ValueError as exc:  # a ragged list
+        raise ValueError(f"data must be a 1-D array of numbers: {exc}") from None
+    if nd != 1:
+        raise ValueError(
+            f"data must be a 1-D array of observations for {getattr(model, '__name__', model)!r},"
+            f" got shape {np.shape(data)}; only a grouped model (model.grouped = True) takes "
+            "(ensembles, points); pass np.ravel(data) if the values are one sample"
+        )
+    return check_sample("data", data, min_size=min_size, support=support)
 
-    A fresh object per fit: reusing one across fits of different data was
-    measured to save no compilation here, and sharing a sampler's state between
-    fits is a risk (a calibration test failed only when run after others that
-    shared its sampler).
+
+def _scalar_option(kw, key):
+    """``model_kwargs[key]`` as a float (a one-element list or array is a number)."""
+    name = f"model_kwargs[{key!r}]"
+    vals = values_of(name, kw[key])
+    if vals is None:
+        raise ValueError(f"{name} must be a concrete number, got a traced value")
+    if vals.size != 1:
+        raise ValueError(f"{name} must be one number, got {vals.size} values")
+    return check_range(name, float(vals[0]), 0.0, None, lo_open=True)
+
+
+def _check_support(x, support, kw, grouped):
+    """Data inside the support a tail model declares through its options (before work).
+
+    ``xmin`` (the threshold of a tail model): > 0 and no value below it; ``beta_max``
+    (the cut of a small-beta power law): > 0 and no value above it.
     """
-    bound = functools.partial(model, **static) if static else model
-    return MCMC(
-        NUTS(bound, target_accept_prob=cfg.target_accept),
-        num_warmup=num_warmup,
-        num_samples=num_samples,
-        num_chains=num_chains,
-        chain_method=cfg.chain_method,
-        progress_bar=False,
-    )
-
-
-def _scalar_sites(samples: dict) -> dict:
-    return {k: v for k, v in samples.items() if np.ndim(v) == 2}
-
-
-def _check_headline(model, x, kw, headline, grouped):
-    """Unknown headline sites are an error (a typo would switch the diagnostics off)."""
-    if not headline:
+    if support != "tail":
         return
-    small = x[:, : min(x.shape[1], 16)] if grouped else x[: min(x.size, 16)]
-    sites = set()
+    vals = x[np.isfinite(x)] if grouped else x
+    if "xmin" in kw:
+        xmin = _scalar_option(kw, "xmin")
+        below = int(np.sum(vals < xmin))
+        if below:
+            raise ValueError(
+                f"data hold {below} of {vals.size} value(s) below model_kwargs['xmin'] = {xmin:g}:"
+                " a tail model's data are the values above its threshold (pass x[x >= xmin], or "
+                "superstat.inference.tail_data)"
+            )
+    if "beta_max" in kw:
+        bmax = _scalar_option(kw, "beta_max")
+        above = int(np.sum(vals > bmax))
+        if above:
+            raise ValueError(
+                f"data hold {above} of {vals.size} value(s) above model_kwargs['beta_max'] = "
+                f"{bmax:g}: the model's data are the values below its cut"
+            )
 
-    def probe(xs):  # traced abstractly (make_jaxpr): the site names, nothing compiled
+
+def _probe(model, x, kw, grouped) -> dict:
+    """Trace the model abstractly on a few data points (nothing compiled or run).
+
+    Returns ``sites`` (sample and deterministic), ``dims`` (latent dimensions in
+    the unconstrained coordinates), ``pointwise`` (an observed sample site with one
+    term per point). Raises ``ValueError`` if ``model`` is not a numpyro model of
+    these data and options: it cannot be called so, or it samples no latent site,
+    or it observes nothing.
+    """
+    from numpyro.distributions import Unit, biject_to
+
+    small = x[:, : min(x.shape[1], 16)] if grouped else x[: min(x.size, 16)]
+    found = {"sites": set(), "dims": 0, "observed": 0, "pointwise": False}
+
+    def probe(xs):
         tr = handlers.trace(handlers.seed(model, 0)).get_trace(xs, **kw)
-        sites.update(k for k, v in tr.items() if v["type"] in ("sample", "deterministic"))
+        for k, v in tr.items():
+            if v["type"] == "deterministic":
+                found["sites"].add(k)
+            if v["type"] != "sample":
+                continue
+            found["sites"].add(k)
+            if v["is_observed"]:
+                found["observed"] += 1
+                if not isinstance(v["fn"], Unit) and np.size(v["value"]) == small.size:
+                    found["pointwise"] = True
+            else:
+                shape = jnp.shape(v["value"])
+                try:
+                    shape = biject_to(v["fn"].support).inverse_shape(shape)
+                except Exception:  # a support without a bijection: count its values
+                    pass
+                found["dims"] += int(np.prod(shape, dtype=np.int64))
         return jnp.zeros(())
 
-    jax.make_jaxpr(probe)(jnp.asarray(small))
+    name = getattr(model, "__name__", repr(model))
+    if not callable(model):
+        raise ValueError(f"model must be a numpyro model (a function), got {model!r}")
+    try:
+        jax.make_jaxpr(probe)(jnp.asarray(small))
+    except Exception as exc:
+        raise ValueError(
+            f"model {name!r} cannot be run as a numpyro model on these data with "
+            f"model_kwargs={kw!r}: {type(exc).__name__}: {exc}"
+        ) from exc
+    if found["dims"] == 0:
+        raise ValueError(
+            f"model {name!r} samples no latent site: fit needs a numpyro model (a function of "
+            "the data that calls numpyro.sample for its parameters)"
+        )
+    if not found["observed"]:
+        raise ValueError(f"model {name!r} observes nothing: its data enter no likelihood")
+    return found
+
+
+def _check_headline(headline, sites):
+    """Unknown headline sites are an error (a typo would switch the diagnostics off)."""
     unknown = [h for h in headline if h not in sites]
     if unknown:
         raise ValueError(
@@ -218,20 +302,14 @@ def fit(
     model,
     data,
     *,
-    method="nuts",
+    method="auto",
     num_chains: int = 2,
     num_warmup: int = 500,
     num_samples: int = 1000,
     seed: int = 0,
     dtype=None,
-    chain_method: str | None = None,
     model_kwargs: dict | None = None,
     log_likelihood: bool = False,
-    n_bins: int | None = None,
-    subsample_size: int | None = None,
-    svi_steps: int | None = None,
-    svi_lr: float | None = None,
-    target_accept: float | None = None,
     headline=None,
     on_fail: str = "warn",
     min_size: int = 10,
@@ -240,32 +318,46 @@ def fit(
     """Posterior of ``model`` given ``data`` (a 1-D array of observations).
 
     Args:
-        model: a function from :mod:`models` (first argument the data).
-        data: the observations, validated here (NaN, inf, empty, constant and
-            too-small samples raise ValueError before anything is compiled).
-        method: a method object of :mod:`superstat.inference.methods`
-            (``FullNUTS``, ``BinnedNUTS``, ``GaussianSVI``, ``SubsampleHMC``,
-            ``GridQuadrature``, ``Auto``) or its short name ``"nuts"``,
-            ``"binned"``, ``"svi"``, ``"subsample"``, ``"grid"``, ``"auto"``
-            (defaults). ``Auto``: binned from
-            ``AUTO_BINNED_MIN_N`` points on, full NUTS below; models with
-            ``support="tail"`` always full NUTS unless grouped. Grouped models
-            (``model.grouped``, data of shape ``(ensembles, points)``) take
-            full or binned NUTS.
-        num_chains: >= 2, so r_hat is defined.
+        model: a numpyro model (a function whose first argument is the data),
+            e.g. one of :mod:`superstat.models`. Its attributes ``support``
+            (``"real"``, ``"positive"``, ``"tail"``), ``headline``, ``grouped``,
+            and the traits ``quadrature`` / ``data_forms``
+            (:func:`superstat.inference.methods.model_traits`) are read.
+        data: the observations, validated here (NaN, inf, empty, constant,
+            too-small samples, a shape other than 1-D (``(ensembles, points)``
+            for a grouped model), values outside a tail model's threshold raise
+            ValueError before anything is compiled).
+        method: a method object (:class:`Auto`, :class:`FullNUTS`,
+            :class:`BinnedNUTS`, :class:`GaussianSVI`, :class:`SubsampleHMC`,
+            :class:`GridQuadrature`, from :mod:`superstat.inference`), which
+            holds the method's options as its fields, or its short name
+            ``"auto"``, ``"nuts"``, ``"binned"``, ``"svi"``, ``"subsample"``,
+            ``"grid"`` (the object with its defaults). Default ``"auto"``:
+            :class:`Auto`, whose docstring states how it picks.
+        num_chains: >= 2, so r_hat is defined (the i.i.d. draws of ``"grid"``
+            and ``"svi"`` are split into as many groups).
+        num_warmup: warm-up iterations of the MCMC methods (``"nuts"``,
+            ``"binned"``, ``"subsample"``; the others have none).
+        num_samples: draws per chain, >= 1.
+        seed: an integer in [0, 2^32 - 1].
         dtype: ``"float32"``/``"float64"``; None: float64 if x64 is on.
-        chain_method, n_bins, subsample_size, svi_steps, svi_lr, target_accept:
-            shortcuts for the fields of the method named by a string (an option
-            the method does not take raises ``ValueError``).
-        log_likelihood: store pointwise log-likelihoods (for LOO/WAIC;
-            ``"nuts"`` only; memory chains x draws x N).
+        model_kwargs: the model's keyword options (a dict).
+        log_likelihood: store pointwise log-likelihoods (for LOO/WAIC; memory
+            chains x draws x N). Only a method that gives the full-data
+            posterior can (``"nuts"``, ``GridQuadrature(n_bins=None)``, and
+            ``"auto"``, which then picks one); the others are refused.
         headline: sites whose diagnostics decide ``ok`` (default
             ``model.headline``).
         on_fail: ``"warn"`` (DiagnosticsWarning), ``"raise"`` or ``"ignore"``.
+        min_size: fewest data points (per ensemble for a grouped model), >= 2.
         ess_factor: N_eff / N in (0, 1]; the log-likelihood is multiplied by it,
             so correlated data (e.g. particles of one finite ensemble sharing its
             fluctuations; :func:`superstat.inference.ensemble_ess_factor`) do not
-            make the posterior over-confident. ``"nuts"``/``"binned"``/``"grid"`` only.
+            make the posterior over-confident. ``"nuts"``/``"binned"``/``"grid"``/
+            ``"auto"`` only.
+
+    ``Fit.info["method"]`` is the method that ran and ``Fit.info["settings"]``
+    its object; with ``"auto"``, ``Fit.info["rule"]`` says why it was chosen.
 
     Example:
         >>> import numpy as np, superstat
@@ -275,30 +367,43 @@ def fit(
         >>> res = fit(beck_marginal, v, seed=1)   # doctest: +SKIP
         >>> res.summary["n"].hdi95                # doctest: +SKIP
     """
-    cfg = resolve_method(
-        method, n_bins=n_bins, subsample_size=subsample_size, svi_steps=svi_steps,
-        svi_lr=svi_lr, target_accept=target_accept, chain_method=chain_method,
-    )
+    requested = resolve_method(method)
     check_int("num_chains", num_chains, 2, None)
     check_int("num_warmup", num_warmup, 1, None)
     check_int("num_samples", num_samples, 1, None)
+    check_int("seed", seed, 0, SEED_MAX)
+    check_int("min_size", min_size, 2, None)
     check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
-    support = getattr(model, "support", "real")
-    grouped = bool(getattr(model, "grouped", False))
-    if grouped:
-        x = _check_grouped("data", data, support, min_size)
-    else:
-        x = check_sample("data", data, min_size=min_size, support=support)
-    n_points = int(np.sum(np.isfinite(x)))
-    if isinstance(cfg, Auto):
-        cfg = cfg.choose(n_points, binnable=grouped or support != "tail")
-    method = cfg.name
-    if grouped and method not in ("nuts", "binned"):
-        raise ValueError(f"method={method!r}: a grouped model takes 'nuts' or 'binned'")
+    if not isinstance(log_likelihood, (bool, np.bool_)):
+        raise ValueError(f"log_likelihood must be True or False, got {log_likelihood!r}")
+    check_range("ess_factor", ess_factor, 0.0, 1.0, lo_open=True)
+    if model_kwargs is not None and not isinstance(model_kwargs, dict):
+        raise ValueError(f"model_kwargs must be a dict or None, got {model_kwargs!r}")
+    kw = dict(model_kwargs or {})
     if dtype is None:
         dtype = "float64" if jax.config.read("jax_enable_x64") else "float32"
     dt = resolve_dtype(dtype)
-    if dt == jnp.float32 and x.size > FLOAT32_MAX_N and method in ("nuts", "subsample"):
+    if isinstance(headline, str):
+        headline = (headline,)
+    headline = tuple(headline or getattr(model, "headline", ()))
+
+    support = getattr(model, "support", "real")
+    check_choice("model.support", support, ("real", "positive", "tail"))
+    grouped = bool(getattr(model, "grouped", False))
+    x = _check_data(model, data, support, grouped, min_size)
+    _check_support(x, support, kw, grouped)
+    probe = _probe(model, x, kw, grouped)
+    _check_headline(headline, probe["sites"])
+    quadrature, data_forms = model_traits(model)
+    problem = Problem(
+        model=model, x=x, obs=jnp.asarray(x, dtype=dt), dtype=dt, support=support,
+        grouped=grouped, n_points=int(np.sum(np.isfinite(x))), kw=kw,
+        ess_factor=float(ess_factor), log_likelihood=bool(log_likelihood), dims=probe["dims"],
+        pointwise=probe["pointwise"], quadrature=quadrature, data_forms=data_forms,
+    )
+    cfg = requested.resolve(problem)
+    cfg.validate(problem)
+    if dt == jnp.float32 and x.size > FLOAT32_MAX_N and isinstance(cfg, (FullNUTS, SubsampleHMC)):
         warnings.warn(
             f"float32 NUTS on {x.size} points: the summed log-likelihood loses the "
             "precision NUTS needs and the step size collapses; call "
@@ -306,119 +411,34 @@ def fit(
             PrecisionWarning,
             stacklevel=2,
         )
-    if method == "binned" and support == "tail" and not grouped:
-        raise ValueError("method='binned' needs a model over the whole range, not a tail model")
-    if method == "subsample" and cfg.size >= x.size:
-        raise ValueError(f"subsample size={cfg.size} must be < the data size {x.size}")
-    check_range("ess_factor", ess_factor, 0.0, 1.0, lo_open=True)
-    if ess_factor != 1.0 and method not in ("nuts", "binned", "grid"):
-        raise ValueError("ess_factor needs method='nuts', 'binned' or 'grid'")
-    kw = dict(model_kwargs or {})
-    headline = tuple(headline or getattr(model, "headline", ()))
-    if grouped and method == "binned" and support == "tail" and "xmin" not in kw:
-        raise ValueError("a grouped tail model needs model_kwargs={'xmin': ...}")
-    _check_headline(model, x, kw, headline, grouped)
-    key = jax.random.PRNGKey(seed)
-    k_run, k_post = jax.random.split(key)
-    xj = jnp.asarray(x, dtype=dt)
 
     t0 = time.perf_counter()
     info = {
-        "method": method,
+        "method": cfg.name,
         "dtype": str(dt),
-        "n_data": n_points,
+        "n_data": problem.n_points,
         "num_chains": num_chains,
         "ess_factor": float(ess_factor),
         "settings": cfg,
     }
-    if method in ("nuts", "binned"):
-        if method == "binned" and grouped:
-            obs = make_binned_ensembles(
-                x, n_bins=cfg.n_bins, support=support, xmin=kw.get("xmin"), dtype=dt
-            )
-        elif method == "binned":
-            obs = make_binned(x, n_bins=cfg.n_bins, support=support, dtype=dt)
-        else:
-            obs = xj
-        if ess_factor != 1.0:
-            obs = Weighted(obs, jnp.asarray(ess_factor, dt))
-        static, dynamic = _split_kwargs(kw)
-        mcmc = _nuts_sampler(model, static, cfg, num_warmup, num_samples, num_chains)
-        mcmc.run(k_run, obs, extra_fields=("diverging",), **dynamic)
-        samples = mcmc.get_samples(group_by_chain=True)
-        n_div = int(np.sum(np.asarray(mcmc.get_extra_fields()["diverging"])))
-        info["step_size"] = float(np.mean(np.asarray(mcmc.last_state.adapt_state.step_size)))
-        is_mcmc = True
-    elif method == "grid":
-        from superstat.inference.grid import grid_posterior
-
-        if cfg.n_bins is not None and support != "tail":
-            obs = make_binned(x, n_bins=cfg.n_bins, support=support, dtype=dt)
-        else:
-            obs = xj
-        if ess_factor != 1.0:
-            obs = Weighted(obs, jnp.asarray(ess_factor, dt))
-        samples, ginfo = grid_posterior(model, obs, kw, key=k_run, num_chains=num_chains,
-                                        num_samples=num_samples, points=cfg.points, span=cfg.span)
-        info.update(ginfo)
-        n_div = 0
-        is_mcmc = False
-    elif method == "subsample":
-        k_map, k_run = jax.random.split(k_run)
-        guide = AutoDelta(model)
-        svi = SVI(model, guide, numpyro.optim.Adam(cfg.svi_lr), Trace_ELBO())
-        sub = Subsample(xj, int(cfg.size))
-        res = svi.run(k_map, cfg.svi_steps, sub, progress_bar=False, **kw)
-        ref = guide.median(res.params)
-        kernel = HMCECS(
-            NUTS(model, target_accept_prob=cfg.target_accept),
-            num_blocks=max(1, min(100, cfg.size // 10)),
-            proxy=HMCECS.taylor_proxy(ref),
-        )
-        mcmc = MCMC(
-            kernel,
-            num_warmup=num_warmup,
-            num_samples=num_samples,
-            num_chains=num_chains,
-            chain_method="sequential" if cfg.chain_method == "vectorized" else cfg.chain_method,
-            progress_bar=False,
-        )
-        mcmc.run(k_run, sub, **kw)
-        samples = mcmc.get_samples(group_by_chain=True)
-        n_div = 0
-        is_mcmc = True
-    else:  # svi
-        guide = AutoMultivariateNormal(model)
-        svi = SVI(model, guide, numpyro.optim.Adam(cfg.lr), Trace_ELBO())
-        res = svi.run(k_run, cfg.steps, xj, progress_bar=False, **kw)
-        latent = guide.sample_posterior(
-            k_post, res.params, sample_shape=(num_chains * num_samples,)
-        )
-        tr = handlers.trace(handlers.seed(model, 0)).get_trace(xj, **kw)
-        dets = [k for k, s in tr.items() if s["type"] == "deterministic"]
-        extra = Predictive(model, posterior_samples=latent, return_sites=dets)(k_post, xj, **kw)
-        flat = {**latent, **extra}
-        samples = {
-            k: np.asarray(v).reshape((num_chains, num_samples) + np.shape(v)[1:])
-            for k, v in flat.items()
-        }
-        info["final_loss"] = float(res.losses[-1])
-        n_div = 0
-        is_mcmc = False
-    samples = {k: np.asarray(v) for k, v in samples.items()}
+    if isinstance(requested, Auto):
+        info["rule"] = requested.choose(problem)[1]
+    run = cfg.run(problem, jax.random.PRNGKey(seed), num_chains=num_chains,
+                  num_warmup=num_warmup, num_samples=num_samples)
+    info.update(run.info)
+    samples = {k: np.asarray(v) for k, v in run.samples.items()}
     info["runtime_s"] = time.perf_counter() - t0
-    info["n_divergent"] = n_div
+    info["n_divergent"] = run.n_divergent
 
     ll = None
     if log_likelihood:
-        if method != "nuts":
-            raise ValueError("log_likelihood=True needs method='nuts' (pointwise terms)")
         flat = {k: v.reshape((-1,) + v.shape[2:]) for k, v in samples.items()}
-        lld = _log_likelihood(model, flat, xj, **kw)  # unweighted pointwise terms
+        lld = _log_likelihood(model, flat, problem.obs, **kw)  # unweighted pointwise terms
         ll = {k: np.asarray(v).reshape((num_chains, num_samples, -1)) for k, v in lld.items()}
     summary = summarize(_scalar_sites(samples))
     problems = check_diagnostics(
-        summary, headline, n_divergent=n_div, mcmc=is_mcmc, on_fail=on_fail
+        summary, headline, n_divergent=run.n_divergent, mcmc=run.mcmc, on_fail=on_fail,
+        extra=run.problems,
     )
     return Fit(samples, summary, not problems, problems, info, log_likelihood=ll,
-               attrs={"method": method, "dtype": str(dt)})
+               attrs={"method": info["method"], "dtype": str(dt)})

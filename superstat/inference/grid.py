@@ -40,7 +40,8 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 from scipy import optimize
 
-__all__ = ["grid_posterior", "DEFAULT_POINTS", "FACE_DROP", "MAX_DIMS", "NEWTON_TOL"]
+__all__ = ["grid_posterior", "GridError", "DEFAULT_POINTS", "FACE_DROP", "MAX_DIMS", "NEWTON_TOL",
+           "CHUNK_ELEMENTS"]
 
 MAX_DIMS = 3
 DEFAULT_POINTS = {1: 401, 2: 81, 3: 41}
@@ -52,6 +53,37 @@ FACE_DROP = 20.0
 NEWTON_TOL = 1e-6
 """The mode is accepted when ``g^T H^-1 g`` (twice the second-order gap to the minimum of U)
 is below this."""
+CHUNK_ELEMENTS = 2**23
+"""The nodes are evaluated in chunks of at most this many (node, likelihood term) pairs, so the
+memory of the batch stays bounded (about 64 MB per temporary array in float64) whatever N."""
+
+
+class GridError(RuntimeError):
+    """The grid cannot hold the posterior: no mode, no curvature, or mass on its faces."""
+
+
+def _terms(obs) -> int:
+    """Likelihood terms per evaluation: the bins of binned data, else the points."""
+    from superstat.models.observations import _GL_NODES, Binned, Weighted
+
+    if isinstance(obs, Weighted):
+        return _terms(obs.data)
+    if isinstance(obs, Binned):
+        return int(np.size(obs.counts)) * len(_GL_NODES)  # quadrature nodes per bin
+    return int(np.size(obs))
+
+
+def _in_chunks(fn, u: np.ndarray, chunk: int) -> np.ndarray:
+    """``fn`` (vectorised over rows) on the rows of ``u``, ``chunk`` rows at a time; the last
+    chunk is padded so that one compiled shape serves every call."""
+    n = u.shape[0]
+    if n <= chunk:
+        return np.asarray(fn(jnp.asarray(u)), np.float64)
+    pad = (-n) % chunk
+    up = np.concatenate([u, np.repeat(u[-1:], pad, axis=0)]) if pad else u
+    out = [np.asarray(fn(jnp.asarray(up[i:i + chunk])), np.float64)
+           for i in range(0, up.shape[0], chunk)]
+    return np.concatenate(out)[:n]
 
 
 def _holds_tracer(constraint) -> bool:
@@ -126,8 +158,9 @@ def grid_posterior(model, obs, kw, *, key, num_chains, num_samples, points=None,
     num_samples, ...)``. ``info``: ``dims``, ``points``, ``span`` used,
     ``log_evidence``, ``mode`` (unconstrained), ``evaluations``. Raises
     ``ValueError`` for more than :data:`MAX_DIMS` latent dimensions, and
-    ``RuntimeError`` when the mode has no positive curvature or the grid
-    cannot be made wide enough.
+    :class:`GridError` when the mode has no positive curvature or the grid
+    cannot be made wide enough. The nodes are evaluated in chunks of at most
+    :data:`CHUNK_ELEMENTS` (node, likelihood term) pairs.
     """
     k_init, k_draw = jax.random.split(key)
     potential, postprocess, u_init = _potential(model, obs, kw, k_init)
@@ -150,33 +183,34 @@ def grid_posterior(model, obs, kw, *, key, num_chains, num_samples, points=None,
     try:
         L = np.linalg.cholesky(H)
     except np.linalg.LinAlgError:
-        raise RuntimeError(
+        raise GridError(
             "method='grid': the log posterior has no positive curvature at its mode "
             f"(Hessian eigenvalues {np.linalg.eigvalsh(H)}); use 'nuts'"
         ) from None
     g = np.asarray(vg(jnp.asarray(u_star))[1], np.float64)
     decrement = float(g @ np.linalg.solve(H, g))  # Newton decrement^2: U(u*) - min U, to 2nd order
     if not decrement < NEWTON_TOL:
-        raise RuntimeError(
+        raise GridError(
             f"method='grid': no mode found (Newton decrement^2 {decrement:.3g} after "
             f"{res.nit} iterations: {res.message}); use 'nuts'"
         )
     Linv_T = np.linalg.inv(L.T)
     U_batch = jax.jit(jax.vmap(U))
+    chunk = max(1, CHUNK_ELEMENTS // max(1, _terms(obs)))
     u0 = float(np.asarray(vg(jnp.asarray(u_star))[0]))
     axis = np.linspace(-1.0, 1.0, m)
     sp = float(span)
     for attempt in range(max_doublings + 1):
         z = np.stack(np.meshgrid(*([axis * sp] * d), indexing="ij"), -1).reshape(-1, d)
         u = u_star[None, :] + z @ Linv_T.T
-        Uz = np.asarray(U_batch(jnp.asarray(u)), np.float64)
+        Uz = _in_chunks(U_batch, u, chunk)
         Uz = np.where(np.isfinite(Uz), Uz, np.inf)
         on_face = np.any(np.abs(np.abs(z) - sp) < 1e-12 * sp, axis=1)
         lo = min(u0, float(Uz.min()))
         if float(Uz[on_face].min()) - lo >= FACE_DROP:
             break
         if attempt == max_doublings:
-            raise RuntimeError(
+            raise GridError(
                 f"method='grid': the posterior reaches the grid's faces at span {sp:g} sd of "
                 "its Laplace approximation (a very skewed or multimodal posterior); use 'nuts'"
             )

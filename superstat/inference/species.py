@@ -19,13 +19,17 @@ relative to the fluid's (§4.5, :func:`tail_amplitude_ratio`).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from superstat._validation import check_range
 from superstat.reporting import covers, entry
 
 __all__ = [
     "species_arrays",
     "species_beck",
+    "check_species_inputs",
     "tail_amplitude_ratio",
     "exceedance_ratio_theory",
     "KEYS",
@@ -93,11 +97,86 @@ def exceedance_ratio_theory(scene, t, *, x0: float = X0, method="exact", fractio
     return pi / pf
 
 
+def _same_scene(a, b) -> bool:
+    """Whether two scenes are of one kind with equal parameters (element by element)."""
+    import dataclasses
+
+    if type(a) is not type(b):
+        return False
+    for f in dataclasses.fields(a):
+        x = np.asarray(getattr(a, f.name), dtype=np.float64)
+        y = np.asarray(getattr(b, f.name), dtype=np.float64)
+        if x.shape != y.shape or not np.allclose(x, y, rtol=1e-12, atol=0.0):
+            return False
+    return True
+
+
+def check_species_inputs(run, plan, *, q=None, method="auto", prior="gamma", num_warmup=400,
+                         num_samples=1000, num_chains=2, seed=0) -> tuple[dict, dict]:
+    """Check :func:`species_beck`'s arguments before any fit: ``(arrays, options)``.
+
+    Refused with a ValueError naming the argument: an impurity without a
+    scaling state (:func:`superstat.scenes.check_scaling_state`), a ``plan`` that is not a
+    species plan, a plan for another scene than the run's (another kind, or
+    other masses, fractions or restitutions), a plan without the run's
+    species, ``q`` other than the plan's, every option
+    :func:`superstat.inference.pure_gas.check_beck_options` refuses, and each
+    species' data that :func:`superstat.inference.pure_gas.beck_analysis`
+    refuses (too few particles, NaN, inf, ``beta <= 0``, too few tail points).
+    """
+    from superstat.inference.pure_gas import (
+        _check_tail_counts,
+        check_beck_options,
+        check_ensemble_data,
+        ensemble_tail,
+    )
+
+    if not all(hasattr(plan, k) for k in ("scene", "species", "q", "t")):
+        raise ValueError(
+            "plan must be a species plan (superstat.planning.plan_species_run for the run's "
+            f"scene), got {type(plan).__name__}"
+        )
+    from superstat.scenes import check_scaling_state
+
+    scene = getattr(run, "scene", None)
+    check_scaling_state(scene)
+    if not _same_scene(scene, plan.scene):
+        raise ValueError(
+            f"plan is for another scene ({plan.scene!r}) than the run ({scene!r}): its theory "
+            "does not apply; plan the run's own scene"
+        )
+    if q is None:
+        q = plan.q
+    q = check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
+    if not math.isclose(q, float(plan.q), rel_tol=1e-12):
+        raise ValueError(
+            f"q must be the plan's tail fraction {plan.q!r} (its pseudo-true sigma is for it), "
+            f"got {q!r}"
+        )
+    arrays = species_arrays(run)
+    missing = [k for k in arrays if k not in plan.species]
+    if missing:
+        raise ValueError(
+            f"plan has no theory for species {missing} of the run (it has "
+            f"{sorted(plan.species)}): plan the run's own scene"
+        )
+    opts = None
+    for name, (c, beta) in arrays.items():
+        c = check_ensemble_data(f"c of species {name}", c)
+        check_ensemble_data(f"beta of species {name}", beta, positive=True)
+        opts = check_beck_options(c.shape[0], q=q, method=method, prior=prior,
+                                  num_warmup=num_warmup, num_samples=num_samples,
+                                  num_chains=num_chains, seed=seed)
+        x, _ = ensemble_tail(c, q)
+        _check_tail_counts(x, q, c.shape[1])
+    return arrays, opts
+
+
 def species_beck(
     run,
     plan,
     *,
-    q=0.1,
+    q=None,
     method="auto",
     prior="gamma",
     num_warmup=400,
@@ -107,9 +186,12 @@ def species_beck(
 ) -> dict:
     """Per-species Beck test with the theory's values and whether each interval covers them.
 
-    ``plan``: a :class:`superstat.planning.species_plan.SpeciesPlan`. Returns
-    ``{"species": {name: {...}}, "measured": {...}, "diagnostics_ok": bool,
-    "notes": [...]}`` with, per species, the keys of the pure-gas JSON
+    ``plan``: the :class:`superstat.planning.species_plan.SpeciesPlan` of the
+    run's own scene; ``q``: the tail fraction, the plan's (``None``: taken from
+    it). Every argument and every species' data is checked before the first
+    fit (:func:`check_species_inputs`). Returns ``{"species": {name: {...}},
+    "measured": {...}, "diagnostics_ok": bool, "notes": [...]}`` with, per
+    species, the keys of the pure-gas JSON
     (``n_velocities``, ``sigma_tail``, ``n_beta``: mean, hdi95, r_hat, ess),
     ``n_theory``, ``sigma_theory``, ``covers_theory``, ``pseudo_true``,
     ``covers_pseudo_true``, ``expected_bias`` (against the theory),
@@ -117,7 +199,10 @@ def species_beck(
     """
     from superstat.inference.pure_gas import beck_analysis
 
-    arrays = species_arrays(run)
+    arrays, opts = check_species_inputs(run, plan, q=q, method=method, prior=prior,
+                                        num_warmup=num_warmup, num_samples=num_samples,
+                                        num_chains=num_chains, seed=seed)
+    q = opts["q"]
     out, notes, ok_all = {}, [], True
     for name, (c, beta) in arrays.items():
         th = plan.species[name]

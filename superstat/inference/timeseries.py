@@ -20,8 +20,13 @@ Steps, for a series u(t) sampled at equal steps (t counts samples):
 3. Bayesian fits of the three classes (chi-square, inverse chi-square,
    log-normal; :mod:`models.window_sums`) to the Q's, each window's beta
    integrated out (the exact likelihood of the window sums, docs/theory.md
-   §7.2), and their PSIS-LOO comparison, with the posterior of n from the
-   chi-square fit. Windows inside one holding time of beta share it, so the
+   §7.2), and their leave-one-window-out comparison, with the posterior of n
+   from the chi-square fit. By default each posterior is computed by
+   quadrature on a grid and the LOO densities by quadrature on the same grid
+   (:mod:`superstat.inference.series_grid`, seconds); ``method="nuts"`` runs
+   NUTS and PSIS-LOO on the same models (minutes). The verdict names the
+   class of largest LOO weight (:func:`loo_weights`) when that weight is at
+   least 0.9, and is "undecided" otherwise. Windows inside one holding time of beta share it, so the
    Q's are not independent: the likelihood is a composite one, and its
    weight (an effective-sample-size factor) is the ratio of
    the model-based variance of the estimate of n to its long-run variance
@@ -44,12 +49,12 @@ on GitHub.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from superstat._validation import check_choice, check_int
 from superstat.inference._data import check_sample
+from superstat.inference.series_result import SeriesAnalysis
 
 __all__ = [
     "local_kurtosis",
@@ -59,8 +64,9 @@ __all__ = [
     "window_autocorrelation",
     "effective_dof",
     "composite_weight",
-    "SuperstatAnalysis",
-    "superstat_analysis",
+    "SeriesAnalysis",
+    "analyze_series",
+    "loo_weights",
     "chi2_beta_series",
 ]
 
@@ -109,7 +115,7 @@ def beta_per_window(u, T: int) -> np.ndarray:
 
     This reads ``(T - 1)/Q`` as the window's beta and so ignores the chi-square
     noise of a finite window (relative variance about ``2/(T - 1)``); the fits
-    of :func:`superstat_analysis` use :func:`window_sums` instead.
+    of :func:`analyze_series` use :func:`window_sums` instead.
     """
     u = check_sample("u", u, min_size=2 * T)
     T = check_int("T", int(T), 2, None)
@@ -282,25 +288,132 @@ def composite_weight(Q, k: float, scale: float = 1.0, *, beta_guess: float | Non
     }
 
 
-class SuperstatAnalysis(NamedTuple):
-    T: float
-    windows: np.ndarray
-    kappa: np.ndarray
-    betas: np.ndarray  # plug-in (k c)/Q per window (not used by the fits)
-    fits: dict  # class name -> Fit
-    comparison: object  # arviz compare DataFrame (None with a single class)
-    best: str
-    n: dict  # posterior summary of n (chi-square fit)
-    Q: np.ndarray | None = None  # window sums of squares (thinned samples if thinned)
-    window: int | None = None  # samples per window used for Q
-    dof: float | None = None  # k of beta Q / c ~ chi-square(k)
-    scale: float | None = None  # c
-    thin: int = 1  # every thin-th sample was kept
-    rho: np.ndarray | None = None  # autocorrelation at fixed beta (lags 0..L)
-    weight: dict | None = None  # composite_weight output (weight, tau_int, n_mle, ...)
+def _check_T(T):
+    """``T`` as an int >= 2 (a one-element list or array is read as its element), or None."""
+    if T is None:
+        return None
+    msg = "T (window length in samples) must be an integer >= 2"
+    if isinstance(T, (list, tuple, np.ndarray)):
+        arr = np.asarray(T, dtype=object)
+        if arr.size != 1:
+            raise ValueError(f"{msg}, got {T!r}")
+        T = arr.reshape(-1)[0]
+    if isinstance(T, (bool, np.bool_)) or not isinstance(T, (int, float, np.integer,
+                                                              np.floating)):
+        raise ValueError(f"{msg}, got {T!r}")
+    if isinstance(T, (float, np.floating)):
+        if not math.isfinite(T) or T != math.floor(T):
+            raise ValueError(f"{msg}, got {T!r}")
+    v = int(T)
+    if v < 2:
+        raise ValueError(f"{msg}, got {v}")
+    return v
 
 
-def superstat_analysis(
+def _check_classes(classes):
+    if isinstance(classes, str):
+        classes = (classes,)
+    try:
+        classes = tuple(classes)
+    except TypeError:
+        raise ValueError(f"classes must be names among {list(CLASSES)}, got {classes!r}") from None
+    if not classes:
+        raise ValueError(f"classes must name at least one of {list(CLASSES)}")
+    for c in classes:
+        check_choice("classes", c, CLASSES)
+    if len(set(classes)) != len(classes):
+        raise ValueError(f"classes must not repeat a class, got {list(classes)}")
+    if "chi2" not in classes:
+        raise ValueError("classes must include 'chi2' (the posterior of n comes from it)")
+    return classes
+
+
+def _check_series(u) -> np.ndarray:
+    """The series as a 1-D float64 array, refusing what the analysis cannot use."""
+    if isinstance(u, (str, bytes)) or u is None:
+        raise ValueError(f"u must be a 1-D array of numbers, got {u!r}")
+    arr = np.asarray(u)
+    if arr.dtype == object or arr.dtype == np.bool_ or not np.issubdtype(arr.dtype, np.number) \
+            or np.iscomplexobj(arr):
+        raise ValueError(f"u must be a 1-D array of real numbers, got dtype {arr.dtype}")
+    if arr.ndim != 1:
+        raise ValueError(f"u must be a 1-D series, got shape {arr.shape} (pass one column)")
+    arr = arr.astype(np.float64)
+    bad = ~np.isfinite(arr)
+    if np.any(bad):
+        raise ValueError(
+            f"u holds {int(bad.sum())} non-finite value(s) (NaN or inf; the first at index "
+            f"{int(np.argmax(bad))}): drop or fill them first (the command line "
+            "'superstat series' drops them and says how many)"
+        )
+    if arr.size < 100:
+        raise ValueError(f"u holds {arr.size} value(s): too short, need at least 100")
+    if np.all(arr == arr[0]):
+        raise ValueError(f"u is constant (every value is {arr[0]!r}): nothing to fit")
+    return arr
+
+
+def _longest_run(u) -> tuple[int, int]:
+    """(start, length) of the longest stretch of equal consecutive values."""
+    change = np.flatnonzero(np.diff(u) != 0) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [u.size]])
+    i = int(np.argmax(ends - starts))
+    return int(starts[i]), int(ends[i] - starts[i])
+
+
+def _refuse_constant_windows(u, Q, T):
+    """Refuse windows without variance (to rounding: below 1e-20 of the median window)."""
+    if np.all(Q > 1e-20 * np.median(Q)):
+        return
+    i0, run = _longest_run(u)
+    raise ValueError(
+        f"u holds a constant stretch ({run} equal values from index {i0}): "
+        f"{int(np.sum(Q <= 1e-20 * np.median(Q)))} window(s) of {T} samples have no "
+        "variance, so their beta is infinite; remove the stretch (a gap in the recording, "
+        "a stuck sensor) or choose a shorter T"
+    )
+
+
+def _rescale(u):
+    """``(u / rms, rms)``, computed without overflow or underflow (scale-invariant in n)."""
+    m = float(np.max(np.abs(u)))
+    v = u / m
+    r = float(np.sqrt(np.mean(v * v)))
+    return v / r, m * r
+
+
+def loo_weights(elpd: dict, weight: float) -> dict:
+    """LOO weights of the classes: ``w_c ~ exp(weight * (elpd_c - max elpd))``.
+
+    Pseudo-BMA weights (Yao et al., Bayesian Anal. 13, 917 (2018)) of the
+    effective windows: the summed LOO log density of correlated windows
+    over-counts the information by the inverse composite weight, so it is
+    multiplied by the weight (the same magnitude adjustment as the
+    likelihood's, docs/theory.md §7.4). The verdict is undecided when the
+    largest is below :data:`~superstat.inference.series_result.DECIDE_WEIGHT`
+    (0.9: an effective elpd lead of ``log 9 = 2.2`` over a single rival).
+    """
+    names = list(elpd)
+    e = np.array([elpd[k] for k in names]) * weight
+    p = np.exp(e - e.max())
+    p = p / p.sum()
+    return {k: float(v) for k, v in zip(names, p, strict=True)}
+
+
+def _elpd_tables(loo_i: dict):
+    """Summed elpd, its se, and the se of each difference to the best (Sokal-corrected)."""
+    elpd = {k: float(np.sum(v)) for k, v in loo_i.items()}
+    se = {k: float(math.sqrt(v.size * np.var(v) * _sokal_tau(v))) for k, v in loo_i.items()}
+    best = max(elpd, key=elpd.get)
+    dse = {}
+    for k, v in loo_i.items():
+        d = loo_i[best] - v
+        dse[k] = 0.0 if k == best else float(math.sqrt(d.size * np.var(d) * _sokal_tau(d)))
+    return elpd, se, dse, best
+
+
+def analyze_series(
     u,
     *,
     T=None,
@@ -310,93 +423,172 @@ def superstat_analysis(
     correlation: str = "acf",
     adjust: bool = True,
     classes=CLASSES,
+    method="grid",
+    num_samples: int = 1000,
     **fit_kwargs,
 ):
-    """Steps 1-3 of the module docstring; ``T`` overrides the kurtosis criterion.
+    """Superstatistics of a series: steps 1-3 of the module docstring.
 
     Args:
-        u: the series (1-D, at least 100 finite values).
-        T: window length in samples (default: the kurtosis criterion).
+        u: the series (1-D, at least 100 finite values; at equal steps). NaN or
+            inf are refused (drop or fill them; ``superstat series`` drops
+            them and reports it). A non-zero mean or a trend slower than a
+            window is removed by ``demean`` (each window's own mean).
+            Outliers are kept: a spike makes its window's beta small, which the
+            classes' tails must explain (see docs/series.md).
+        T: window length in samples, an integer >= 2 (default: the local-kurtosis
+            criterion, step 1).
         demean: subtract each window's mean (``k = T - 1``); False for a series
             known to have zero mean (``k = T``).
         correlation: ``"acf"`` (effective ``k`` and ``c`` from the measured
             autocorrelation), ``"thin"`` (keep every m-th sample, m the ceiling
             of the integrated correlation time, then treat samples as
-            independent) or ``"none"``.
+            independent) or ``"none"``. Windows of fewer than 4 samples are
+            treated as independent samples.
         adjust: weight the composite likelihood by :func:`composite_weight`
             (False: windows treated as independent; intervals then too narrow
             when beta is held over several windows).
-        classes: which of ``"chi2"``, ``"inv_chi2"``, ``"lognormal"`` to fit
-            (the comparison needs two or more; n comes from ``"chi2"``).
-        fit_kwargs: passed to :func:`superstat.inference.fit`.
+        classes: names among ``"chi2"``, ``"inv_chi2"``, ``"lognormal"`` (a single
+            name may be given as a string); ``"chi2"`` required (n comes from it).
+        method: ``"grid"`` (default: quadrature on a grid for each class, LOO by
+            quadrature on the same grid, :mod:`superstat.inference.series_grid`),
+            or any method of :func:`superstat.inference.fit` (``"nuts"`` with
+            PSIS-LOO from its pointwise log-likelihoods, ``"svi"``, ...).
+        num_samples: draws per chain (2 chains).
+        fit_kwargs: passed to :func:`superstat.inference.fit` (non-grid methods).
 
-    Returns a :class:`SuperstatAnalysis`; ``n`` is the posterior summary of n.
+    Returns a :class:`~superstat.inference.series_result.SeriesAnalysis`
+    (``.table()``, ``.to_dict()``, ``.plot(outdir)``). The series is divided by
+    its rms first, so ``beta0`` is in units of ``1/rms^2``. Switches JAX's 64-bit
+    mode on if it is off (as :func:`superstat.enable_x64`).
     """
-    from superstat.inference.compare import compare_models
-    from superstat.inference.fit import fit
-    from superstat.models.window_sums import (
-        chi2_window_sums,
-        inv_chi2_window_sums,
-        lognormal_window_sums,
-    )
+    import time
 
+    from superstat.inference.series_result import DECIDE_WEIGHT, SeriesAnalysis
+
+    t_start = time.perf_counter()
+    Tg = _check_T(T)
     check_choice("correlation", correlation, CORRELATION)
-    classes = tuple(classes)
-    for c in classes:
-        check_choice("classes", c, CLASSES)
-    if "chi2" not in classes:
-        raise ValueError("classes must include 'chi2' (the posterior of n comes from it)")
-    u = check_sample("u", u, min_size=100)
-    if T is None:
-        T, windows, kappa = long_time_scale(u)
-    else:
-        windows, kappa = np.array([]), np.array([])
-    Ti = max(4, int(round(T)))
-    if u.size // Ti < 20:
+    check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
+    classes = _check_classes(classes)
+    check_int("seed", seed, 0, None)
+    check_int("num_samples", num_samples, 10, None)
+    if not isinstance(demean, (bool, np.bool_)) or not isinstance(adjust, (bool, np.bool_)):
+        raise ValueError(f"demean and adjust must be True or False, got {demean!r}, {adjust!r}")
+    grid = isinstance(method, str) and method == "grid"
+    if grid and fit_kwargs:
+        raise ValueError(f"option(s) {sorted(fit_kwargs)} are for fit(); method='grid' takes "
+                         "num_samples and seed only")
+    if not grid:
+        from superstat.inference.methods import resolve_method
+
+        resolve_method(method)
+    x = _check_series(u)
+    n_values = x.size
+    if Tg is not None and x.size // Tg < 20:
         raise ValueError(
-            f"only {u.size // Ti} windows of length {Ti}: need at least 20 for the fits"
+            f"T must be in [2, {x.size // 20}] for this series of {x.size} values "
+            f"(at least 20 windows), got {Tg}"
         )
+    x, rms = _rescale(x)
+    notes = []
+    if Tg is not None:
+        _refuse_constant_windows(x, window_sums(x, Tg, demean=demean)[0], Tg)
+        T_val, windows, kappa, source = float(Tg), np.array([]), np.array([]), "given"
+        Ti = Tg
+    else:
+        T_val, windows, kappa = long_time_scale(x)
+        source = "kurtosis"
+        Ti = max(4, int(round(T_val)))
+        if x.size // Ti < 20:
+            raise ValueError(
+                f"the kurtosis time T = {T_val:.1f} leaves only {x.size // Ti} windows of "
+                f"{Ti} samples: need at least 20 (a longer series, or a shorter T given)"
+            )
     thin, rho = 1, np.array([1.0])
-    if correlation != "none":
-        rho = window_autocorrelation(u, Ti, demean=demean)
-    if correlation == "thin":
+    if correlation != "none" and Ti >= 4:
+        rho = window_autocorrelation(x, Ti, demean=demean)
+    elif correlation != "none":
+        notes.append(f"windows of {Ti} samples are too short to measure the autocorrelation: "
+                     "samples treated as independent")
+    if correlation == "thin" and rho.size > 1:
         thin = int(math.ceil(1.0 + 2.0 * float(np.sum(rho[1:]))))
-        u = u[::thin]
+        x = x[::thin]
         Ti = max(4, int(round(Ti / thin)))
         rho = np.array([1.0])
-    Q, k = window_sums(u, Ti, demean=demean)
+    Q, _ = window_sums(x, Ti, demean=demean)
+    _refuse_constant_windows(x, Q, Ti)
     k, c = effective_dof(rho, Ti, demean=demean)
     if Q.size < 20:
         raise ValueError(f"only {Q.size} windows of length {Ti}: need at least 20 for the fits")
     betas = k * c / Q
     guess = float(np.median(betas))
-    weight = composite_weight(Q, k, c, beta_guess=guess) if adjust else None
-    factor = weight["weight"] if adjust else 1.0
-    models = {
-        "chi2": chi2_window_sums,
-        "inv_chi2": inv_chi2_window_sums,
-        "lognormal": lognormal_window_sums,
-    }
-    fits = {}
-    for name in classes:
-        fits[name] = fit(
-            models[name],
-            Q,
-            seed=seed,
-            log_likelihood=len(classes) > 1 and fit_kwargs.get("method", "nuts") == "nuts",
-            on_fail=on_fail,
-            model_kwargs={"k": float(k), "scale": float(c), "weight": float(factor),
-                          "beta_guess": guess},
-            **fit_kwargs,
-        )
-    if len(classes) > 1 and fit_kwargs.get("method", "nuts") == "nuts":
-        table, best = compare_models(fits)
+    wdict = composite_weight(Q, k, c, beta_guess=guess) if adjust else None
+    factor = wdict["weight"] if adjust else 1.0
+    n_start = wdict["n_mle"] if adjust else composite_weight(Q, k, c, beta_guess=guess)["n_mle"]
+    out_small = np.sum(betas > 1e3 * np.median(betas)) + np.sum(betas < 1e-3 * np.median(betas))
+    if out_small:
+        notes.append(f"{int(out_small)} window(s) with a beta over 1000 times from the median "
+                     "(outliers or quiet stretches): they are kept")
+
+    import jax
+
+    if not jax.config.read("jax_enable_x64"):
+        from superstat._precision import enable_x64
+
+        enable_x64()
+    fits, params, loo_i = {}, {}, {}
+    if grid:
+        from superstat.inference.diagnostics import summarize
+        from superstat.inference.series_grid import grid_fit
+
+        for name in classes:
+            g = grid_fit(name, Q, k=k, c=c, weight=factor, beta_guess=guess, n_mle=n_start,
+                         seed=seed, num_samples=num_samples, loo=len(classes) > 1)
+            fits[name] = g
+            params[name] = {kk: v.as_dict() for kk, v in summarize(g.draws).items()}
+            if g.loo_i is not None:
+                loo_i[name] = g.loo_i
+        method_name = "grid"
     else:
-        table, best = None, classes[0]
-    s = fits["chi2"].summary["n"]
-    return SuperstatAnalysis(
-        float(T), windows, kappa, betas, fits, table, best, s.as_dict(),
-        Q=Q, window=Ti, dof=float(k), scale=float(c), thin=thin, rho=rho, weight=weight,
+        from superstat.inference._arviz import arviz
+        from superstat.inference.fit import fit
+        from superstat.models.window_sums import (
+            chi2_window_sums,
+            inv_chi2_window_sums,
+            lognormal_window_sums,
+        )
+
+        models = {"chi2": chi2_window_sums, "inv_chi2": inv_chi2_window_sums,
+                  "lognormal": lognormal_window_sums}
+        want_ll = len(classes) > 1 and getattr(method, "name", method) == "nuts"
+        for name in classes:
+            f = fit(models[name], Q, seed=seed, method=method, num_samples=num_samples,
+                    log_likelihood=want_ll, on_fail=on_fail,
+                    model_kwargs={"k": float(k), "scale": float(c), "weight": float(factor),
+                                  "beta_guess": guess}, **fit_kwargs)
+            fits[name] = f
+            params[name] = {kk: v.as_dict() for kk, v in f.summary.items()}
+            if want_ll:
+                loo = arviz().loo(f.idata, pointwise=True)
+                loo_i[name] = np.asarray(loo.loo_i).ravel()
+        method_name = fits["chi2"].info.get("method", str(method))
+    if loo_i:
+        elpd, elpd_se, dse, best = _elpd_tables(loo_i)
+        lw = loo_weights(elpd, factor)
+        verdict = best if lw[best] >= DECIDE_WEIGHT else "undecided"
+    else:
+        elpd, elpd_se, dse, lw, best, verdict = {}, {}, {}, {}, classes[0], classes[0]
+    w_dm = _windows(x, Ti, demean)
+    samples = (w_dm * math.sqrt(Ti / k) if demean else w_dm).ravel()
+    return SeriesAnalysis(
+        T=float(T_val), T_source=source, window=int(Ti), thin=int(thin), dof=float(k),
+        scale=float(c), rho=rho, windows=np.asarray(windows), kappa=np.asarray(kappa), Q=Q,
+        betas=betas, weight=wdict, method=method_name, classes=classes, params=params,
+        n=params["chi2"]["n"], elpd=elpd, elpd_se=elpd_se, dse=dse, loo_weights=lw,
+        best=best, verdict=verdict, rms=float(rms), n_values=int(n_values),
+        runtime_s=time.perf_counter() - t_start, notes=tuple(notes), fits=fits,
+        samples=samples,
     )
 
 

@@ -104,11 +104,9 @@ def FromCollisions(  # noqa: N802 - a source constructor, named like the other s
     """
     _check_before_run(scene, times, tau=tau, species=species, keep=keep, scale=scale,
                       gamma=gamma)
-    try:
-        from superstat import collisions
-    except ImportError as exc:  # pragma: no cover - depends on the installation
-        raise ImportError("FromCollisions needs superstat.collisions") from exc
-    run = collisions.simulate(
+    from superstat.collisions.simulation import simulate
+
+    run = simulate(
         key,
         scene,
         n_particles=n_particles,

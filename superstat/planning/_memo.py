@@ -1,8 +1,9 @@
 """The planner's pseudo-true values kept on disk, so a second run does not recompute them.
 
 :func:`superstat.planning.estimands.pseudo_true` at one ``(r, t, method,
-fraction, q)`` iterates the mean-field map for ``t / h`` steps and takes tail
-moments: about a second per candidate time on a CPU, and the planner tries
+fraction, q)`` looks up the mean-field law (one integration per ``r`` for the
+exact scheme, ``t / f`` steps of the batch map) and fits the three models to
+it: about a second per candidate time on a CPU, and the planner tries
 several. The values are pure functions of those five numbers and of the
 planner's code, so they are stored in one JSON file in the folder that
 :func:`superstat.enable_compilation_cache` turns on (nothing is stored when it
@@ -29,7 +30,7 @@ def _digest() -> str:
     import numpy
     import scipy
 
-    import superstat
+    from superstat._version import __version__
 
     h = hashlib.sha256()
     root = Path(__file__).resolve().parents[1]
@@ -37,7 +38,7 @@ def _digest() -> str:
         for p in sorted((root / sub).glob("*.py")):
             h.update(p.name.encode())
             h.update(p.read_bytes())
-    for v in (superstat.__version__, numpy.__version__, scipy.__version__, jax.__version__):
+    for v in (__version__, numpy.__version__, scipy.__version__, jax.__version__):
         h.update(v.encode())
     return h.hexdigest()[:16]
 

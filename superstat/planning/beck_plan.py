@@ -21,13 +21,17 @@ stationary law, the limit of its mean-field path; the truth is the
 pseudo-true value of each quantity under that law (for ``f = 0.02`` within
 0.04 of the exact values, :mod:`superstat.planning.stationary`), and its tail
 exponent (:func:`superstat.theory.batch_velocity_tail_exponent`) is reported
-beside it. Exact scheme: the finite-time bias is measured from the ``t -> inf``
-limit of the planner's own Richardson combination, so its ``O(h^2)`` floor
-cancels.
+beside it. Exact scheme: the mean-field law at ``t`` is the continuous-time
+equation integrated by :mod:`superstat.planning.cf_ode` (cost growing like
+``log t``, so every ``r < 1`` is planned in seconds); its limit is Eq. (2),
+and the finite-time bias is measured from the pseudo-true values of Eq. (2)'s
+cf on the same grid, so the quadrature error of the functionals cancels.
 
 Cost: ``E N t / 2`` pair collisions at a nominal rate per scheme measured on
 the development machine (2 CPU cores), ``NOMINAL_RATE``; the budget is for
-the simulation only.
+the simulation only. The cost is estimated before anything is simulated; a
+plan whose cost exceeds the budget says so in ``problems`` (with the cost and
+the settings the rule needs) and has ``within_budget = False``.
 
 Time ``t`` counts collisions per particle.
 """
@@ -41,7 +45,8 @@ from typing import NamedTuple
 import numpy as np
 
 from superstat._validation import check_choice, check_int, check_positive, check_range
-from superstat.planning import _memo
+from superstat.collisions.schemes import is_discrete
+from superstat.planning import _memo, cf_ode
 from superstat.planning import estimands as es
 from superstat.planning import stationary as st
 
@@ -88,7 +93,18 @@ Each amplitude is known to 25-45%. It is reported, not removed from the
 estimates."""
 FINITE_N_EXPONENT = 2.0 / 3.0
 
-_T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 61))  # 10 .. 3.3e5
+_T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 94))  # 10 .. 1.0e8
+PATH_ACCURACY = 3e-4
+"""Accuracy of the pseudo-true values on the mean-field path (the grid's second-order
+error near k = 0 during the approach, up to 3e-4 at r = 0.5, docs/theory.md §2.4;
+a bias rule below it is refused as not meaningful)."""
+MIN_PLAN_FRACTION = 0.005
+"""Smallest batch fraction planned: the batch map's path costs ``t / f`` steps, and
+below it the path to the scheme's stationary law takes more than about 1e6 steps
+(the batch law is then within ``O(f)`` of the exact scheme's)."""
+BATCH_R_MAX = 0.95
+"""Largest restitution planned for the batch scheme (the stationary table's end;
+beyond it the batch map's path to its stationary law takes more than 1e6 steps)."""
 
 
 class BeckPlan(NamedTuple):
@@ -99,10 +115,13 @@ class BeckPlan(NamedTuple):
     theory, and ``bias_finite_n``, the measured finite-N law) and i.i.d.
     posterior sd; ``truth`` to the value the interval should cover (the
     ``N -> inf`` answer); ``ok`` is False when some ``|bias_time| > rho sd``
-    (``problems`` says which; the planner's choice of t meets it), and
+    or the cost exceeds the budget (``problems`` says which; the planner's
+    choice of t meets the rule), and
     ``finite_n_notes`` lists the quantities whose finite-N bias exceeds half
     a posterior sd;
-    ``chosen`` lists the settings the planner picked (the others were given).
+    ``chosen`` lists the settings the planner picked (the others were given);
+    ``within_budget`` is False when ``predicted_seconds`` exceeds the budget
+    (``problems`` then gives the cost and the settings the rule needs).
     """
 
     r: float
@@ -123,6 +142,7 @@ class BeckPlan(NamedTuple):
     finite_n_notes: list
     chosen: tuple
     predicted_seconds: float
+    within_budget: bool = True
 
     def as_dict(self) -> dict:
         d = self._asdict()
@@ -150,7 +170,7 @@ def truth(r, *, method="exact", fraction=0.02, q=0.1) -> dict:
     Batch scheme: the pseudo-true values of its stationary law, the limit of
     the mean-field path (:func:`superstat.planning.stationary.stationary_values`).
     """
-    if method == "exact":
+    if not is_discrete(method):
         return {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0, "difference": 0.0}
     import jax
 
@@ -193,15 +213,16 @@ def expected_bias(
 ) -> tuple[dict, dict]:
     """``(expected, bias)``: pseudo-true values at ``t`` and their distance from the truth.
 
-    Exact scheme: the bias is measured from the ``t -> inf`` limit of the same
-    Richardson combination, so its ``O(h^2)`` floor cancels
+    Exact scheme: the bias is measured from the pseudo-true values of Eq. (2)'s
+    cf on the planner's grid (the limit of the continuous-time path), so the
+    quadrature error of the functionals cancels
     (:func:`superstat.planning.stationary.exact_floor`); ``expected`` is the
     truth plus that bias.
     """
     e = _pseudo_true_cached(float(r), float(t), method, float(fraction), float(q))
     raw = _values(e)
     tv = truth_values or truth(r, method=method, fraction=fraction, q=q)
-    if method == "exact":
+    if not is_discrete(method):
         floor = dict(_floor_cached(float(r), float(q)))
         floor["difference"] = floor["n_velocities"] - 2.0 * floor["sigma_tail"]
     else:
@@ -237,37 +258,41 @@ def _meets(bias, sd, rho):
     return [k for k in QUANTITIES if not abs(bias[k]) <= rho * sd[k]]
 
 
-def _t_needed(r, n_total, *, method, fraction, q, rho, tv, t_max):
-    """Shortest grid time meeting the rule at ``n_total`` points, or None below ``t_max``.
+def _t_needed(r, n_total, *, method, fraction, q, rho, tv, t_max=math.inf):
+    """Shortest grid time meeting the rule at ``n_total`` points, or None on the grid.
 
-    Once the transient is over the biases fall like ``1/t`` (docs/theory.md
-    §8.2), so from a failing time ``t`` the search jumps to
-    ``t * max_j |bias_j| / (rho sd_j)`` (at least one grid step, at most 4x),
-    then walks back down the grid (ratio ``2^(1/4)``) while the rule holds.
-    Every evaluation continues the cached mean-field path.
+    Past the transient the biases fall like ``1/t`` (docs/theory.md §8.2), so
+    the rule, once met, stays met: the search probes grid indices 0, 1, 3,
+    7, ... until the rule holds, then bisects (on ``log t``, the grid being
+    geometric with ratio ``2^(1/4)``) between the last failing and the first
+    passing index. Each probe is one lookup of the mean-field path (its cost
+    does not grow with ``t`` for the exact scheme).
     """
     sd = _sd(n_total, q)
-    grid = np.asarray(_T_GRID)
+    grid = np.asarray([x for x in _T_GRID if x <= t_max] or _T_GRID[:1])
 
-    def worst(i):
+    def holds(i):
         _, b = expected_bias(r, float(grid[i]), method=method, fraction=fraction, q=q,
                              truth_values=tv)
-        return max(abs(b[k]) / (rho * sd[k]) for k in QUANTITIES)
+        return max(abs(b[k]) / (rho * sd[k]) for k in QUANTITIES) <= 1.0
 
-    i = 0
-    w = worst(i)
-    while w > 1.0:
-        target = grid[i] * min(max(w, 2.0 ** 0.25), 4.0)
-        j = int(np.searchsorted(grid, target))
-        if j <= i:
-            j = i + 1
-        if j >= grid.size or grid[j] > t_max:
+    if holds(0):
+        return float(grid[0])
+    lo, step = 0, 1
+    while True:
+        hi = min(lo + step, grid.size - 1)
+        if holds(hi):
+            break
+        if hi == grid.size - 1:
             return None
-        i = j
-        w = worst(i)
-    while i > 0 and worst(i - 1) <= 1.0:
-        i -= 1
-    return float(grid[i])
+        lo, step = hi, 2 * step
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if holds(mid):
+            hi = mid
+        else:
+            lo = mid
+    return float(grid[hi])
 
 
 def plan_beck_run(
@@ -308,11 +333,28 @@ def plan_beck_run(
     """
     r = check_range("r", r, 0.0, 1.0, hi_open=True)
     check_choice("method", method, ("exact", "batch"))
-    if method == "batch":
+    if cf_ode.uses_discrete_map(method):
         fraction = (0.02 if fraction is None
-                    else check_range("fraction", fraction, 0.0, 1.0, lo_open=True))
+                    else check_range("fraction", fraction, MIN_PLAN_FRACTION, 1.0))
+        if fraction == 1.0:
+            raise ValueError(
+                "fraction must be < 1 for a batch-scheme plan, got 1: when every particle "
+                "collides at every step the map G -> G(pk/lambda) G(qk/lambda) has the "
+                "Gaussian as its stationary law (central limit theorem; the tail exponent of "
+                "superstat.theory.batch_velocity_tail_exponent is infinite), so n and sigma "
+                "are infinite and there is no Beck test to plan")
+        if r > BATCH_R_MAX:
+            raise ValueError(
+                f"r must be <= {BATCH_R_MAX} for a batch-scheme plan, got {r:g}: beyond it the "
+                "batch map's path to its stationary law takes more than 1e6 steps; plan "
+                "method='exact' (the f -> 0 limit) instead")
     else:
+        if fraction is not None:
+            raise ValueError(
+                f"fraction is a batch-scheme setting; got fraction={fraction!r} with "
+                "method='exact' (leave it None)")
         fraction = None
+    check_int("target_points", target_points, 2)
     if n_particles is not None:
         check_int("n_particles", n_particles, 2)
     if n_ensembles is not None:
@@ -324,7 +366,7 @@ def plan_beck_run(
     budget_s = check_positive("budget_s", budget_s)
     f_eff = 0.02 if fraction is None else fraction
     tv = dict(_truth_cached(float(r), method, float(f_eff), float(q)))
-    from superstat.collisions.numba_exact import choose_backend
+    from superstat.collisions.schemes import choose_backend
 
     check_choice("backend", backend, ("jax", "numba", "auto"))
     numba_backend = choose_backend(backend, method) == "numba"
@@ -344,16 +386,21 @@ def plan_beck_run(
         cands = [int(n_particles)]
     N = cands[-1]
     tt = t
+    need_t = None
+    if t is None and n_particles is None and len(cands) > 1:
+        # the cost grows with N (so does the time needed): if even the smallest N is over
+        # the budget, no larger one is tried
+        small = _t_needed(r, cands[-1] * E, method=method, fraction=f_eff, q=q, rho=rho, tv=tv)
+        if small is None or cands[-1] * E * small / 2.0 / rate > budget_s:
+            cands = cands[-1:]
     for cand in cands:
-        # the search stops where even this N would take 20x the budget
-        t_max = 20.0 * budget_s * rate * 2.0 / (cand * E)
-        if n_particles is not None:
-            t_max = max(t_max, 1e5)
+        # the cost is estimated before anything is simulated: E N t / 2 at the nominal rate
         need = t if t is not None else _t_needed(
-            r, cand * E, method=method, fraction=f_eff, q=q, rho=rho, tv=tv, t_max=t_max
+            r, cand * E, method=method, fraction=f_eff, q=q, rho=rho, tv=tv
         )
+        need_t = need
         if need is None:
-            need = min(t_max, _T_GRID[-1])
+            need = _T_GRID[-1]
         N, tt = cand, need
         if cand * E * need / 2.0 / rate <= budget_s or n_particles is not None:
             break
@@ -366,6 +413,24 @@ def plan_beck_run(
         f"posterior sd (rule: <= {rho})"
         for k in _meets(bias_t, sd, rho)
     ]
+    floor = min(rho * sd[k] for k in QUANTITIES)
+    if floor < PATH_ACCURACY:
+        problems.append(
+            f"the rule asks biases below {floor:.2g}, under the mean-field path's numerical "
+            f"accuracy ({PATH_ACCURACY:g}, docs/theory.md §2.4): the chosen t is not "
+            "meaningful at this rho")
+    if t is None and need_t is None:
+        problems.append(
+            f"the rule cannot be met by t = {_T_GRID[-1]:.3g} with {N * E} points "
+            f"(rho = {rho:g}); the plan takes the grid's end")
+    seconds = N * E * tt / 2.0 / rate
+    within = seconds <= budget_s
+    if not within:
+        problems.append(
+            f"predicted cost {seconds:.3g} s exceeds budget_s = {budget_s:g} s: the rule needs "
+            f"t = {tt:.4g} with n_particles = {N}, n_ensembles = {E} "
+            f"({N * E * tt / 2.0:.3g} pair collisions at {rate:.2g}/s); give "
+            f"budget_s >= {seconds:.3g}, fewer points or a larger rho")
     bn = finite_n_bias(N, r)
     bias = {k: bias_t[k] + bn[k] for k in QUANTITIES}
     finite_n_notes = [
@@ -392,5 +457,6 @@ def plan_beck_run(
         problems=problems,
         finite_n_notes=finite_n_notes,
         chosen=tuple(chosen),
-        predicted_seconds=N * E * tt / 2.0 / rate,
+        predicted_seconds=seconds,
+        within_budget=within,
     )

@@ -24,6 +24,7 @@ from typing import NamedTuple
 import jax
 
 from superstat._validation import check_choice, check_int, check_positive
+from superstat.collisions.schemes import is_discrete
 
 __all__ = ["Throughput", "measure_throughput", "predicted_seconds"]
 
@@ -50,7 +51,7 @@ def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe, back
     scene = PureGas(r=r)
     kw = dict(n_particles=n_particles, n_ensembles=n_ensembles, method=method, dtype=dtype,
               observe=("velocities",))
-    if method == "batch":
+    if is_discrete(method):
         kw["fraction"] = fraction
     if backend != "jax":
         kw["backend"] = backend
@@ -86,7 +87,7 @@ def measure_throughput(r, *, n_particles, n_ensembles=1, method="batch", fractio
         t_probe = min(200.0, max(2.0, 8e6 / (n_particles * n_ensembles)))
     check_positive("t_probe", t_probe)
     check_choice("backend", backend, ("jax", "numba", "auto"))
-    from superstat.collisions.numba_exact import choose_backend
+    from superstat.collisions.schemes import choose_backend
 
     backend = choose_backend(backend, method)
     return _measure(float(r), int(n_particles), int(n_ensembles), method, float(fraction),

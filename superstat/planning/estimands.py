@@ -92,39 +92,27 @@ def scaling_cf_grid() -> tuple[np.ndarray, np.ndarray]:
     return _K.copy(), (1.0 + _K) * np.exp(-_K)
 
 
-def _exact_h(r: float) -> float:
-    """Richardson step for the continuous-time limit: ``f = 0.02`` and ``0.01``.
-
-    The batch map with fraction ``f`` has its own stationary law, ``O(f)``
-    away from the continuous-time one at every ``r``; Richardson's
-    combination leaves ``O(f^2)``. (A step growing like ``1/(1 - r)`` was
-    tried and left a bias of 0.009 in n at r = 0.9: the stationary error
-    does not shrink with the mixing rate.)
-    """
-    return 0.01
-
-
 @functools.lru_cache(maxsize=256)
 def mean_field_cf(r: float, t: float, method: str = "exact", fraction: float = 0.02):
     """Mean-field cf ``G(k)`` of the scaled velocity at time ``t`` from a Gaussian start.
 
-    Batch scheme: ``round(t / f)`` steps of the scaled map
-    (:func:`superstat.theory.batch_cf_step`); exact scheme: Richardson's
-    ``f -> 0`` limit from ``f = 2h`` and ``f = h``. Returns ``(k, G)`` on the
-    uniform grid ``k in [0, 40]`` (2001 points). Cached.
+    Batch scheme: ``round(t / f)`` steps of its own scaled map
+    (:func:`superstat.theory.batch_cf_step`); exact scheme: the
+    continuous-time equation of docs/theory.md §2.3 integrated by
+    :mod:`superstat.planning.cf_ode` (cost growing like ``log t``). Returns
+    ``(k, G)`` on the uniform grid ``k in [0, 40]`` (2001 points). Cached.
     """
-    from superstat.planning.predict import _batch_cf_grid
+    from superstat.planning import batch_path, cf_ode
 
     r = check_range("r", r, 0.0, 1.0, hi_open=True)
     t = check_positive("t", t)
     check_choice("method", method, ("batch", "exact"))
-    if method == "batch":
+    if cf_ode.uses_discrete_map(method):
         f = check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
-        return _K.copy(), _batch_cf_grid(r, f, max(1, int(round(t / f))))
-    h = _exact_h(r)
-    g1 = _batch_cf_grid(r, 2 * h, max(1, int(round(t / (2 * h)))))
-    g2 = _batch_cf_grid(r, h, max(1, int(round(t / h))))
-    return _K.copy(), 2.0 * g2 - g1
+        return _K.copy(), batch_path.batch_cf_grid(r, f, max(1, int(round(t / f))))
+    w, g = cf_ode.pure_gas_channels(r)
+    G, _ = cf_ode.law(w, g, (1.0,), t)
+    return _K.copy(), G[0]
 
 
 def _one_minus_H(k, G, w):
@@ -183,13 +171,17 @@ def pseudo_true_student_t(k, G) -> tuple[float, float]:
     R = _ratio_table(k, G)
 
     def negll(x):
+        # constrained by construction: n = exp(x0) > 0, a = exp(x1) > 0
+        if not (abs(x[0]) < 700 and abs(x[1]) < 700):
+            return math.inf
         n, a = math.exp(x[0]), math.exp(x[1])
-        return -(
+        val = -(
             special.gammaln(0.5 * (n + 1))
             - special.gammaln(0.5 * n)
             - 0.5 * math.log(math.pi * a)
             - 0.5 * (n + 1) * _M(k, G, a, R)
         )
+        return val if math.isfinite(val) else math.inf
 
     res = optimize.minimize(negll, [math.log(3.0), 0.0], method="Nelder-Mead",
                             options={"xatol": 1e-7, "fatol": 1e-13, "maxiter": 2000})
@@ -204,8 +196,13 @@ def pseudo_true_chi2(k, G) -> float:
     rhs = math.log(e_beta) + e_log_s  # log E beta - E log beta
     if not rhs > 0:
         return math.inf
-    alpha = optimize.brentq(lambda a: math.log(a) - special.digamma(a) - rhs, 1e-6, 1e8)
-    return 2.0 * alpha
+    if rhs < 1e-7:  # log a - psi(a) = 1/(2a) + 1/(12 a^2) + O(a^-4): a near-Gaussian law
+        alpha = (1.0 + math.sqrt(1.0 + 2.0 * rhs / 3.0)) / (4.0 * rhs)
+        return 2.0 * alpha
+    # root in u = log(alpha): log a - psi(a) falls monotonically from +inf to 0
+    u = optimize.brentq(lambda u: u - special.digamma(math.exp(u)) - rhs,
+                        math.log(1e-8), math.log(1e9), xtol=1e-13, maxiter=500)
+    return 2.0 * math.exp(u)
 
 
 def tail_threshold(k, G, q: float) -> float:
@@ -229,15 +226,30 @@ def tail_threshold(k, G, q: float) -> float:
 
 
 def _log_norm(sigma: float, b: float, xmin: float) -> float:
-    """``log int_xmin^inf (1 + x^2/b)^-sigma dx`` (for sigma > 1/2), by scipy's 2F1.
+    """``log int_xmin^inf (1 + x^2/b)^-sigma dx`` for ``sigma > 1/2``, stable at every size.
 
-    ``= log[ xmin^(1-2 sigma) b^sigma / (2 sigma - 1)
-    2F1(sigma, sigma - 1/2; sigma + 1/2; -b/xmin^2) ]``.
+    With ``y = 1/(1 + x^2/b)`` the integral is
+    ``(sqrt(b)/2) int_0^y0 y^(a-1) (1 - y)^(-1/2) dy``, ``a = sigma - 1/2``,
+    ``y0 = b/(b + xmin^2)``, and by the incomplete-beta identity
+    ``int_0^y0 ... = y0^a (1 - y0)^(1/2) 2F1(a + 1/2, 1; a + 1; y0) / a``. Every
+    factor is taken in logs; the ``2F1`` has positive parameters and ``0 < y0 < 1``,
+    lies between 1 and ``(1 - y0)^(-1)``, and is computed by scipy, or (where
+    scipy's value is not finite, very large ``a``) as
+    ``a int_0^1 (1 - y0 u^(1/a))^(-1/2) du / (1 - y0)^(1/2)`` by quadrature.
+    Returns ``inf`` outside the domain (``sigma <= 1/2``, ``b <= 0``).
     """
-    z = -b / (xmin * xmin)
-    f = special.hyp2f1(sigma, sigma - 0.5, sigma + 0.5, z)
-    return ((1 - 2 * sigma) * math.log(xmin) + sigma * math.log(b)
-            - math.log(2 * sigma - 1) + math.log(f))
+    if not (sigma > 0.5 and b > 0 and xmin > 0) or not math.isfinite(sigma * b):
+        return math.inf
+    a = sigma - 0.5
+    y0 = b / (b + xmin * xmin)
+    f = float(special.hyp2f1(a + 0.5, 1.0, a + 1.0, y0))
+    if math.isfinite(f) and f > 0:
+        log_int = a * math.log(y0) + 0.5 * math.log1p(-y0) - math.log(a) + math.log(f)
+    else:
+        val = integrate.quad(lambda u: (1.0 - y0 * u ** (1.0 / a)) ** -0.5, 0.0, 1.0,
+                             limit=200)[0]
+        log_int = a * math.log(y0) - math.log(a) + math.log(val)
+    return 0.5 * math.log(b) - math.log(2.0) + log_int
 
 
 _TW, _TWW = special.roots_legendre(240)
@@ -276,8 +288,12 @@ def pseudo_true_tail(k, G, *, q: float) -> tuple[float, float, float]:
         return float(np.sum(wd * np.log1p(x * x / b))) / mass
 
     def negll(p):
+        # constrained by construction: sigma = 1/2 + exp(p0) > 1/2, b = exp(p1) > 0
+        if not (abs(p[0]) < 700 and abs(p[1]) < 700):
+            return math.inf
         sigma, b = 0.5 + math.exp(p[0]), math.exp(p[1])
-        return sigma * expected_log(b) + _log_norm(sigma, b, xmin)
+        val = sigma * expected_log(b) + _log_norm(sigma, b, xmin)
+        return val if math.isfinite(val) else math.inf
 
     res = optimize.minimize(negll, [math.log(1.5), 0.0], method="Nelder-Mead",
                             options={"xatol": 1e-9, "fatol": 1e-15, "maxiter": 4000})

@@ -11,7 +11,7 @@ of ``|c|`` and ``m_2`` the median of ``|c|`` under Eq. (2) (seed). Scaling by a
 quantile instead of the sample temperature keeps the measure free of the
 finite-N cut of the ``c^-4`` tail: the sample variance of ``N`` particles
 misses a fraction ``~ N^(-1/3)`` of the variance, the median misses nothing
-(REFERENCES.md section 1). The headline number is ``max_k |d_k|``.
+(docs/theory.md §2.4). The headline number is ``max_k |d_k|``.
 """
 
 from __future__ import annotations

@@ -7,9 +7,9 @@ any time is known exactly through its characteristic function:
 * batch scheme, fraction ``f`` per step: ``steps = t / f`` iterations of
   ``G -> (1 - f) G(k/lambda) + f G(pk/lambda) G(qk/lambda)``
   (:func:`superstat.theory.batch_stationary_cf` with ``init="gaussian"``);
-* exact continuous-time scheme: the ``f -> 0`` limit of the same map, taken by
-  Richardson extrapolation from ``f = 2h`` and ``f = h`` (the batch map is a
-  first-order step in ``f``).
+* exact continuous-time scheme: the ``f -> 0`` limit of the same map, the
+  continuous-time equation of docs/theory.md §2.3, integrated by an implicit
+  adaptive solver (:mod:`superstat.planning.cf_ode`, cost growing like ``log t``).
 
 From ``G`` the median of ``|c|`` follows by Gil-Pelaez inversion,
 ``P(|c| < x) = (2/pi) int_0^inf G(k) sin(k x)/k dk``, which gives the
@@ -36,6 +36,8 @@ import numpy as np
 from scipy import integrate
 
 from superstat._validation import check_choice, check_int, check_positive, check_range
+from superstat.collisions.schemes import is_discrete
+from superstat.planning import batch_path, cf_ode
 from superstat.planning.measures import DEFAULT_KS, EQ2_MEDIAN_ABS, scaling_cf
 
 __all__ = [
@@ -49,7 +51,6 @@ __all__ = [
 
 _K_MAX = 40.0
 _NUM = 2001
-_EXACT_H = 0.01  # Richardson step for the continuous-time limit (f = 0.02 and 0.01)
 
 
 class ExpectedAccuracy(NamedTuple):
@@ -70,45 +71,6 @@ class ExpectedAccuracy(NamedTuple):
     cf_distance: float
     sigma_bias: float
     ks: tuple
-
-
-_PATHS: dict = {}  # (r, f) -> {steps: excess E on the grid}, to continue from
-
-
-@functools.lru_cache(maxsize=1)
-def _advance_fn():
-    import jax
-
-    from superstat.theory import batch_cf_step
-
-    @jax.jit
-    def run(E, r, f, n):
-        return jax.lax.fori_loop(0, n, lambda _, e: batch_cf_step(e, _K_MAX, f, r), E)
-
-    return run
-
-
-def _advance(E, r, f, n):
-    return _advance_fn()(E, r, f, n)
-
-
-def _batch_cf_grid(r: float, f: float, steps: int) -> np.ndarray:
-    """Mean-field cf of the batch scheme after ``steps`` steps from a Gaussian, on the grid.
-
-    Iterates :func:`superstat.theory.batch_cf_step` (the theory module's
-    scaled map), continuing from the latest cached step count below ``steps``.
-    """
-    import jax
-    import jax.numpy as jnp
-
-    k = np.linspace(0.0, _K_MAX, _NUM)
-    with jax.enable_x64(True):
-        path = _PATHS.setdefault((r, f), {0: jnp.zeros(_NUM, jnp.float64)})
-        if steps not in path:
-            start = max(s for s in path if s <= steps)
-            path[steps] = _advance(path[start], r, f, steps - start)
-        E = np.asarray(path[steps], dtype=float)
-    return np.exp(-0.5 * k * k) + k * k * E
 
 
 def _median_abs_from_cf(G: np.ndarray) -> float:
@@ -154,14 +116,14 @@ def mean_field_deviation(r, t, *, method="batch", fraction=0.02, ks=DEFAULT_KS) 
     r = check_range("r", r, 0.0, 1.0, hi_open=True)
     t = check_positive("t", t)
     check_choice("method", method, ("batch", "exact"))
-    if method == "batch":
+    from superstat.planning.estimands import mean_field_cf
+
+    if cf_ode.uses_discrete_map(method):
         f = check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
         steps = max(1, int(round(t / f)))
-        return _deviation_from_grid(_batch_cf_grid(r, f, steps), ks)
-    h = _EXACT_H
-    d1 = _deviation_from_grid(_batch_cf_grid(r, 2 * h, max(1, int(round(t / (2 * h))))), ks)
-    d2 = _deviation_from_grid(_batch_cf_grid(r, h, max(1, int(round(t / h)))), ks)
-    return 2.0 * d2 - d1
+        return _deviation_from_grid(batch_path.batch_cf_grid(r, f, steps), ks)
+    _, G = mean_field_cf(float(r), float(t), "exact")
+    return _deviation_from_grid(G, ks)
 
 
 @functools.lru_cache(maxsize=16)
@@ -199,7 +161,7 @@ def noise_per_sample(ks=DEFAULT_KS) -> np.ndarray:
 def sigma_bias(r, *, method="batch", fraction=0.02) -> float:
     """Bias of the stationary tail exponent ``sigma`` (``P ~ c^(-2 sigma)``) of the scheme."""
     check_choice("method", method, ("batch", "exact"))
-    if method == "exact":
+    if not is_discrete(method):
         return 0.0
     import jax
 
@@ -258,7 +220,7 @@ def run_expected_accuracy(run, *, ks=DEFAULT_KS, z=3.0) -> ExpectedAccuracy:
         n_ensembles=n_ens,
         t=float(run.times[-1]),
         method=run.method,
-        fraction=float(run.fraction) if run.method == "batch" else 0.02,
+        fraction=float(run.fraction) if run.scheme.discrete else 0.02,
         ks=ks,
         z=z,
     )

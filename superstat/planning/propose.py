@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from superstat._validation import check_choice, check_finite, check_int, check_positive, check_range
+from superstat.collisions.schemes import is_discrete
 from superstat.planning.cost import measure_throughput, predicted_seconds
 from superstat.planning.predict import ExpectedAccuracy, expected_accuracy
 
@@ -45,7 +46,7 @@ class Settings(NamedTuple):
     def simulate_kwargs(self) -> dict:
         kw = dict(method=self.method, n_particles=self.n_particles, n_ensembles=self.n_ensembles,
                   times=[self.t])
-        if self.method == "batch":
+        if is_discrete(self.method):
             kw["fraction"] = self.fraction
         elif self.backend != "jax":
             kw["backend"] = self.backend
@@ -102,7 +103,7 @@ def _check_grid(grid):
             )
         method, f = scheme
         check_choice("grid['schemes'] method", method, ("batch", "exact"))
-        if method == "batch":
+        if is_discrete(method):
             check_range("grid['schemes'] fraction", f, 0.0, 1.0, lo_open=True)
             for n in g["n_particles"]:
                 if int(f * n / 2) < 1:
@@ -167,7 +168,7 @@ def propose_settings(
         def throughput(method, fraction, n, e):
             return measure_throughput(r, n_particles=n, n_ensembles=e, method=method,
                                       fraction=fraction, dtype=dtype,
-                                      backend=backend if method == "exact" else "jax")
+                                      backend="jax" if is_discrete(method) else backend)
 
     feasible = []
     for (method, f), t in itertools.product(g["schemes"], g["t"]):
@@ -183,7 +184,7 @@ def propose_settings(
                                     fraction=f, z=z)
             if cf_target is not None and acc.cf_distance > cf_target:
                 continue
-            be = backend if method == "exact" else "jax"
+            be = "jax" if is_discrete(method) else backend
             feasible.append((Settings(method, float(f), int(n), int(e), float(t), be), acc))
     if not feasible:
         raise ValueError("no setting on the grid meets the target; relax it or widen the grid")

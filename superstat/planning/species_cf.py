@@ -11,16 +11,12 @@ fluid, ``g = 1 - Q``; the fluid only meets itself, ``g = (1 + r)/2``. ``t``
 counts collisions per particle. Each species is carried in its own scaled
 variable ``kappa = k sqrt(<v_a^2>)`` (unit variance), as the excess over the
 Gaussian, ``G_a = exp(-kappa^2/2) + kappa^2 E_a``, on the planner's grid
-``kappa in [0, 40]`` (2001 points), exactly as the pure-gas planner carries
-Eq. (2) (:func:`superstat.theory.batch_cf_step`). Time is stepped with the
-batch map of step ``h`` (each particle collides with probability ``h``), whose
-variances follow the exact recursion
-``<v_a^2>' = (1 - h)<v_a^2> + h sum_b w_ab [(1 - g_ab)^2 <v_a^2> + g_ab^2 <v_b^2>]``;
-the continuous-time (exact scheme) law is Richardson's ``h -> 0`` limit from
-``h = 0.04, 0.02`` (the pure-gas planner uses ``0.02, 0.01``; the coarser pair
-costs half and moves the late-time pseudo-true values of the impurity at
-r = 0.5, M/m = 3 by 1.5e-4 in n (velocities), 1.7e-3 in n (beta) and 1.3e-4 in
-sigma, measured against ``0.02, 0.01``).
+``kappa in [0, 40]`` (2001 points). The continuous-time (exact scheme) law is
+integrated by an implicit adaptive solver with the variances in closed form
+(:mod:`superstat.planning.cf_ode`; cost growing like ``log t``). The batch
+scheme's law is its own discrete map of step ``h = f`` (each particle collides
+with probability ``h``), whose variances follow the exact recursion
+``<v_a^2>' = (1 - h)<v_a^2> + h sum_b w_ab [(1 - g_ab)^2 <v_a^2> + g_ab^2 <v_b^2>]``.
 
 Since velocities are Gaussian given their collision history (docs/theory.md
 §2.7, which holds species by species), ``G_a(k) = E exp(-k^2 S_a/2)`` is also
@@ -32,17 +28,19 @@ unchanged. Start: Gaussian velocities (``init_state="gaussian"``).
 from __future__ import annotations
 
 import functools
+import math
 from typing import NamedTuple
 
 import numpy as np
 
 from superstat._validation import check_choice, check_positive, check_range
+from superstat.collisions.schemes import is_discrete
+from superstat.planning import cf_ode
 
 __all__ = ["Channels", "channels", "species_cf", "K_MAX", "NUM"]
 
 K_MAX = 40.0
 NUM = 2001
-_H = 0.02
 
 
 class Channels(NamedTuple):
@@ -90,14 +88,14 @@ _register()
 
 
 @functools.lru_cache(maxsize=8)
-def _stepper(n_species: int):
+def _stepper(n_species: int, num: int = NUM):
     import jax
     import jax.numpy as jnp
 
     from superstat.theory._special import interp_uniform_cubic
 
-    dk = K_MAX / (NUM - 1)
-    k = jnp.arange(NUM) * dk
+    dk = K_MAX / (num - 1)
+    k = jnp.arange(num) * dk
 
     def G_of(E, x):
         x = jnp.abs(x)  # G is even; 1 - g_ab < 0 for a heavy partner (g_ab > 1) or Q < 0
@@ -133,14 +131,15 @@ def _stepper(n_species: int):
 _PATHS: dict = {}
 
 
-def _path(ch: Channels, h: float, steps: int, var0: tuple):
-    """State after ``steps`` steps of size ``h``, continuing from the latest cached state."""
+def _path(ch: Channels, h: float, steps: int, var0: tuple, num: int = NUM):
+    """State after ``steps`` steps of size ``h``, continuing from the latest cached state
+    (``num`` grid points on ``[0, K_MAX]``)."""
     import jax
     import jax.numpy as jnp
 
     A = len(ch.names)
     with jax.enable_x64(True):
-        path = _PATHS.setdefault((ch, h, var0), {})
+        path = _PATHS.setdefault((ch, h, var0, num), {})
         if steps not in path:
             done = [s for s in path if s <= steps]
             if done:
@@ -148,10 +147,10 @@ def _path(ch: Channels, h: float, steps: int, var0: tuple):
                 E, var = path[start]
             else:
                 start = 0
-                E, var = jnp.zeros((A, NUM), jnp.float64), jnp.asarray(var0, jnp.float64)
+                E, var = jnp.zeros((A, num), jnp.float64), jnp.asarray(var0, jnp.float64)
             w = jnp.asarray(ch.weight, jnp.float64)
             g = jnp.asarray(ch.g, jnp.float64)
-            path[steps] = _stepper(A)(E, var, w, g, float(h), int(steps - start))
+            path[steps] = _stepper(A, num)(E, var, w, g, float(h), int(steps - start))
         E, var = path[steps]
         return np.asarray(E, dtype=float), np.asarray(var, dtype=float)
 
@@ -159,22 +158,18 @@ def _path(ch: Channels, h: float, steps: int, var0: tuple):
 @functools.lru_cache(maxsize=256)
 def _species_cf_cached(ch: Channels, t: float, var0: tuple, method: str, fraction: float):
     k = np.linspace(0.0, K_MAX, NUM)
-    if method == "batch":
+    if cf_ode.uses_discrete_map(method):
         e, v = _path(ch, fraction, max(1, int(round(t / fraction))), var0)
         G = np.exp(-0.5 * k * k)[None, :] + (k * k)[None, :] * e
         return k, G, v / v[0]
-    e1, v1 = _path(ch, 2 * _H, max(1, int(round(t / (2 * _H)))), var0)
-    e2, v2 = _path(ch, _H, max(1, int(round(t / _H))), var0)
-    E = 2.0 * e2 - e1
-    G = np.exp(-0.5 * k * k)[None, :] + (k * k)[None, :] * E
-    r1, r2 = np.log(v1 / v1[0]), np.log(v2 / v2[0])
-    return k, G, np.exp(2.0 * r2 - r1)
+    G, v = cf_ode.law(ch.weight, ch.g, var0, t)
+    return k, G, v
 
 
 def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02):
     """Mean-field cf of each species' unit-variance velocity at time ``t``, Gaussian start.
 
-    ``method="exact"``: the continuous-time law (Richardson limit);
+    ``method="exact"``: the continuous-time law (:mod:`superstat.planning.cf_ode`);
     ``"batch"``: the batch scheme's own map with step ``fraction`` (a fraction
     ``f`` of the particles collides per step, ``t = steps f``).
 
@@ -182,9 +177,9 @@ def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02
     ``(species, 2001)`` (order: species 1, 2 of a mixture; fluid, impurity of an
     impurity scene), and the variances ``<v_a^2>`` relative to the first
     species'. The initial variances are ``1/m_a`` (``T0 = 1``), as in
-    :func:`superstat.collisions.simulate`. Cached; a later time continues
-    from the latest earlier one computed (so a scan of increasing times costs
-    one run to the largest).
+    :func:`superstat.collisions.simulate`. Cached; exact scheme: one
+    integration per scene serves every time; batch scheme: a later time
+    continues from the latest earlier one computed.
 
     Example::
 
@@ -203,6 +198,14 @@ def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02
         var0 = (1.0 / float(scene.m1), 1.0 / float(scene.m2))
     elif isinstance(scene, Impurity):
         check_range("mass_ratio", float(scene.mass_ratio), 0.0, None, lo_open=True)
+        r, r0, mu = float(scene.r), float(scene.r0), float(scene.mass_ratio)
+        Q, qc = (mu - r0) / (mu + 1.0), math.sqrt((1.0 + r * r) / 2.0)
+        if not abs(Q) < qc:
+            raise ValueError(
+                f"mass_ratio must give |Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g}, got Q = "
+                f"(mass_ratio - r0)/(mass_ratio + 1) = {Q:.6g}: the impurity's temperature "
+                "relative to the fluid's grows without bound, no scaled law exists "
+                "(docs/theory.md §4.4)")
         var0 = (1.0, 1.0 / float(scene.mass_ratio))
     else:
         var0 = (1.0,)
@@ -212,5 +215,5 @@ def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02
         float(t),
         tuple(v / m for v in var0),
         method,
-        float(fraction) if method == "batch" else 0.0,
+        float(fraction) if is_discrete(method) else 0.0,
     )

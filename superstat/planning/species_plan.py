@@ -27,13 +27,20 @@ populations (docs/theory.md §10). For each species it gives
 
 Time. The late-time state is located by doubling ``t`` until no pseudo-true
 value moves by more than ``max(STATIONARY_TOL, 0.1 rho sd_min)`` (``sd_min``
-the smallest expected posterior sd of the run); the planner then takes the
-shortest time on the grid ``t_j = 10 * 2^(j/4)`` at which every species'
-finite-time bias is at most ``rho`` times its expected posterior sd (the
-Fisher sd of Eq. (2) at that species' number of points, as for the pure
-gas). The mixture's temperature relaxation rate ``mu2 - mu1`` (the gap
-between the eigenvalues of the linear equations of §3.2) is reported beside
-it: the time to relax comes from the mean-field equations, not from trial.
+the smallest expected posterior sd of the run; up to ``t = 10^6``, each
+doubling one lookup of the continuous-time path, whose cost does not grow
+with ``t``, :mod:`superstat.planning.cf_ode`); the planner then takes the
+shortest time on the grid ``t_j = 10 * 2^(j/4)`` (by bisection on ``log t``)
+at which every species' finite-time bias is at most ``rho`` times its
+expected posterior sd (the Fisher sd of Eq. (2) at that species' number of
+points, as for the pure gas). The run's cost (collisions at a nominal rate)
+is estimated before any simulation; a plan beyond ``budget_s`` says so, with
+the cost and the settings the late-time state needs. Scenes with no Beck test
+(an elastic mixture or fluid, an impurity with ``|Q| >= Q_c``, a species of
+fewer than 2 particles) are refused before any work. The mixture's
+temperature relaxation rate ``mu2 - mu1`` (the gap between the eigenvalues
+of the linear equations of §3.2) is reported beside it: the time to relax
+comes from the mean-field equations, not from trial.
 
 Not predicted: the finite-N bias of a species (the pure-gas law of
 ``beck_plan.FINITE_N_BIAS`` is measured for one species; the impurity's and
@@ -50,6 +57,7 @@ from typing import NamedTuple
 import numpy as np
 
 from superstat._validation import check_choice, check_int, check_positive, check_range
+from superstat.planning import cf_ode
 from superstat.planning import estimands as es
 from superstat.planning.species_cf import species_cf
 
@@ -64,11 +72,13 @@ __all__ = [
     "STATIONARY_TOL",
 ]
 
-NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6}
-"""Collisions per second of ``simulate`` (pairs, plus impurity events), measured on 2 CPU cores."""
+NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7, "batch-numba": 1.5e7}
+"""Collisions per second of ``simulate`` (pairs, plus impurity events), measured on 2 CPU
+cores; ``*-numba``: the compiled CPU backend (as in
+:data:`superstat.planning.beck_plan.NOMINAL_RATE`)."""
 STATIONARY_TOL = 2e-4
 KEYS = ("n_velocities", "n_beta", "sigma_tail")
-_T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 45))  # 10 .. 2.2e4
+_T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 94))  # 10 .. 1.0e8
 
 
 class SpeciesTheory(NamedTuple):
@@ -105,7 +115,7 @@ def scene_theory(scene) -> dict:
 
 
 def _register():
-    from superstat import theory as th
+    import superstat.theory as th
     from superstat.scenes import Impurity, Mixture
 
     @scene_theory.register(Mixture)
@@ -177,6 +187,11 @@ def _register():
             else _NO_T + "; its law is Eq. (3), a sum of (1 + c^2)^-m terms (Q >= 0), or the "
             "perpetuity of docs/theory.md §4.5 (any Q)"
         )
+        if not math.isfinite(amp):
+            note += (
+                f"; 1 - |Q|^3 - 3P(1-P) <= 0, so the fluid-driven c^-4 tail has no finite "
+                f"amplitude (tail_amplitude = inf): the impurity's own tail c^-(s+1) with "
+                f"s = {s:.4g} < 3 dominates (docs/theory.md §4.5)")
         imp = SpeciesTheory("impurity", s, s, 0.5 * (s + 1.0), same, note, extra)
         return {"fluid": fluid, "impurity": imp}
 
@@ -219,7 +234,7 @@ def pseudo_true_species(scene, t, *, method="exact", fraction=0.02, q=0.1) -> di
 
 
 def stationary_values(
-    scene, *, method="exact", fraction=0.02, q=0.1, t0=25.0, t_max=1.0e4, tol=STATIONARY_TOL
+    scene, *, method="exact", fraction=0.02, q=0.1, t0=25.0, t_max=1.0e6, tol=STATIONARY_TOL
 ):
     """Late-time pseudo-true values and the time ``t_stat`` at which they were found.
 
@@ -275,16 +290,56 @@ class SpeciesPlan(NamedTuple):
     chosen: tuple
     predicted_seconds: float
     not_predicted: list
+    within_budget: bool = True
 
 
 def _counts(scene, N, n_imp):
-    from superstat.collisions.kernels import n_species1
     from superstat.scenes import Mixture
 
     if isinstance(scene, Mixture):
-        n1 = int(n_species1(scene, N))
+        p = float(scene.p)
+        n1 = int(round(p * N))  # as superstat.collisions.kernels.n_species1
+        if n1 < 2 or N - n1 < 2:
+            raise ValueError(
+                f"p must leave each species at least 2 particles: p in "
+                f"[{1.5 / N:.3g}, {1.0 - 1.5 / N:.3g}] for n_particles = {N}, got p = {p:g} "
+                f"({n1} and {N - n1} particles)")
         return {"1": n1, "2": N - n1}
     return {"fluid": N, "impurity": n_imp}
+
+
+def _check_scene(scene, n_impurities):
+    """Refuse, before any work, scenes without a Beck test to plan."""
+    import superstat.theory as th
+    from superstat.scenes import Mixture
+
+    if isinstance(scene, Mixture):
+        if n_impurities is not None:
+            raise ValueError(
+                f"n_impurities is an Impurity-scene setting; got n_impurities={n_impurities!r} "
+                "for a Mixture (leave it None)")
+        if float(scene.r11) == float(scene.r22) == float(scene.r12) == 1.0:
+            raise ValueError(
+                "r11 = r22 = r12 = 1 (elastic mixture): no cooling, the Gaussian start is the "
+                "equilibrium (Maxwell) law at every time, so n and sigma are infinite and there "
+                "is no Beck test to plan; give some restitution r < 1")
+        return
+    r, r0, mu = float(scene.r), float(scene.r0), float(scene.mass_ratio)
+    if r == 1.0:
+        raise ValueError(
+            "r must be < 1 for an Impurity plan: an elastic fluid (r = 1) stays Gaussian, so "
+            "n and sigma are infinite and there is no Beck test to plan")
+    P, Q = (float(x) for x in th.impurity_PQ(r, r0, mu))
+    qc = math.sqrt(1.0 - 2.0 * P * (1.0 - P))
+    if not abs(Q) < qc:
+        # Q = (mu - r0)/(mu + 1) is increasing in mu: |Q| < Q_c for mu in (lo, hi)
+        lo = max(0.0, (r0 - qc) / (1.0 + qc))
+        hi = (r0 + qc) / (1.0 - qc) if qc < 1 else math.inf
+        raise ValueError(
+            f"mass_ratio must give |Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g} (Q = "
+            f"(mass_ratio - r0)/(mass_ratio + 1) = {Q:.6g}): mass_ratio in ({lo:.6g}, {hi:.6g}) "
+            f"at r = {r:g}, r0 = {r0:g}; beyond it the impurity has no scaling state with a "
+            "finite temperature ratio (docs/theory.md §4.4)")
 
 
 def plan_species_run(
@@ -299,12 +354,17 @@ def plan_species_run(
     q: float = 0.1,
     rho: float = 0.2,
     target_points: int = 80_000,
+    budget_s: float = 40.0,
+    backend: str = "jax",
 ) -> SpeciesPlan:
     """Choose the settings the user did not give and state the theory's values.
 
     Defaults: ``E = 8`` ensembles of ``N = target_points / E`` particles (and
     as many impurities), ``t`` the shortest grid time meeting the bias rule
-    for every species (see the module docstring).
+    for every species (see the module docstring). ``budget_s``: seconds of
+    simulation the plan may cost at the nominal rate of ``backend``
+    (``"jax"``, ``"numba"`` or ``"auto"``); beyond it ``within_budget`` is
+    False and ``problems`` gives the cost.
 
     Example::
 
@@ -320,14 +380,26 @@ def plan_species_run(
             f"plan_species_run needs a Mixture or Impurity scene, got {type(scene).__name__}"
         )
     check_choice("method", method, ("exact", "batch"))
-    if method == "batch":
+    if cf_ode.uses_discrete_map(method):
         fraction = (
-            0.02 if fraction is None else check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
+            0.02 if fraction is None else check_range("fraction", fraction, 0.005, 1.0)
         )
     else:
+        if fraction is not None:
+            raise ValueError(
+                f"fraction is a batch-scheme setting; got fraction={fraction!r} with "
+                "method='exact' (leave it None)")
         fraction = None
     q = check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
     rho = check_positive("rho", rho)
+    check_int("target_points", target_points, 2)
+    budget_s = check_positive("budget_s", budget_s)
+    check_choice("backend", backend, ("jax", "numba", "auto"))
+    _check_scene(scene, n_impurities)
+    from superstat.collisions.schemes import choose_backend
+
+    numba_backend = choose_backend(backend, method) == "numba"
+    rate = NOMINAL_RATE[f"{method}-numba" if numba_backend else method]
     chosen = []
     E = n_ensembles
     if E is None:
@@ -350,8 +422,8 @@ def plan_species_run(
         t = check_positive("t", t)
     f_eff = 0.02 if fraction is None else fraction
     kw = dict(method=method, fraction=f_eff, q=q)
-    theory = scene_theory(scene)
     counts = _counts(scene, N, n_imp)
+    theory = scene_theory(scene)
     sd = {a: _sd(counts[a] * E, q) for a in theory}
     # the late-time values need be known only to a small part of the interval width
     tol = max(STATIONARY_TOL, 0.1 * rho * min(v for d in sd.values() for v in d.values()))
@@ -361,17 +433,26 @@ def plan_species_run(
         ex = pseudo_true_species(scene, tt, **kw)
         return ex, {a: {k: ex[a][k] - truth[a][k] for k in KEYS} for a in theory}
 
+    def holds(tt):
+        _, b = bias_at(tt)
+        return all(abs(b[a][k]) <= rho * sd[a][k] for a in theory for k in KEYS)
+
     if t is None:
         chosen.append("t")
-        t = _T_GRID[-1]
-        for tt in _T_GRID:
-            if tt > t_stat:
-                t = t_stat
-                break
-            _, b = bias_at(tt)
-            if all(abs(b[a][k]) <= rho * sd[a][k] for a in theory for k in KEYS):
-                t = tt
-                break
+        # bisection on log t over the grid up to t_stat (past the transient the
+        # biases fall with t; at t_stat the late-time values are reached)
+        grid = [x for x in _T_GRID if x < t_stat] + [t_stat]
+        if holds(grid[0]):
+            t = grid[0]
+        else:
+            lo, hi = 0, len(grid) - 1
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                if holds(grid[mid]):
+                    hi = mid
+                else:
+                    lo = mid
+            t = grid[hi]
     expected, bias_t = bias_at(t)
     problems = [
         f"species {a}, {k}: expected finite-time bias {bias_t[a][k]:+.4f} is "
@@ -394,6 +475,18 @@ def plan_species_run(
             "sd": sd[a],
         }
     pairs = (N / 2.0 + n_imp) * t * E
+    seconds = pairs / rate
+    within = seconds <= budget_s
+    if not conv:
+        problems.append(
+            f"the late-time state was not reached by t = {t_stat:.3g} (values still moving by "
+            f"more than {tol:.2g} over a doubling of t)")
+    if not within:
+        problems.append(
+            f"predicted cost {seconds:.3g} s exceeds budget_s = {budget_s:g} s: the late-time "
+            f"state needs t = {t:.4g} (stationary by t = {t_stat:.4g}) with n_particles = {N}, "
+            f"n_ensembles = {E} ({pairs:.3g} collisions at {rate:.2g}/s); give budget_s >= "
+            f"{seconds:.3g}, fewer points, a larger rho or backend='numba'")
     not_predicted = [
         "finite-N bias of a species (not predicted; measured: pure gas +0.04 in n and +0.05 in "
         "sigma at N = 5000, benchmarks/finite_n.md; impurity sigma +0.05 to +0.09 at N = 5000 "
@@ -415,6 +508,7 @@ def plan_species_run(
         ok=not problems,
         problems=problems,
         chosen=tuple(chosen),
-        predicted_seconds=pairs / NOMINAL_RATE[method],
+        predicted_seconds=seconds,
         not_predicted=not_predicted,
+        within_budget=within,
     )

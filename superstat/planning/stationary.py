@@ -8,13 +8,13 @@ Gaussian. Two limits of that path matter:
 * **Batch scheme** (fraction ``f``): the path converges to the scheme's own
   stationary law, whose pseudo-true values are the truth a calibrated interval
   of a batch run covers.
-* **Exact scheme**: the planner takes Richardson's ``f -> 0`` combination
-  ``2 G_h - G_{2h}`` (``h = 0.01``). Its ``t -> inf`` limit is Eq. (2) up to
-  an ``O(h^2)`` remainder, the *floor* (:func:`exact_floor`, of order 1e-3
-  in ``n`` and ``sigma``, largest near ``r = 1``). The finite-time bias is
-  measured from that limit, ``v_R(t) - v_R(inf)``, so the floor (a property
-  of the numerics, not of the gas) cancels; otherwise a run with a small
-  posterior width would be told no time is long enough.
+* **Exact scheme**: the continuous-time path (:mod:`superstat.planning.cf_ode`)
+  tends to Eq. (2) itself (to 4e-8 in ``G`` at ``t = 10^4``, tested), so its
+  limit is the pseudo-true values of Eq. (2)'s cf on the planner's grid
+  (:func:`exact_floor`: the quadrature error of the functionals, a few 1e-4 at
+  most, the same at every ``r``). The finite-time bias is measured from that
+  limit, so the quadrature error (a property of the numerics, not of the gas)
+  cancels.
 
 Convergence. From a Gaussian start the path settles at a rate that falls
 with ``1 - r^2`` (measured, ``f = 0.01``: ``n`` (velocities) within 1e-5 of
@@ -25,7 +25,8 @@ fraction ``q = 0.1`` and ``f`` in ``{0.02, 0.01}`` the limits for
 ``r <= 0.95`` are read from a table computed that way (``_stationary_table``,
 written by ``python -m superstat.planning.stationary``; a slow test recomputes
 entries off the table's nodes); other settings are computed on demand (tens
-of seconds as ``r`` nears 1).
+of seconds as ``r`` nears 1). The table's ``'exact'`` column (the earlier
+Richardson path) is no longer read.
 
 Time ``t`` counts collisions per particle.
 """
@@ -49,16 +50,15 @@ _KEYS = ("n_velocities", "n_beta", "sigma_tail")
 def path_values(r: float, f, t: float, q: float) -> dict:
     """Pseudo-true values on the mean-field path at time ``t`` (Gaussian start).
 
-    ``f`` a fraction: the batch map's path; ``f = "exact"``: the values of
-    Richardson's combined cf (:func:`superstat.planning.estimands.mean_field_cf`,
-    the functionals are nonlinear, so this is not the combination of values).
+    ``f`` a fraction: the batch map's path; ``f = None``: the continuous-time
+    path (:func:`superstat.planning.estimands.mean_field_cf`).
     """
-    from superstat.planning.predict import _batch_cf_grid
+    from superstat.planning import batch_path
 
-    if f == "exact":
+    if f is None:
         _, G = es.mean_field_cf(float(r), float(t), "exact")
     else:
-        G = _batch_cf_grid(float(r), float(f), max(1, int(round(t / f))))
+        G = batch_path.batch_cf_grid(float(r), float(f), max(1, int(round(t / f))))
     return _values_of(G, q)
 
 
@@ -106,23 +106,31 @@ def _from_table(r: float, f: float):
 def stationary_values(r, f, q=0.1) -> dict:
     """Limit of the pseudo-true values on the path (table where available, else :func:`path_limit`).
 
-    ``f``: the batch fraction, or ``"exact"`` for the planner's Richardson cf.
+    ``f``: the batch fraction, or ``None`` for the continuous-time scheme (whose limit is
+    Eq. (2) at every r).
     """
     r, q = float(r), float(q)
-    f = f if f == "exact" else float(f)
+    if f is None:
+        return _eq2_values(q)
+    f = float(f)
     if q == TABLE_Q and f in TABLE_F and r <= TABLE_R_MAX:
         return _from_table(r, f)
     return dict(path_limit(r, f, q)[0])
 
 
-def exact_floor(r, q=0.1) -> dict:
-    """Values of the Richardson cf at ``t -> inf`` minus Eq. (2)'s ``(3, 3, 2)``.
+@functools.lru_cache(maxsize=16)
+def _eq2_values(q: float) -> dict:
+    k, G = es.scaling_cf_grid()
+    return _values_of(G, q)
 
-    Beyond ``TABLE_R_MAX`` the table's last entry is used (the floor varies
-    slowly with ``r``, within 2e-3 over the table; computing it there would
-    take minutes, the path settling only by ``t ~ 3e4 / (1 - r^2)`` collisions).
+
+def exact_floor(r, q=0.1) -> dict:
+    """Pseudo-true values of Eq. (2)'s cf on the planner's grid minus ``(3, 3, 2)``.
+
+    The limit of the continuous-time path is Eq. (2) (``tests/planning/test_cf_ode.py``),
+    so this is the quadrature error of the functionals, the same at every ``r``.
     """
-    a = stationary_values(min(float(r), TABLE_R_MAX), "exact", q)
+    a = _eq2_values(float(q))
     exact = {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0}
     return {k: a[k] - exact[k] for k in _KEYS}
 

@@ -22,9 +22,7 @@ Modules (one concept each):
 
 Everything here is deterministic. The Monte Carlo samplers that check these
 laws by population dynamics (``impurity_population``,
-``derived_map_population_step``) live in :mod:`superstat.sampling`; the old
-names ``superstat.theory.impurity_population`` and
-``superstat.theory.derived_map_population_step`` still resolve to them.
+``derived_map_population_step``) live in :mod:`superstat.sampling`.
 """
 
 from superstat.theory._special import k0e, log_gamma_ratio_half, log_k0
@@ -182,15 +180,3 @@ __all__ = [
     "bulk_distance_to_student",
     "median_abs",
 ]
-
-# Samplers that moved to superstat.sampling: kept resolvable here so
-# that old code runs unchanged, but not part of this package's (deterministic) surface.
-_MOVED_TO_SAMPLING = ("impurity_population", "derived_map_population_step")
-
-
-def __getattr__(name):
-    if name in _MOVED_TO_SAMPLING:
-        from superstat import sampling
-
-        return getattr(sampling, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

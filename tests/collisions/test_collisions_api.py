@@ -85,14 +85,30 @@ def test_shapes_and_observables(method):
 
 @pytest.mark.slow
 def test_mixture_and_impurity_outputs():
+    """Shapes, the species layout, and the temperatures' definitions, exactly (to
+    round-off, 1e-12 relative): for a mixture mean(m c^2) = 1 over all particles
+    and T_a = mean over species a of m c^2 times exp(2 log_v0) (units of T0); for
+    an impurity scene T_fluid = exp(2 log_v0) and T_imp = M mean(c_imp^2) exp(2 log_v0)."""
     mix = Mixture(m1=4.0, m2=1.0, p=0.25, r11=0.9, r22=0.9, r12=0.9)
     run = simulate(KEY, mix, n_particles=100, times=[0.0, 2.0], n_ensembles=2)
     assert run.species.tolist() == [1] * 25 + [2] * 75
     assert run.log_temperature.shape == (2, 2, 2)
+    m = np.where(run.species == 1, 4.0, 1.0)
+    mc2 = m * run.velocities**2
+    np.testing.assert_allclose(mc2.mean(-1), 1.0, rtol=1e-12)
+    scale = np.exp(2 * run.log_v0)
+    np.testing.assert_allclose(np.exp(run.log_temperature[..., 0]),
+                               mc2[..., :25].mean(-1) * scale, rtol=1e-12)
+    np.testing.assert_allclose(np.exp(run.log_temperature[..., 1]),
+                               mc2[..., 25:].mean(-1) * scale, rtol=1e-12)
     imp = Impurity(r=0.5, r0=0.9, mass_ratio=3.0)
     run = simulate(KEY, imp, n_particles=100, n_impurities=5, times=[0.0, 2.0], method="exact")
     assert run.impurity_velocities.shape == run.impurity_S.shape == (1, 2, 5)
     assert run.velocities.shape == (1, 2, 100)
+    scale = np.exp(2 * run.log_v0)
+    np.testing.assert_allclose(np.exp(run.log_temperature[..., 0]), scale, rtol=1e-12)
+    np.testing.assert_allclose(np.exp(run.log_temperature[..., 1]),
+                               3.0 * (run.impurity_velocities**2).mean(-1) * scale, rtol=1e-12)
 
 
 @pytest.mark.parametrize("method", ["batch", pytest.param("exact", marks=pytest.mark.slow)])
@@ -207,21 +223,3 @@ def test_sharded_run_equals_unsharded(methods):
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert "OK" in out.stdout
-
-
-def test_example_script_runs(tmp_path):
-    """examples/simulate_gas.py with tiny arguments writes its JSON and PDF."""
-    import importlib.util
-    import json
-
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    spec = importlib.util.spec_from_file_location(
-        "simulate_gas", os.path.join(root, "examples", "simulate_gas.py")
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    out, pdf = tmp_path / "s.json", tmp_path / "s.pdf"
-    mod.main(["--quick", "--method", "batch", "--json", str(out), "--plot", str(pdf)])
-    summary = json.loads(out.read_text())
-    assert pdf.stat().st_size > 1000
-    assert np.isfinite(summary["beta_mean"]) and summary["t"] == pytest.approx(5.0)

@@ -68,8 +68,8 @@ def test_two_processes_equal_one_process(tmp_path, backend):
     """3 members over 2 processes (2 + 1): counts identical, floats to rounding
     (64 eps elementwise, as simulate documents for other batch shapes); with the
     numba backend bit for bit."""
-    if backend == "numba" and not numba_exact.available():
-        pytest.skip("numba not installed")
+    if backend == "numba":  # a declared dependency: missing numba fails, never skips
+        assert numba_exact.available()
     kw = dict(n_particles=128, times=[0.5, 2.0], n_ensembles=3, method="exact",
               backend=backend, observe=["velocities", "S", "counts"])
     got = _run_two_processes(tmp_path, kw)

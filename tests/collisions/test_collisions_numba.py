@@ -1,7 +1,8 @@
 """The compiled exact loop (backend="numba") against the one-at-a-time process.
 
-Skipped where numba is not installed, except the tests that the package
-behaves without it (a clear error, "auto" falls back to JAX).
+numba is a declared dependency: without it these tests fail (none is skipped);
+``test_without_numba`` checks that the package still behaves when numba is
+missing (a clear error, "auto" falls back to JAX).
 """
 
 import jax
@@ -12,14 +13,20 @@ from scipy import stats
 from superstat.collisions import make_config, numba_exact, sequential_reference, simulate
 from superstat.scenes import PureGas
 
-needs_numba = pytest.mark.skipif(not numba_exact.available(), reason="numba not installed")
+
+def test_numba_is_installed():
+    """numba is a declared dependency (pyproject.toml): its absence is a failure here,
+    not a skip, and every test below runs the compiled loop."""
+    import numba  # noqa: F401
+
+    assert numba_exact.available()
+
 
 ALPHA = 1e-4  # false-alarm rate of each statistical check
 
 
 
 
-@needs_numba
 @pytest.mark.parametrize("kind", ["pure", "mixture", "impurity"])
 def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients,
                                                           compiled_loop_scenes,
@@ -75,7 +82,6 @@ def test_stream_is_iid_uniform():
     assert abs(z) < stats.norm.ppf(1 - ALPHA / 2)
 
 
-@needs_numba
 @pytest.mark.parametrize("n", [6, 40000, 2**20 + 7])
 def test_rejected_draws_terminate_and_agree(n):
     """Lemire's map redraws a rejected half; a zero half (probability 2^-32 per
@@ -91,7 +97,6 @@ def test_rejected_draws_terminate_and_agree(n):
         assert got == ref
 
 
-@needs_numba
 def test_cooling_law():
     """E[T(t)/T0] = (1 - (1 - r^2)/(N - 1))^n after n collisions (exact finite-N
     law, see tests/collisions/test_collisions_physics.py::test_pure_gas_cooling_rate), in
@@ -109,7 +114,6 @@ def test_cooling_law():
         assert abs(z) < bound, (t, z)
 
 
-@needs_numba
 def test_member_alone_and_resume_are_bit_identical(resumed_after_interrupt):
     """Member e alone equals member e among others, and a run interrupted at a
     checkpoint and resumed equals the uninterrupted run, to the last bit."""
@@ -140,7 +144,6 @@ def test_without_numba(monkeypatch):
     np.testing.assert_array_equal(run.velocities, ref.velocities)
 
 
-@needs_numba
 @pytest.mark.parametrize("method", ["exact", "batch"])
 def test_result_does_not_depend_on_the_thread_count(monkeypatch, method):
     """Members split over 1, 2 or 5 threads (run_members) give the same bits."""

@@ -21,7 +21,14 @@ from superstat.collisions import (
 from superstat.collisions.batch import BatchState
 from superstat.scenes import Impurity, PureGas
 
-needs_numba = pytest.mark.skipif(not numba_exact.available(), reason="numba not installed")
+
+def test_numba_is_installed():
+    """numba is a declared dependency (pyproject.toml): its absence is a failure here,
+    not a skip, and every test below runs the compiled loop."""
+    import numba  # noqa: F401
+
+    assert numba_exact.available()
+
 
 ALPHA = 1e-4  # false-alarm rate of each statistical check
 
@@ -33,7 +40,6 @@ def _host_state(x):
                       counts=np.zeros((m, 0), np.int32))
 
 
-@needs_numba
 @pytest.mark.parametrize("kind", ["pure", "mixture", "impurity"])
 def test_compiled_batch_equals_pair_by_pair_application(kind, pair_coefficients,
                                                        compiled_loop_scenes,
@@ -71,7 +77,6 @@ def test_compiled_batch_equals_pair_by_pair_application(kind, pair_coefficients,
     assert int(st.block[0]) * big + int(st.within[0]) == target
 
 
-@needs_numba
 def test_step_pairs_are_disjoint_and_uniform():
     """Every step's 2K indices are distinct; over 30000 steps at N = 6, K = 1 the
     unordered pair is uniform over the 15 pairs, and at N = 7, K = 3 every
@@ -99,7 +104,6 @@ def test_impurity_draws_rate():
     assert abs(z) < stats.norm.ppf(1 - ALPHA / 2)
 
 
-@needs_numba
 def test_cooling_law_of_the_batch_scheme():
     """E[T/T0] = (1 - K (1 - r^2)/(N - 1))^steps (the batch scheme's exact finite-N
     law, tests/collisions/test_collisions_physics.py::test_pure_gas_cooling_rate),
@@ -119,7 +123,6 @@ def test_cooling_law_of_the_batch_scheme():
         assert abs(z) < bound, (t, z)
 
 
-@needs_numba
 def test_same_law_as_the_jax_batch_scheme():
     """At f = 0.5 the batch scheme's shape differs from the exact one's; the two
     backends must agree on it: the kurtosis of c at t = 6 (48 members of N = 2048
@@ -142,7 +145,6 @@ def test_same_law_as_the_jax_batch_scheme():
     assert abs(z_ex) > stats.norm.ppf(1 - ALPHA / 2), (a.mean(), ex.mean(), z_ex)
 
 
-@needs_numba
 def test_member_alone_and_resume_are_bit_identical(resumed_after_interrupt):
     """Member e alone equals member e among others, and a run interrupted at a
     checkpoint and resumed equals the uninterrupted run, to the last bit."""

@@ -217,11 +217,13 @@ def test_pure_gas_approaches_eq2_and_chi_square_3(t_bound, z_score):
     Scale-free statistics: the empirical characteristic function at k (in
     units of the median |c|, which Eq. (2) fixes at 0.4416) against
     (1 + |k|) e^-|k|, and beta = 1/S scaled by the same quantile, against
-    chi-square(3): <beta> = 3, <beta^2> = 15. Measured deviations (see
-    benchmarks/collisions.md): at t = 40 and N = 16384 the ECF is within
-    5e-4 of Eq. (2) (MC error 1e-3), at t = 10 it is still off by 0.011 at
-    k = 1; the raw <beta> (units of the sample temperature) is biased low at
-    finite N (the sample misses part of the c^-4 tail), hence the quantile scale.
+    chi-square(3): <beta> = 3, <beta^2> = 15. Each in units of its standard
+    error over the 16 members, against the Student-t quantile at a two-sided
+    false alarm of 1e-5 (tests/collisions/conftest.py). The raw <beta> (units of
+    the sample temperature) is biased low at finite N (the sample misses part of
+    the c^-4 tail), hence the quantile scale. At t = 10 the approach from the
+    Gaussian is incomplete, and the ECF at k = 0.5 must be told apart from Eq. (2)
+    at the same quantile (so the test can fail).
     """
     m = 16
     run = simulate(
@@ -248,7 +250,9 @@ def test_batch_f1_keeps_a_gaussian(t_bound, z_score):
     """f = 1: every particle collides once per step; a Gaussian stays Gaussian.
 
     The ECF at k = 1 in median units stays at the Gaussian's value
-    exp(-(0.4416 k/0.6745)^2/2) rather than Eq. (2) (docs/theory.md §2.5).
+    exp(-(0.4416 k/0.6745)^2/2) rather than Eq. (2) (docs/theory.md §2.5): z-scores
+    over the 8 members against the Student-t quantile at two-sided 1e-5, once for
+    agreement with the Gaussian value and once for disagreement with Eq. (2).
     """
     m = 8
     run = simulate(
@@ -267,4 +271,5 @@ def test_batch_f1_keeps_a_gaussian(t_bound, z_score):
     phi = np.cos(c / q * q0).mean(-1)
     gauss = np.exp(-((q0 / stats.norm.ppf(0.75)) ** 2) / 2)
     assert abs(z_score(phi, gauss)) < t_bound(m)
-    assert abs(phi.mean() - ecf_eq2(1.0)) > 0.05
+    # and it is told apart from Eq. (2) at the same quantile (power, not a fixed margin)
+    assert abs(z_score(phi, ecf_eq2(1.0))) > t_bound(m)

@@ -11,15 +11,18 @@ from superstat.scenes import Mixture, PureGas
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 @pytest.mark.parametrize("r", [0.0, 1.0])
-def test_long_runs_at_r_0_and_1(dtype, r, long_stops, z_max, cooling_martingale_z):
+def test_long_runs_at_r_0_and_1(dtype, r, long_stops, z_max, cooling_martingale_z, renormalised,
+                                same_law):
     """1e4 collisions per particle (batch, N = 256, f = 0.5).
 
     r = 0: T falls by exp(-5000) (underflows any float), yet the scaled state is
-    finite, keeps unit temperature and zero momentum, does not collapse onto
-    the centre-of-mass velocity, and its cooling follows the exact finite-N law
+    finite, keeps unit temperature and zero momentum to round-off
+    (``renormalised``, tests/conftest.py), does not collapse onto the centre-of-mass
+    velocity (its law at t = 1e4 is its law at t = 1e3: two-sample KS at 1e-5,
+    ``same_law``), and its cooling follows the exact finite-N law
     over the whole run (``cooling_martingale_z`` in conftest.py, |z| < 4.42: two-sided
     false alarm 1e-5 per case).
-    r = 1: T conserved (log T ~ 0).
+    r = 1: T conserved to round-off (a worst-case accumulation bound, below).
     """
     n = 256
     run = simulate(
@@ -34,12 +37,20 @@ def test_long_runs_at_r_0_and_1(dtype, r, long_stops, z_max, cooling_martingale_
     c = run.velocities[0, -1].astype(np.float64)
     assert np.isfinite(c).all() and np.isfinite(run.S).all() and np.isfinite(run.log_v0).all()
     assert (run.S > 0).all()
-    eps = 1e-4 if dtype == "float32" else 1e-12
-    assert abs(c.mean()) < 10 * eps and abs((c**2).mean() - 1) < 10 * eps
-    assert np.std(c) > 0.99 and len(np.unique(c)) > n // 2  # no collapse
+    assert renormalised(c, dtype)
+    assert same_law(run.velocities[0, 100], c)  # no collapse: law at t = 1e4 = law at 1e3
     lt = float(run.log_temperature[0, -1])
     if r == 1.0:
-        assert abs(lt) < (1e-2 if dtype == "float32" else 1e-8)
+        # elastic: each step conserves sum c^2 exactly in real arithmetic; in floating
+        # point each collision rounds two values (relative u each, so c^2 by 2u + u^2)
+        # and each renormalisation measures T with relative error <= (N + 2) u (Higham
+        # bound of a sum of N positive terms). Worst case, these add up over the run:
+        # |log T| <= steps * 4u + blocks * (N + 2) u.
+        cfg = run.config
+        steps = round(float(run.times[-1]) * cfg.units_per_t)
+        blocks = -(-steps // cfg.units_per_block)
+        u = np.finfo(dtype).eps / 2
+        assert abs(lt) <= (4 * steps + blocks * (n + 2)) * u, lt
     else:
         z = cooling_martingale_z(run, r)
         assert abs(z) < z_max, z
@@ -48,7 +59,8 @@ def test_long_runs_at_r_0_and_1(dtype, r, long_stops, z_max, cooling_martingale_
 
 @pytest.mark.slow
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_exact_long_run_r0(dtype, long_stops, z_max, cooling_martingale_z):
+def test_exact_long_run_r0(dtype, long_stops, z_max, cooling_martingale_z, renormalised,
+                           same_law):
     """Exact scheme, 1e4 collisions per particle at r = 0 (N = 512): finite, no collapse.
 
     S is the mean-field (N -> inf) conditional variance; its sum decays at the
@@ -71,7 +83,8 @@ def test_exact_long_run_r0(dtype, long_stops, z_max, cooling_martingale_z):
     )
     c = run.velocities[0, -1].astype(np.float64)
     assert np.isfinite(c).all() and np.isfinite(run.S).all()
-    assert np.std(c) > 0.99 and len(np.unique(c)) > n // 2
+    assert renormalised(c, dtype)
+    assert same_law(run.velocities[0, 100], c)  # no collapse: law at t = 1e4 = law at 1e3
     z = cooling_martingale_z(run, 0.0)
     assert abs(z) < z_max, z
 
@@ -105,7 +118,11 @@ def test_mass_ratio_1e6(dtype, t_bound, z_score, mixture_matrix):
     assert np.isfinite(run.velocities).all() and np.isfinite(run.log_temperature).all()
     mass = np.where(run.species == 1, 1e6, 1.0)
     mom = (mass * run.velocities.astype(np.float64)).sum(-1)
-    assert np.abs(mom).max() < (1e-2 if dtype == "float32" else 1e-9) * np.sqrt(1e6 * 1024)
+    # zero momentum to round-off: the renormalisation's sum of N terms m c is off by at
+    # most (N + 3) u sum|m c| (Higham bound), and sum|m c| <= sqrt(N sum m) because
+    # mean(m c^2) = 1 (Cauchy-Schwarz)
+    u = np.finfo(dtype).eps / 2
+    assert np.abs(mom).max() <= (1024 + 3) * u * np.sqrt(1024 * mass.sum()), np.abs(mom).max()
     T = np.exp(run.log_temperature.astype(np.float64))  # (member, time, species)
     pred = np.einsum("ij,ej->ei", linalg.expm(mixture_matrix(**pars) * 2.0), T[:, 0])
     for s in range(2):

@@ -40,24 +40,30 @@ def test_members_start_from_their_own_draw(kind, method, dtype, compiled_loop_sc
 
 
 def test_initial_draw_is_one_compiled_program():
-    """The draw compiles a handful of programs (key split, the scene's conversion, the
-    draw itself), not one per operation as an op-by-op draw did (about 40), and a
-    second ensemble of the same setting (another key) compiles nothing."""
+    """The draw is one compiled program (``_init_members``), compiled once; the
+    only other programs compiled are the key handling (seeding, splitting,
+    staging) and the scene's conversion to the state dtype, never one per
+    operation as an op-by-op draw did (about 40: normals, square roots, sums...).
+    A second ensemble of the same setting (another key) compiles nothing. Exact:
+    the names of the compiled programs are listed by JAX's monitoring events."""
     compiles = []
 
-    def listen(name, _secs, **_kw):
+    def listen(name, _secs, **kw):
         if name == "/jax/core/compile/backend_compile_duration":
-            compiles.append(name)
+            compiles.append(kw.get("fun_name", "?"))
 
     jax.monitoring.register_event_duration_secs_listener(listen)
     try:
         scene = PureGas(r=0.5)
         cfg = make_config(scene, n_particles=131, method="exact")  # a shape no other test uses
         init_ensemble(jax.random.key(1), scene, cfg, 3)
-        first = len(compiles)
+        first = list(compiles)
         init_ensemble(jax.random.key(2), scene, cfg, 3)
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
-    assert 1 <= first <= 5
-    assert len(compiles) == first
+    allowed = {"jit(stage)", "jit(_threefry_seed)", "jit(_threefry_split)",
+               "jit(convert_element_type)"}
+    assert first.count("jit(_init_members)") == 1, first
+    assert set(first) - {"jit(_init_members)"} <= allowed, first
+    assert compiles == first
     assert _init_members._cache_size() >= 1

@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy import stats
 
 from superstat.collisions import simulate
 from superstat.langevin import ExactOU, FixedBeta, simulate_langevin
@@ -56,33 +57,73 @@ def test_pure_gas_restitution_corners(r, dtype):
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_ten_thousand_collisions_per_particle(dtype, long_stops, z_max, cooling_martingale_z):
+def test_ten_thousand_collisions_per_particle(dtype, long_stops, z_max, cooling_martingale_z,
+                                              renormalised, same_law):
     """10^4 collisions per particle at r = 0: no underflow, no collapse onto the centre of mass.
 
     The cooling follows the exact finite-N law over the whole run: the mean of
     the 1000 per-interval factors T(t + 10)/T(t) over their exact conditional
     mean, in units of its standard error (martingale differences; see
     tests/collisions/conftest.py::cooling_martingale_z), |z| < 4.42
-    (two-sided false alarm 1e-5 per dtype).
+    (two-sided false alarm 1e-5 per dtype). The scaled state is renormalised to
+    round-off (``renormalised``, tests/conftest.py) and its law at t = 10^4 equals
+    its law at t = 10^3 (``same_law``, KS at 1e-5): no collapse onto the centre of mass.
     """
     run = simulate(jax.random.key(1), PureGas(r=0.0), n_particles=1024, times=long_stops,
                    method="batch", fraction=0.5, dtype=dtype,
                    observe=("velocities", "temperature"))
     c = run.velocities[0, -1]
     assert _finite(c, run.log_temperature)
-    assert np.std(c) > 0.9  # not collapsed
-    assert abs(np.mean(c)) < 1e-3
+    assert renormalised(c, dtype)
+    # not collapsed: the state at 10^4 collisions per particle has the law it had at 10^3
+    assert same_law(run.velocities[0, 100], c)
     z = cooling_martingale_z(run, 0.0)
     assert abs(z) < z_max, z
 
 
-@pytest.mark.parametrize("mass_ratio", [1e-6, 1e6])
-def test_impurity_mass_ratio_extremes(mass_ratio):
-    """Impurities of mass 1e-6 or 1e6 fluid masses: finite velocities and temperatures."""
-    run = simulate(jax.random.key(2), Impurity(r=0.5, r0=0.5, mass_ratio=mass_ratio),
-                   n_particles=2048, n_impurities=64, times=[10.0],
+def test_impurity_heavy_limit_barely_moves():
+    """Impurities of mass 1e6 fluid masses: each collision moves an impurity by
+    g (v_imp - v_fluid), g = (1 + r0)/(1 + M) = 1.5e-6 (seed Eq. (1)). Fluid-fluid
+    collisions at r <= 1 and impurity collisions with g <= 1 are convex combinations,
+    so no raw speed ever exceeds V = max |v(0)|, and exactly
+    |v_imp(t) - v_imp(0)| <= (collisions of that impurity) * g * 2 V (raw units,
+    v = c exp(log_v0)). A light-particle rule (g ~ 1) breaks this by a factor 1e5."""
+    mass = 1e6
+    run = simulate(jax.random.key(2), Impurity(r=0.5, r0=0.5, mass_ratio=mass),
+                   n_particles=2048, n_impurities=64, times=[0.0, 10.0],
+                   observe=("velocities", "temperature", "counts"))
+    assert _finite(run.velocities, run.impurity_velocities, run.log_temperature)
+    raw = run.impurity_velocities[0] * np.exp(run.log_v0[0])[:, None]
+    v_max = max(np.abs(run.velocities[0, 0]).max(), np.abs(raw[0]).max())
+    hits = run.collision_counts[0, 1, 2048:] - run.collision_counts[0, 0, 2048:]
+    assert hits.min() > 0  # every impurity collided (Poisson(10): P(0) = 4.5e-5 each)
+    g = 1.5 / (1 + mass)
+    assert np.all(np.abs(raw[1] - raw[0]) <= hits * g * 2 * v_max * (1 + 1e-9)), (
+        np.abs(raw[1] - raw[0]) / (hits * g * 2 * v_max))
+
+
+@pytest.mark.slow  # about 20 s: 1024 impurities to t = 60
+def test_impurity_light_limit_temperature_ratio():
+    """Impurities of mass 1e-6 fluid masses (Q = -r0 (1 - 1e-6)/(1 + 1e-6)): the
+    stationary <c_imp^2> equals theta = (1 - Q)^2/(1 - Q^2 - 2P(1 - P)) = 6
+    (docs/theory.md §4.4, Ben-Naim & Krapivsky). The impurity starts at variance
+    1/M = 1e6; each collision multiplies that part by (1 - g)^2 = 1/4 while the
+    fluid's cooling scales it up by e^{0.375 t}: by t = 60 its mean residue is
+    1e6 e^{-0.375 t} = 2e-4, below the Monte Carlo error. Mean of c_imp^2 over
+    1024 impurities against theta in standard errors, Student-t quantile at a
+    two-sided false alarm of 1e-5 (finite-N corrections are O(1/N) = 1e-3 relative)."""
+    from superstat.theory import impurity_PQ, impurity_theta
+
+    mass, n_imp = 1e-6, 1024
+    run = simulate(jax.random.key(2), Impurity(r=0.5, r0=0.5, mass_ratio=mass),
+                   n_particles=1024, n_impurities=n_imp, times=[60.0],
                    observe=("velocities", "temperature"))
     assert _finite(run.velocities, run.impurity_velocities, run.log_temperature)
+    w2 = np.asarray(run.impurity_velocities[0, -1], np.float64) ** 2
+    theta = float(impurity_theta(*impurity_PQ(0.5, 0.5, mass)))
+    assert theta == pytest.approx(6.0, rel=1e-5)
+    z = (w2.mean() - theta) / (w2.std(ddof=1) / math.sqrt(n_imp))
+    assert abs(z) < stats.t.isf(0.5e-5, n_imp - 1), (w2.mean(), theta, z)
 
 
 @pytest.mark.parametrize("p", [0.0, 1e-6, 1.0])
@@ -95,10 +136,34 @@ def test_mixture_with_an_empty_species_is_refused(p):
 
 @pytest.mark.parametrize("p", [1 / 1024, 1023 / 1024])
 def test_mixture_number_fraction_extremes(p):
-    """One particle of a species (p = 1/N or 1 - 1/N) with mass ratio 1e6: all finite."""
-    run = simulate(jax.random.key(3), Mixture(m1=1e6, m2=1.0, p=p, r11=0.9, r22=0.9, r12=0.9),
-                   n_particles=1024, times=[5.0], observe=("velocities", "temperature"))
+    """One particle of a species (p = 1/N or 1 - 1/N) with mass ratio 1e6: all finite,
+    and two exact laws of seed Eq. (1) at r <= 1.
+
+    The raw kinetic energy E = sum m v^2 (v = c exp(log_v0)) never grows
+    (to round-off, 1e-12 relative per stop). With one heavy particle (p = 1/N) it
+    barely moves: a collision with a light partner changes it by
+    g12 (v_h - v_l), g12 = (1 + r12) m2/(m1 + m2) = 1.9e-6, and |v_j| <= sqrt(E/m_j),
+    so over each interval |dv_h| <= (its collisions) g12 (sqrt(E/m1) + sqrt(E/m2))
+    (plus 64 eps |v_h| of round-off from the renormalisations between stops).
+    """
+    m1, n = 1e6, 1024
+    run = simulate(jax.random.key(3), Mixture(m1=m1, m2=1.0, p=p, r11=0.9, r22=0.9, r12=0.9),
+                   n_particles=n, times=np.linspace(0.0, 5.0, 11),
+                   observe=("velocities", "temperature", "counts"))
     assert _finite(run.velocities, run.log_temperature)
+    mass = np.where(run.species == 1, m1, 1.0)
+    raw = np.asarray(run.velocities[0], np.float64) * np.exp(run.log_v0[0])[:, None]
+    energy = (mass * raw**2).sum(-1)
+    assert np.all(np.diff(energy) <= 1e-12 * energy[:-1]), energy
+    if p < 0.5:
+        (h,) = np.flatnonzero(run.species == 1)
+        hits = np.diff(run.collision_counts[0, :, h])
+        g12 = 1.9 / (m1 + 1.0)
+        bound = hits * g12 * (np.sqrt(energy[:-1] / m1) + np.sqrt(energy[:-1]))
+        assert hits.sum() > 0
+        roundoff = 64 * np.finfo(np.float64).eps * np.abs(raw[1:, h])  # renormalisations
+        assert np.all(np.abs(np.diff(raw[:, h])) <= bound * (1 + 1e-9) + roundoff), (
+            np.diff(raw[:, h]), bound)
 
 
 @pytest.mark.parametrize("method", ["batch", "exact"])

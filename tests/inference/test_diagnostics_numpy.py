@@ -224,6 +224,7 @@ def test_compare_models_builds_idata_with_log_likelihood():
     built later, which ``compare_models`` (arviz ``az.compare``) ranks."""
     import superstat
     from superstat.inference import compare_models, fit
+    from superstat.inference._arviz import arviz
     from superstat.models import beck_marginal
 
     superstat.enable_x64()
@@ -236,4 +237,11 @@ def test_compare_models_builds_idata_with_log_likelihood():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # Pareto-k warnings on 100 draws
         table, best = compare_models(fits)
-    assert best in fits and set(table.index) == set(fits)
+        loo = {k: float(arviz().loo(f.idata).elpd_loo) for k, f in fits.items()}
+    # the ranking is the one az.loo gives each fit on its own (same PSIS estimate:
+    # equal to round-off), and ``best`` is its top: fails if the order or the
+    # criterion (ic) were mixed up
+    assert set(table.index) == set(fits)
+    for k in fits:
+        assert abs(float(table.loc[k, "elpd_loo"]) - loo[k]) <= 1e-9 * abs(loo[k]), (k, loo)
+    assert best == max(loo, key=loo.get) == table.index[0], (best, loo)

@@ -12,20 +12,30 @@ from scipy import stats
 R = 20
 
 
+ALPHA = 1e-4  # false-alarm rate of the whole test
+
+
+def coverage_floor(R: int, alpha: float, level: float = 0.95) -> int:
+    """Fewest of R independent ``level`` intervals that must cover: the smallest k
+    with P(Binomial(R, level) < k) <= alpha."""
+    return int(stats.binom.ppf(alpha, R, level))
+
+
 @pytest.mark.slow
 def test_pipeline_coverage_pure_gas():
     """r = 0.5, 8 ensembles x 10000 particles per replica (the default size), 20
     replicas, t planned.
-    For each of n (velocities), n (beta), sigma and n - (2 sigma - 1): the 95%
-    HDI covers its truth in at least 12 of 20 replicas. The measured finite-N
-    bias (benchmarks/finite_n.md, about 0.6 posterior sd at N = 10^4) lowers
-    the coverage to about 90%, and P(Bin(20, 0.90) <= 11) = 6e-5 per quantity
-    is the false-alarm rate (1e-6 for a posterior that covers at 95%); a
-    posterior shifted by 2 sd (coverage ~50%) fails with probability 0.75. The
-    mean posterior sd lies within
-    [0.60, 2.29] of the scatter of the posterior means over replicas (the
-    1e-4 two-sided band of sqrt(19 / chi2_19)): an interval far too wide fails
-    as well as one too narrow."""
+
+    For each of n (velocities), n (beta), sigma and n - (2 sigma - 1), the 95% HDI
+    must cover the value the planner predicts for this run (truth plus its expected
+    bias, ``plan.bias``: finite time, time step and finite N; the test so checks
+    the planner and the inference together) in at least
+    ``coverage_floor(20, ALPHA / 8)`` = 13 of 20 replicas: each calibrated
+    quantity falls below that with probability <= ALPHA / 8. A replica whose
+    diagnostics failed counts as not covering. The mean posterior sd lies within
+    the two-sided ALPHA / 8 band of sqrt(19 / chi2_19) times the scatter of the
+    posterior means over replicas: an interval far too wide fails as well as one
+    too narrow. 8 checks, ALPHA = 1e-4 in all."""
     import os
     import sys
 
@@ -42,10 +52,12 @@ def test_pipeline_coverage_pure_gas():
         cal.SIZES.pop("test")
     assert plan.ok, plan.problems
     row = cal.summarise(recs, truth=plan.truth, t=plan.t, expected_bias=plan.bias)
-    assert stats.binom.cdf(11, R, 0.90) < 1e-4
-    assert row["failed_diagnostics"] <= 1, [r["problems"] for r in recs]
-    lo = np.sqrt((R - 1) / stats.chi2.isf(5e-5, R - 1))
-    hi = np.sqrt((R - 1) / stats.chi2.ppf(5e-5, R - 1))
+    a = ALPHA / 8
+    floor = coverage_floor(R, a)
+    lo = np.sqrt((R - 1) / stats.chi2.isf(a / 2, R - 1))
+    hi = np.sqrt((R - 1) / stats.chi2.ppf(a / 2, R - 1))
     for k in cal.QUANT:
-        assert row[k]["covered"] >= 12, (k, row[k])
-        assert lo < row[k]["sd_ratio"] < hi, (k, row[k])
+        centre = plan.truth[k] + plan.bias[k]
+        cov = sum(x["ok"] and x[k]["hdi95"][0] <= centre <= x[k]["hdi95"][1] for x in recs)
+        assert cov >= floor, (k, cov, floor, [x["problems"] for x in recs if not x["ok"]])
+        assert lo < row[k]["sd_ratio"] < hi, (k, row[k], lo, hi)

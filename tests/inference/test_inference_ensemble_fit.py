@@ -13,8 +13,8 @@ from superstat.inference.pure_gas import ensemble_tail
 @pytest.mark.parametrize("sigma, b, xmin",
                          [(2.0, 1.0, 1.36), (0.7, 3.0, 2.0), (8.0, 0.5, 3.0), (2.0, 9.0, 3.0)])
 def test_lorentzian_tail_norm_matches_quadrature(sigma, b, xmin):
-    """The 64-term Pfaff series of the normaliser against adaptive quadrature
-    (deterministic; the series error is below 2^-64 for b <= xmin^2)."""
+    """The series normaliser against adaptive quadrature (deterministic; for
+    b <= xmin^2 its error is below 2^-1024; b > xmin^2: tests/test_extremes_inference.py)."""
     from superstat.models.tail import lorentzian_tail_log_norm
 
     ref = math.log(integrate.quad(lambda x: (1 + x * x / b) ** -sigma, xmin, np.inf)[0])
@@ -22,25 +22,32 @@ def test_lorentzian_tail_norm_matches_quadrature(sigma, b, xmin):
 
 
 def test_per_ensemble_mle_matches_scipy():
-    """Stage 1 on full-range data uses the binned likelihood (200 bins): its
-    estimate of n per ensemble equals scipy's full-data MLE within 0.1 of the
-    estimate's own standard error (binning loses little information there)."""
+    """Stage 1 on full-range data uses the binned likelihood (200 bins): on i.i.d.
+    Student-t(3) data its estimate of n per ensemble lies within z of its own
+    standard error of the truth 3, and so does scipy's full-data MLE (which is at
+    least as precise: the binned likelihood keeps part of the information), with z
+    the normal quantile of a two-sided 1e-4 / 6 (3 ensembles, two estimators: 1e-4
+    in all)."""
     rng = np.random.default_rng(4)
     v = rng.standard_t(3.0, (3, 4000)) * 0.6
     est = per_ensemble_mle("student_t", v)
     assert est.converged.all()
+    z = stats.norm.isf(1e-4 / 12)
     for e in range(3):
         n_sc = stats.t.fit(v[e], floc=0.0)[0]
-        se_n = est.se[e] * math.exp(est.y[e])
-        assert abs(math.exp(est.y[e]) - n_sc) < 0.1 * se_n
+        n_hat = math.exp(est.y[e])
+        se_n = est.se[e] * n_hat  # est.se is the standard error of log n
+        assert abs(n_hat - 3.0) < z * se_n, (e, n_hat, se_n)
+        assert abs(n_sc - 3.0) < z * se_n, (e, n_sc, se_n)
 
 
 def test_two_stage_is_calibrated_on_iid_ensembles():
     """i.i.d. Student-t(3) ensembles with a random scale each: 40 replicas of
     8 x 2000 points. Coverage of the 95% interval of n: at least 31 of 40
-    (P(Bin(40, 0.95) <= 30) = 2.1e-5, the false-alarm rate), and the mean
-    posterior sd within [0.68, 1.70] of the scatter of the posterior means
-    (the 1e-4 two-sided band of sqrt(39 / chi2_39))."""
+    (the floor is computed: the smallest k with P(Bin(40, 0.95) < k) <= 5e-5;
+    31 here), and the mean posterior sd within the two-sided 5e-5 band of
+    sqrt(39 / chi2_39) times the scatter of the posterior means ([0.68, 1.74]):
+    1e-4 in all."""
     cover, means, sds = 0, [], []
     for rep in range(40):
         rng = np.random.default_rng(100 + rep)
@@ -50,10 +57,11 @@ def test_two_stage_is_calibrated_on_iid_ensembles():
         cover += s.hdi95[0] <= 3.0 <= s.hdi95[1]
         means.append(s.mean)
         sds.append(s.sd)
-    assert stats.binom.cdf(30, 40, 0.95) < 1e-4
-    assert cover >= 31, cover
+    floor = int(stats.binom.ppf(5e-5, 40, 0.95))
+    assert cover >= floor, (cover, floor)
     ratio = np.mean(sds) / np.std(means, ddof=1)
-    assert 0.68 < ratio < 1.70, ratio
+    lo, hi = (np.sqrt(39 / stats.chi2.isf(2.5e-5, 39)), np.sqrt(39 / stats.chi2.ppf(2.5e-5, 39)))
+    assert lo < ratio < hi, (ratio, lo, hi)
 
 
 def test_tail_fit_recovers_eq2_exponent():

@@ -1,9 +1,10 @@
-"""fit(): the Beck test on Gaussian data, light calibration, precision, diagnostics."""
+"""fit(): the Beck test on Gaussian data, light calibration, precision, diagnostics, SVI
+convergence."""
 
 import numpy as np
 import pytest
 
-from superstat.inference import DiagnosticsWarning, PrecisionWarning, beck_test, fit
+from superstat.inference import DiagnosticsWarning, PrecisionWarning, beck_verdict, fit
 from superstat.models import beck_marginal
 
 
@@ -15,16 +16,17 @@ def test_gaussian_data_excludes_n3():
     r = fit(beck_marginal, v, seed=1)
     assert r.ok, r.problems
     assert r.summary["n"].hdi95[0] > 20
-    bt = beck_test(r.draws("n"))
+    bt = beck_verdict(r.draws("n"))
     assert not bt.three_in_hdi95
     assert bt.log10_bf_n3 < -5
 
 
 @pytest.mark.parametrize("n_true", [1.5, pytest.param(30.0, marks=pytest.mark.slow)])
 def test_light_calibration(n_true):
-    """One synthetic Student-t set per n: the truth lies within 4.4 posterior sd of
-    the posterior mean (two-sided false-alarm 1e-5 if the posterior is close to
-    normal). The coverage test over many seeds is test_calibration (slow)."""
+    """One synthetic Student-t set per n, fitted by the default method: the truth lies
+    within 4.4 posterior sd of the posterior mean (two-sided false-alarm 1e-5 if the
+    posterior is close to normal). Coverage over many seeds: test_default_coverage in
+    tests/inference/test_fit_coverage.py (slow)."""
     rng = np.random.default_rng(int(n_true * 10))
     v = 2.0 * rng.standard_t(n_true, 20_000)
     r = fit(beck_marginal, v, seed=2, model_kwargs={"scale_guess": 2.0})
@@ -61,15 +63,32 @@ def test_float32_large_data_warns(monkeypatch):
     monkeypatch.setattr(fit_mod, "FLOAT32_MAX_N", 100)
     v = np.random.default_rng(0).standard_t(3, 200).astype(np.float32)
     with pytest.warns(PrecisionWarning, match="float64"):
-        r = fit(beck_marginal, v, dtype="float32", num_warmup=50, num_samples=50, on_fail="ignore")
+        r = fit(beck_marginal, v, method="nuts", dtype="float32", num_warmup=50, num_samples=50,
+                on_fail="ignore")
     assert r.info["dtype"] == "float32"
 
 
 @pytest.mark.slow
 def test_failed_diagnostics_are_loud():
-    """Too few draws: ESS < 400, a DiagnosticsWarning, ok False."""
+    """Too few NUTS draws: ESS < 400, a DiagnosticsWarning, ok False."""
     v = np.random.default_rng(0).standard_t(3, 200)
     with pytest.warns(DiagnosticsWarning, match="DIAGNOSTICS FAILED"):
-        r = fit(beck_marginal, v, num_warmup=50, num_samples=50)
+        r = fit(beck_marginal, v, method="nuts", num_warmup=50, num_samples=50)
     assert not r.ok
     assert any("ESS(n)" in p for p in r.problems)
+
+
+@pytest.mark.slow
+def test_svi_that_has_not_converged_is_flagged():
+    """300 SVI steps leave the guide far from the posterior (from the prior's median
+    n ~ 17 towards n ~ 3 at about lr per step in log n): the result is not ok and says
+    that SVI did not converge (the guide's offset from the ELBO optimum is about 25
+    posterior sd against the accepted 1; its Monte Carlo noise is about 0.1 sd)."""
+    from superstat.inference import GaussianSVI
+
+    v = np.random.default_rng(2).standard_t(3.0, 2000) / np.sqrt(3.0)
+    r = fit(beck_marginal, v, method=GaussianSVI(steps=300), seed=1, num_samples=250,
+            on_fail="ignore")
+    assert not r.ok
+    assert any("svi: not converged" in p for p in r.problems), r.problems
+    assert r.info["guide_offset_sd"] > 1.0

@@ -25,18 +25,29 @@ Known deviations:
   data set the observed-information difference may come out negative); the
   same Laplace ratio predicts ``sd_binned / sd_nuts``, which is tested to
   within Z times its MCSE.
-* svi: the guide is the last Adam iterate, which keeps moving by about
-  ``svi_lr`` per step in the unconstrained coordinate (log n, log scale,
-  log beta0): its location has a spread ``s = svi_lr |d theta / d u|``. Over-width: the
-  guide's sd against the exact
-  posterior sd is measured (printed with ``-s``) and bounded: within
-  [0.8, 1.5] at these sizes (benchmarks/inference.md measured 1.4x and 3.7x at
-  N = 10^4 and 10^5, where svi_lr is comparable to the posterior sd in the
-  unconstrained coordinate).
+* svi: the method minimises KL(q || posterior) over Gaussian q in the
+  unconstrained coordinates; its exact target q* is computed here
+  deterministically (the KL by 24 x 24 Gauss-Hermite nodes under q, minimised
+  by BFGS), and the SVI draws are compared with q*, not with NUTS. The guide
+  is the last Adam iterate, which keeps moving by about ``svi_lr`` per step in
+  each unconstrained coordinate: its location has a spread ``s = svi_lr
+  |d theta / d u|``, and its scale (softplus of an unconstrained parameter,
+  softplus(z) ~ e^z for the scales here, all below 0.1) a relative spread
+  ``svi_lr``; so ``|mean - mean*| < Z sqrt(mcse^2 + s^2)`` and ``|sd / sd* - 1| <
+  Z sqrt(se_ratio^2 + svi_lr^2)``.
 * subsample (HMCECS, perturbed approach with a Taylor control variate): the
-  chain targets a perturbed posterior whose deviation from the exact one falls
-  with the variance of the log-likelihood estimator; required: ``a = 0.1
-  sd_nuts`` and sd ratio within [0.9, 1.2] (measured 1.06 here).
+  chain targets ``p(theta) E_u exp(l_hat(theta, u))``, ``l_hat`` the
+  difference estimator of the log-likelihood with its variance correction
+  ``-sigma^2 / 2`` (numpyro's ``perturbed_method``). For a Gaussian estimator
+  of known variance that is the exact posterior; what remains (the variance
+  estimated from the subsample, the estimator's skewness) perturbs the log
+  density by less than ``delta = max sigma^2(theta)`` over the posterior while
+  ``sigma^2 <= 1``, with ``sigma^2(theta) = N^2 / m Var_i(l_i - q_i)`` the
+  estimator's variance (``l_i`` the point's log-likelihood, ``q_i`` its Taylor
+  proxy around the mode), computed here at the NUTS draws. A log-density
+  perturbation bounded by ``delta`` moves the mean by at most ``sd (e^{2 delta}
+  - 1)`` and scales the sd by a factor in ``[e^-delta, e^delta]``: those are the
+  allowance and the band.
 
 Data sizes are kept small (N = 2000): compilation dominates each fit
 (about 15-20 s on the development machine, 2 shared cores).
@@ -52,7 +63,7 @@ import pytest
 from numpyro.infer.util import log_density
 from scipy import optimize
 
-from superstat.inference import fit
+from superstat.inference import BinnedNUTS, GridQuadrature, SubsampleHMC, fit
 from superstat.models import beck_marginal, chi2_beta, make_binned
 
 Z = 3.89  # two-sided normal quantile for a false-alarm rate of 1e-4 per comparison
@@ -125,19 +136,19 @@ def _data(model):
 _CACHE = {}
 
 
-def _fit(model, method, **kw):
-    key = (model.__name__, method)
+def _fit(model, method):
+    key = (model.__name__, repr(method))
     if method == "grid-full":
         return _CACHE[key]
     if key not in _CACHE:
-        r = fit(model, _data(model), method=method, seed=1, on_fail="ignore", **kw)
+        r = fit(model, _data(model), method=method, seed=1, on_fail="ignore")
         assert r.ok, (method, r.problems)  # diagnostics counted: every fit here must pass
         _CACHE[key] = r
     return _CACHE[key]
 
 
-def _compare(model, method, band, spread=None, allowance=None, **kw):
-    ref, r = _fit(model, "nuts"), _fit(model, method, **kw)
+def _compare(model, method, band, spread=None, allowance=None):
+    ref, r = _fit(model, "nuts"), _fit(model, method)
     for k in HEADLINE[model]:
         m0, s0, e0, es0 = _mc(ref.draws(k))
         m1, s1, e1, es1 = _mc(r.draws(k))
@@ -166,15 +177,124 @@ def _binned_check(model, method="binned"):
     print("binned Laplace sd ratio", ratio, "lost variance", lost)
     _compare(
         model,
-        method,
+        BinnedNUTS(n_bins=200) if method == "binned" else GridQuadrature(n_bins=200),
         spread=lambda k, m, s: np.sqrt(lost[k]),
         band=lambda k: (ratio[k], ratio[k]),
-        n_bins=200,
     )
 
 
-def _svi_spread(model, lr=0.01):
-    return lambda k, m, s: lr * DTHETA_DU[model][k](m)
+def _unconstrained(model):
+    """``(U, constrain)``: the potential -log p(u | data) (Jacobians included) and the map
+    from unconstrained ``u`` (the latent sites in LATENT order) to the constrained values."""
+    from numpyro.infer.util import constrain_fn, potential_energy
+
+    obs = jnp.asarray(_data(model))
+    names = LATENT[model]
+
+    def U(u):
+        return potential_energy(model, (obs,), {}, dict(zip(names, u, strict=True)))
+
+    def constrain(u):
+        c = constrain_fn(model, (obs,), {}, dict(zip(names, u, strict=True)))
+        return jnp.stack([c[k] for k in names])
+
+    return U, constrain
+
+
+def _svi_target(model):
+    """The Gaussian q* = argmin KL(q || posterior) in the unconstrained coordinates, and the
+    headline quantities' mean and sd under it (deterministic: 24 x 24 Gauss-Hermite nodes)."""
+    U, constrain = _unconstrained(model)
+    z1, w1 = np.polynomial.hermite_e.hermegauss(24)  # weight exp(-z^2 / 2)
+    w1 = w1 / w1.sum()
+    zz = jnp.asarray(np.stack(np.meshgrid(z1, z1, indexing="ij"), -1).reshape(-1, 2))
+    ww = jnp.asarray(np.outer(w1, w1).ravel())
+
+    def unpack(p):
+        L = jnp.array([[jnp.exp(p[2]), 0.0], [p[3], jnp.exp(p[4])]])
+        return p[:2], L
+
+    def kl(p):  # KL(q || posterior) up to a constant: E_q[U] - entropy
+        m, L = unpack(p)
+        return ww @ jax.vmap(U)(m[None] + zz @ L.T) - (p[2] + p[4])
+
+    vg = jax.jit(jax.value_and_grad(kl))
+    ref = _fit(model, "svi")  # a start only: BFGS goes on to the optimum (gtol 1e-9)
+    start = [float(np.mean(ref.draws(k))) if k == "log_scale"  # already unconstrained
+             else float(np.log(np.mean(ref.draws(k)))) for k in LATENT[model]]
+    p0 = np.concatenate([start, np.log([0.1, 0.05]), [0.0]])[[0, 1, 2, 4, 3]]
+    res = optimize.minimize(lambda p: tuple(np.asarray(a, np.float64) for a in vg(p)), p0,
+                            jac=True, method="BFGS", options={"gtol": 1e-9})
+    m, L = unpack(jnp.asarray(res.x))
+    theta = jax.vmap(constrain)(m[None] + zz @ L.T)
+    out = {}
+    for k, hk in HEADLINE[model].items():
+        v = jax.vmap(hk)(theta)
+        mu = float(ww @ v)
+        out[k] = (mu, float(jnp.sqrt(ww @ (v - mu) ** 2)))
+    return out
+
+
+def _svi_check(model, lr=0.01):
+    target = _svi_target(model)
+    r = _fit(model, "svi")
+    for k in HEADLINE[model]:
+        m_star, s_star = target[k]
+        m1, s1, e1, es1 = _mc(r.draws(k))
+        sp = lr * DTHETA_DU[model][k](m_star)
+        tol = Z * np.sqrt(e1**2 + sp**2)
+        ratio, se_ratio = s1 / s_star, es1 / s_star
+        band = Z * np.hypot(se_ratio, lr)
+        print(f"{model.__name__} svi {k}: mean {m1:.4f} vs q* {m_star:.4f} (tol {tol:.4f}), "
+              f"sd ratio to q* {ratio:.3f} (band 1 +- {band:.3f})")
+        assert abs(m1 - m_star) < tol, (k, m1, m_star, tol)
+        assert abs(ratio - 1.0) < band, (k, ratio, band)
+
+
+def _ecs_delta(model, m=None):
+    """``max sigma^2(theta)`` over the NUTS draws: the variance of HMCECS's difference
+    estimator of the log-likelihood, ``N^2 / m Var_i(l_i - q_i)``, ``q_i`` the second-order
+    Taylor expansion of point ``i``'s log-likelihood in the unconstrained coordinates around
+    the posterior mode."""
+    from numpyro.infer.util import log_likelihood, unconstrain_fn
+
+    m = m or SUBSAMPLE
+    x = jnp.asarray(_data(model))
+    names = LATENT[model]
+    U, constrain = _unconstrained(model)
+
+    def ll_points(u):
+        c = constrain(u)
+        lp = log_likelihood(model, {k: c[i][None] for i, k in enumerate(names)}, x)
+        return next(iter(lp.values()))[0]
+
+    ref = _fit(model, "nuts")
+    u_draws = []
+    flat = {k: ref.draws(k).ravel() for k in names}
+    for j in range(0, flat[names[0]].size, 10):  # every 10th draw: 200 points of the posterior
+        u = unconstrain_fn(model, (x,), {}, {k: flat[k][j] for k in names})
+        u_draws.append([float(u[k]) for k in names])
+    u_draws = np.asarray(u_draws)
+    mode = optimize.minimize(lambda u: float(U(jnp.asarray(u))), u_draws.mean(0),
+                             method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-10}).x
+    m0 = jnp.asarray(mode)
+    l0, g0 = ll_points(m0), jax.jacfwd(ll_points)(m0)
+    h0 = jax.jacfwd(jax.jacfwd(ll_points))(m0)
+
+    def sigma2(u):
+        d = u - m0
+        q = l0 + g0 @ d + 0.5 * jnp.einsum("nij,i,j->n", h0, d, d)
+        return x.size**2 / m * jnp.var(ll_points(u) - q)
+
+    return float(np.max(np.asarray(jax.vmap(sigma2)(jnp.asarray(u_draws)))))
+
+
+def _subsample_check(model):
+    delta = _ecs_delta(model)
+    print(f"{model.__name__} subsample: max sigma^2 over the posterior {delta:.3g}")
+    assert delta <= 1.0, delta  # the bound below needs a small estimator variance
+    _compare(model, SubsampleHMC(size=SUBSAMPLE), band=(np.exp(-delta), np.exp(delta)),
+             allowance=lambda k, m, s: s * np.expm1(2.0 * delta))
 
 
 @pytest.mark.slow
@@ -183,21 +303,17 @@ def test_binned_matches_nuts_student_t():
     _binned_check(beck_marginal)
 
 
-def test_svi_matches_nuts_student_t_and_its_over_width_is_bounded():
-    """SVI (multivariate-normal guide) vs NUTS, Beck's marginal, N = 2000."""
-    _compare(beck_marginal, "svi", band=(0.8, 1.5), spread=_svi_spread(beck_marginal))
+def test_svi_matches_its_exact_target_student_t():
+    """SVI (multivariate-normal guide) vs the exact KL-optimal Gaussian, Beck's marginal,
+    N = 2000 (bounds in the module docstring)."""
+    _svi_check(beck_marginal)
 
 
 @pytest.mark.slow
 def test_subsample_matches_nuts_student_t():
-    """HMCECS with 200 of 2000 points per step vs NUTS, Beck's marginal."""
-    _compare(
-        beck_marginal,
-        "subsample",
-        band=(0.9, 1.2),
-        allowance=lambda k, m, s: 0.1 * s,
-        subsample_size=SUBSAMPLE,
-    )
+    """HMCECS with 200 of 2000 points per step vs NUTS, Beck's marginal (bounds from the
+    estimator's variance, module docstring)."""
+    _subsample_check(beck_marginal)
 
 
 @pytest.mark.slow
@@ -207,10 +323,9 @@ def test_methods_match_nuts_chi2_beta(method):
     if method == "binned":
         _binned_check(chi2_beta)
     elif method == "svi":
-        _compare(chi2_beta, "svi", band=(0.8, 1.5), spread=_svi_spread(chi2_beta))
+        _svi_check(chi2_beta)
     else:
-        _compare(chi2_beta, "subsample", band=(0.9, 1.2), allowance=lambda k, m, s: 0.1 * s,
-                 subsample_size=SUBSAMPLE)
+        _subsample_check(chi2_beta)
 
 
 # --- grid quadrature -----------------------------------------------------------
@@ -223,12 +338,10 @@ GRID_BAND = (0.995, 1.005)
 
 def test_grid_matches_nuts_full_data_student_t():
     """Grid on the exact likelihood (n_bins=None) vs NUTS, Beck's marginal, N = 2000."""
-    from superstat.inference.methods import GridQuadrature
-
     _fit(beck_marginal, "nuts")  # the NUTS reference, cached for _compare
     r = fit(beck_marginal, _data(beck_marginal), method=GridQuadrature(n_bins=None), seed=1)
     assert r.ok, r.problems
-    _CACHE[("beck_marginal", "grid-full")] = r
+    _CACHE[("beck_marginal", repr("grid-full"))] = r
     _compare(beck_marginal, "grid-full", band=GRID_BAND)
 
 
@@ -241,8 +354,6 @@ def test_grid_log_evidence_against_direct_quadrature():
     """log p(data) of the grid against scipy's adaptive 2-D quadrature of the same
     integrand (numpyro's log joint of Beck's marginal, N = 300), to 1e-3."""
     from scipy import integrate
-
-    from superstat.inference.methods import GridQuadrature
 
     x = _data(beck_marginal)[:300]
     r = fit(beck_marginal, x, method=GridQuadrature(n_bins=None), seed=3)
@@ -262,7 +373,6 @@ def test_grid_refusals():
     import numpyro
     import numpyro.distributions as dist
 
-    from superstat.inference.methods import GridQuadrature
     from superstat.models import beck_marginal_ensembles
 
     def four(v):
@@ -272,12 +382,12 @@ def test_grid_refusals():
     four.support = "real"
     x = _data(beck_marginal)[:200]
     with pytest.raises(ValueError, match="at most 3 latent dimensions"):
-        fit(four, x, method="grid", n_bins=None)
+        fit(four, x, method=GridQuadrature(n_bins=None))
     with pytest.raises(ValueError, match="grouped"):
         fit(beck_marginal_ensembles, x.reshape(4, 50), method="grid")
     with pytest.raises(ValueError, match="points"):
         GridQuadrature(points=2)
     with pytest.raises(ValueError, match="span"):
         GridQuadrature(span=1.0)
-    with pytest.raises(ValueError, match="subsample_size"):
+    with pytest.raises(TypeError, match="subsample_size"):
         fit(beck_marginal, x, method="grid", subsample_size=10)

@@ -15,7 +15,7 @@ import pytest
 import scipy.integrate as si
 import scipy.stats as st
 
-from superstat.inference import long_time_scale, superstat_analysis
+from superstat.inference import analyze_series, long_time_scale
 from superstat.inference.timeseries import (
     _chi2_window_terms,
     chi2_beta_series,
@@ -250,74 +250,103 @@ def test_long_time_scale_is_the_crossing_of_three():
 
 
 @pytest.mark.slow
-def test_superstat_analysis_recovers_n_on_one_large_series():
+def test_analyze_series_recovers_n_on_one_large_series():
     """chi-square(3) beta held for 500 samples on average, 1000 holding times,
     windows of T = 25 (T/tau = 0.05: the straddling bias of n is about
     +0.35 n T/tau = +0.05, a third of the posterior sd). The posterior mean is
     within 4.5 posterior sd of n = 3: with the bias that is a false-alarm
-    rate below 1e-4. Diagnostics must pass (r_hat, ESS, divergences)."""
+    rate below 1e-4. The grid draws are i.i.d., so their diagnostics hold."""
     rng = np.random.default_rng(21)
     u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=1000, window=500)
-    res = superstat_analysis(u, T=25, seed=2, classes=("chi2",), on_fail="warn")
-    assert res.fits["chi2"].ok, res.fits["chi2"].problems
+    res = analyze_series(u, T=25, seed=2, classes=("chi2",), on_fail="warn")
     assert res.window == 25 and res.dof == 24.0 and res.scale == 1.0
     assert abs(res.n["mean"] - 3.0) < 4.5 * res.n["sd"], res.n
     # the composite weight is well below 1: about 20 windows share a beta
     assert res.weight["weight"] < 0.3
-    # backward-compatible fields
-    assert res.betas.shape == res.Q.shape and res.best == "chi2" and res.comparison is None
+    assert res.betas.shape == res.Q.shape and res.verdict == "chi2" and res.elpd == {}
 
 
-def test_superstat_analysis_bad_options():
+def test_analyze_series_bad_options():
     u = np.random.default_rng(0).standard_normal(10_000)
     with pytest.raises(ValueError, match="correlation"):
-        superstat_analysis(u, T=50, correlation="bogus")
+        analyze_series(u, T=50, correlation="bogus")
     with pytest.raises(ValueError, match="classes"):
-        superstat_analysis(u, T=50, classes=("lognormal",))
-    with pytest.raises(ValueError, match="windows"):
-        superstat_analysis(u, T=2000)
+        analyze_series(u, T=50, classes=("lognormal",))
+    with pytest.raises(ValueError, match=r"T must be in \[2, 500\]"):
+        analyze_series(u, T=2000)
+
+
+def _rival_gap(res, rng, size=20_000):
+    """Mean and sd of the per-window log-density gap between the chi-square class at the
+    true parameters and each rival class at its posterior means, on fresh windows."""
+    import jax.numpy as jnp
+
+    from superstat.models.window_sums import WindowSumChi2
+
+    k, c = res.dof, res.scale
+    beta = rng.gamma(1.5, 2 * 2.0 / 3.0 * res.rms**2, size=size)  # beta0 = 2 in 1/rms^2 units
+    Q = c * 2.0 * rng.gamma(k / 2, 1.0, size=size) / beta
+    lt = np.asarray(WindowSumChi2(k, 3.0, 2.0 * res.rms**2, c).log_prob(jnp.asarray(Q)))
+    out = {}
+    for cls in ("inv_chi2", "lognormal"):
+        d = lt - np.concatenate([res._q_logpdf(cls, q) for q in np.array_split(Q, 20)])
+        out[cls] = (float(np.mean(d)), float(np.std(d)))
+    return out
 
 
 @pytest.mark.slow
-def test_superstat_analysis_compares_three_classes():
-    """All three classes on a chi-square(3) series: the comparison table ranks
-    three fits and every fit passes its diagnostics (failures are counted:
-    none is allowed, as none occurred in the calibration runs)."""
-    rng = np.random.default_rng(1)
-    u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=200, window=2000)
-    res = superstat_analysis(u, seed=3, on_fail="warn")
-    assert len(res.comparison) == 3
-    failed = [k for k, f in res.fits.items() if not f.ok]
-    assert not failed, {k: res.fits[k].problems for k in failed}
-    assert res.best in ("chi2", "inv_chi2", "lognormal")
+def test_analyze_series_chooses_the_class_of_the_series():
+    """chi-square(3) beta drawn afresh for every window (T = 50 given, 4000
+    windows, composite weight near 1). The verdict must be the chi-square
+    class. It names chi-square when w (elpd_chi2 - elpd_rival) >= log 18 = 2.9
+    against both rivals (then its LOO weight is >= 0.9). The expected lead
+    over a rival is M times the mean per-window log-density gap between the
+    true law and the rival at its fitted parameters, with sd sqrt(M) times the
+    gap's sd; both are measured on 20000 fresh windows, and the test first
+    requires the design to put the threshold 2.9/w at least 4.5 sd below the
+    expected lead, so that (normal approximation of a sum of 4000 terms, less
+    the O(1) LOO penalty of two parameters) the verdict fails by chance with
+    probability below 4e-6 per rival, 1e-5 in all."""
+    rng = np.random.default_rng(5)
+    M, T = 4000, 50
+    beta = rng.gamma(1.5, 2 * 2.0 / 3.0, size=M)
+    u = (rng.standard_normal((M, T)) / np.sqrt(beta)[:, None]).ravel()
+    res = analyze_series(u, T=T, seed=1)
+    w = res.weight["weight"]
+    for cls, (mean, sd) in _rival_gap(res, np.random.default_rng(6)).items():
+        mu, sigma = M * mean, math.sqrt(M) * sd
+        assert (mu - 2.0 - 2.9 / w) / sigma > 4.5, (cls, mu, sigma, w)
+    assert res.verdict == "chi2", (res.elpd, res.loo_weights)
 
 
 @pytest.mark.slow
 def test_coverage_of_n_over_replicas():
     """20 replicas, chi-square(3) beta held for 1000 samples on average, 100
-    holding times each, the whole pipeline (kurtosis T, window sums, weight).
+    holding times each, the whole pipeline (kurtosis T, window sums, weight,
+    grid posterior).
 
     Coverage: if the 95% intervals were exact the number covering n = 3 is
-    Binomial(20, 0.95); P(X <= 13) = 3.4e-5, so ``covered >= 14`` fails by
-    chance with probability 3.4e-5. Width: the RMS posterior sd against the
+    Binomial(20, 0.95); P(X <= 12) = 2.9e-6, so ``covered >= 13`` fails by
+    chance with probability 2.9e-6. Width: the RMS posterior sd against the
     sd of the 20 posterior means; for exact posteriors their squared ratio is
-    19 / chi-square(19), and the two-sided 1e-4 quantiles give the bounds
-    (false-alarm rate 1e-4). Diagnostics: failures counted, at most 2 of 20
-    allowed (none in the calibration runs). Total false-alarm rate about 2e-4.
+    19 / chi-square(19), and its two-sided 5e-5 quantiles give the bounds
+    (false-alarm rate 5e-5). Diagnostics: the grid's 2000 draws are i.i.d.;
+    their ESS is below 400 only if the ESS estimator errs by a factor of 5, far
+    beyond its sd of a few per cent, probability below 1e-6. Total false-alarm
+    rate below 6e-5.
     """
     covered, means, sds, failed = 0, [], [], 0
     for rep in range(20):
         rng = np.random.default_rng(1000 + rep)
         u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=100, window=1000)
-        res = superstat_analysis(u, seed=rep, classes=("chi2",), on_fail="warn",
-                                 num_warmup=300, num_samples=600)
+        res = analyze_series(u, seed=rep, classes=("chi2",), num_samples=1000)
         lo, hi = res.n["hdi95"]
         covered += lo <= 3.0 <= hi
         means.append(res.n["mean"])
         sds.append(res.n["sd"])
-        failed += not res.fits["chi2"].ok
-    assert covered >= 14, covered
+        failed += res.n["ess"] < 400
+    assert covered >= 13, covered
     ratio = math.sqrt(np.mean(np.square(sds))) / np.std(means, ddof=1)
-    lo_q, hi_q = st.chi2.ppf([5e-5, 1 - 5e-5], 19)
+    lo_q, hi_q = st.chi2.ppf([2.5e-5, 1 - 2.5e-5], 19)
     assert math.sqrt(19 / hi_q) < ratio < math.sqrt(19 / lo_q), (ratio, means, sds)
-    assert failed <= 2, failed
+    assert failed == 0, failed

@@ -56,10 +56,11 @@ def _beck_main():
     ],
 )
 def test_bad_flags_name_the_flag(argv, flag, capsys):
-    """Out-of-range or misplaced scene flags stop argparse naming the flag (nothing compiled)."""
+    """Out-of-range or misplaced scene flags stop argparse naming the flag (nothing compiled):
+    at parsing, or for a scene the library refuses (no scaling state) before planning."""
     mod = _beck_main()
     with pytest.raises(SystemExit) as e:
-        mod._parse(argv)
+        mod.main(argv)
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert flag in err
@@ -78,14 +79,37 @@ def test_bad_scene_fields_name_the_field():
         plan_species_run(Mixture(1.0, 2.0, 0.5, 0.5, 0.5, 0.5), n_particles=1, t=10.0)
 
 
+def _roundoff(steps):
+    """Round-off bound of ``steps`` steps of a cf map: each step is a few tens of
+    floating-point operations on values of order one, so its rounding error is below
+    64 eps, and errors accumulate at most linearly over the steps."""
+    return steps * 64 * np.finfo(np.float64).eps
+
+
 def test_species_cf_reduces_to_the_pure_gas():
-    """One species, an equal-mass mixture and an impurity with Q = P are the pure gas (exact)."""
-    k, G0 = es.mean_field_cf(0.5, 30.0)
+    """One species, an equal-mass mixture and an impurity with Q = P are the pure gas.
+
+    Batch scheme: the species map at step h equals the pure gas's
+    (superstat.planning.estimands, a separate implementation) to round-off, at
+    h = 0.04 and 0.02. Continuous time: both laws come from the same implicit
+    adaptive solver (superstat.planning.cf_ode), run on one species and on two
+    identical ones, so their step sequences differ; each step's local error is
+    held below RTOL |G| + ATOL with |G| <= 1, and for this dissipative system
+    the global error stays within a few times that, bounded here by
+    10 (RTOL + ATOL)."""
+    from superstat.planning import cf_ode
+
+    t = 30.0
     for sc in (Mixture(1.0, 1.0, 0.3, 0.5, 0.5, 0.5), Impurity(0.5, 0.5, 1.0)):
-        _, G, var = species_cf(sc, 30.0)
-        # Richardson pairs differ (0.04/0.02 here, 0.02/0.01 in the planner): O(h^2)
-        assert np.max(np.abs(G - G0[None, :])) < 2e-4
-        assert abs(var[1] - 1.0) < 1e-9
+        for h in (0.04, 0.02):
+            _, G0 = es.mean_field_cf(0.5, t, method="batch", fraction=h)
+            _, G, var = species_cf(sc, t, method="batch", fraction=h)
+            assert np.max(np.abs(G - G0[None, :])) <= _roundoff(round(t / h)), (sc, h)
+            assert abs(var[1] - 1.0) <= _roundoff(round(t / h))
+        _, G0 = es.mean_field_cf(0.5, t)
+        _, G, var = species_cf(sc, t)
+        assert np.max(np.abs(G - G0[None, :])) <= 10 * (cf_ode.RTOL + cf_ode.ATOL), sc
+        assert abs(var[1] - 1.0) <= 1e-12  # variances in closed form (matrix exponential)
 
 
 def test_species_cf_temperatures_and_theta_are_exact():
@@ -104,7 +128,9 @@ def test_impurity_with_Q_minus_P_is_the_rescaled_fluid():
     """|Q| = P: the impurity's scaled law is the fluid's (docs/theory.md §10.1)."""
     sc = Impurity(0.5, 0.5, 0.2)  # Q = -0.25 = -P
     _, G, _ = species_cf(sc, 60.0)
-    assert np.max(np.abs(G[1] - G[0])) < 1e-3
+    # the two species obey the same equation in the same solve: equal to round-off
+    # (bounded as for 3000 map steps)
+    assert np.max(np.abs(G[1] - G[0])) <= _roundoff(3000)
     assert scene_theory(sc)["impurity"].student_t_law
     assert not scene_theory(Impurity(0.5, 0.8, 0.2))["impurity"].student_t_law
     assert not scene_theory(Mixture(1.0, 4.0, 0.5, 0.5, 0.5, 0.5))["1"].student_t_law
@@ -195,8 +221,12 @@ def test_impurity_theta_and_tail_match_theory(M, r0):
     assert abs(ratio - pred) < z * se, (ratio, pred, se)
 
 
-def test_empty_species_is_refused_before_compiling():
-    """--p leaving a species empty at the run's N stops with the flag and its range."""
+def test_empty_species_is_refused_before_compiling(capsys):
+    """--p leaving a species with fewer than 2 particles at the run's N stops with the flag
+    and its range (round(p N) >= 2 and N - round(p N) >= 2: p in [1.5/N, 1 - 1/N])."""
     mod = _beck_main()
-    with pytest.raises(SystemExit, match=r"--p 0.0001 .* \[0.0005, 0.9995\]"):
+    with pytest.raises(SystemExit) as e:
         mod.main(["--scene", "mixture", "--p", "0.0001", "--particles", "1000"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "--p" in err and "[0.0015, 0.999]" in err, err

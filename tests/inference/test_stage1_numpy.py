@@ -104,7 +104,7 @@ def test_estimates_match_jax_solver(kind, E, N):
 def test_tail_edge_cases_match_jax_solver():
     """Tail ensembles whose fits are awkward: a pure power law (b -> 0, its
     lower bound), six points, a Lorentzian wider than the threshold
-    (b -> xmin^2, its upper bound), and no point at all (not converged). Both
+    (b = 27 > xmin^2 = 2.25), and no point at all (not converged). Both
     solvers give the same converged flags and, where converged, estimates."""
     rng = np.random.default_rng(7)
     xmin, K = 1.5, 400
@@ -124,7 +124,8 @@ def test_tail_edge_cases_match_jax_solver():
     b = per_ensemble_mle("tail", x, xmin=xmin, backend="jax")
     assert a.converged.tolist() == [True, True, True, False]
     _assert_same_estimates(a, b)
-    assert a.theta[0, 1] < -10 and a.theta[2, 1] > 10  # b at its bounds
+    assert a.theta[0, 1] < -10  # b -> 0
+    assert a.theta[2, 1] > 0  # b > xmin^2: an interior optimum, b is not bounded by xmin^2
     assert np.isnan(a.y[3]) and np.isnan(b.y[3])
 
 

@@ -1,12 +1,13 @@
 """Integrators of the Langevin engine: exact OU step, Euler-Maruyama, extremes, input checks.
 
-Statistical tests use fixed seeds; a bound |z| < 4.4 on a z-score is a 1e-5
-two-sided false-alarm rate per comparison.
+Statistical tests use fixed seeds; a bound |z| < Z_MAX = 4.42 on a z-score is a
+1e-5 two-sided false-alarm rate per comparison.
 """
 
 import jax
 import numpy as np
 import pytest
+from scipy import stats
 
 from superstat.langevin import (
     BeckChiSquare,
@@ -22,7 +23,7 @@ from superstat.langevin import (
     simulate_langevin,
 )
 
-Z_MAX = 4.4
+Z_MAX = stats.norm.isf(0.5e-5)  # two-sided 1e-5: 4.42
 N = 20000
 
 
@@ -54,26 +55,31 @@ def test_exact_ou_autocorrelation():
         assert abs(z) < Z_MAX, (lag_steps, c, rho)
 
 
-def test_euler_maruyama_weak_order_one():
-    """Weak order of EM from the bias of the stationary <v^2> (T = 1, gamma = 1,
-    stationary start, 200 steps: gamma t >= 5) at dt = 0.2, 0.1, 0.05, 0.025.
-    The exact step driven by the same normals is a control variate (its <v^2>
-    is exactly 1), so the bias is measured to about 1%. Log-log slope asserted
-    in [0.9, 1.15] (theory 2T/(2 - gamma dt) - T gives 1.04 on this range;
-    measured 1.04)."""
+def test_euler_maruyama_bias_is_the_exact_discrete_value():
+    """Bias of EM's <v^2> (T = 1, gamma = 1, stationary start v(0) ~ N(0, 1),
+    n = 200 steps) at dt = 0.2, 0.1, 0.05, 0.025, against its exact value.
+
+    EM is the linear recursion v <- (1 - dt) v + sqrt(2 dt) Z, so from variance 1
+    its variance after n steps is V + (1 - V)(1 - dt)^(2n) with
+    V = 2/(2 - dt) (weak order 1: the bias is dt/2 + O(dt^2)). The exact step
+    driven by the same normals is a control variate (its <v^2> is exactly 1):
+    d = v_EM^2 - v_exact^2 over N independent paths has mean
+    (V - 1)(1 - (1 - dt)^(2n)). Its mean is compared with that in units of its
+    standard error: two-sided 2.5e-5 per dt, 1e-4 in all. An integrator off by
+    a factor (1 + dt) in the drift, or with the noise at the right end, fails.
+    """
     dts = np.array([0.2, 0.1, 0.05, 0.025])
-    bias = []
+    n_steps = 200
+    z_max = stats.norm.isf(2.5e-5 / 2)
     for dt in dts:
-        kw = dict(gamma=1.0, dt=float(dt), n_steps=200, n_paths=N, save_every=200)
+        kw = dict(gamma=1.0, dt=float(dt), n_steps=n_steps, n_paths=N, save_every=n_steps)
         em = simulate_langevin(jax.random.key(3), FixedBeta(1.0), integrator=EulerMaruyama(), **kw)
         ex = simulate_langevin(jax.random.key(3), FixedBeta(1.0), integrator=ExactOU(), **kw)
         d = em.v[:, -1] ** 2 - ex.v[:, -1] ** 2  # E[v_exact^2] = 1 exactly
-        assert abs(d.mean() / (d.std() / np.sqrt(N))) > 10  # the bias is resolved
-        bias.append(d.mean())
-    bias = np.array(bias)
-    assert np.all(bias > 0)
-    slope = np.polyfit(np.log(dts), np.log(bias), 1)[0]
-    assert 0.9 < slope < 1.15, (slope, bias)
+        v_inf = 2.0 / (2.0 - dt)
+        expected = (v_inf - 1.0) * (1.0 - (1.0 - dt) ** (2 * n_steps))
+        z = (d.mean() - expected) / (d.std(ddof=1) / np.sqrt(N))
+        assert abs(z) < z_max, (dt, d.mean(), expected, z)
 
 
 @pytest.mark.parametrize("dtype", ["float32", "float64"])

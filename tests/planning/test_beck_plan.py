@@ -7,7 +7,7 @@ from superstat.planning.beck_plan import MIN_PARTICLES, QUANTITIES
 
 
 def test_default_plan_meets_its_rule():
-    """r = 0.5, nothing given: 16 ensembles, N, t chosen, and every expected
+    """r = 0.5, nothing given: 8 ensembles, N, t chosen, and every expected
     bias within 0.2 of its expected posterior sd (the rule it promises)."""
     p = plan_beck_run(0.5)
     assert p.ok, p.problems

@@ -188,19 +188,28 @@ def test_proposal_meets_its_target_when_run(r, target):
 
 
 def test_cost_model_measures_the_chosen_backend():
-    """measure_throughput runs the backend it is given ("auto" resolved), and a
-    proposal for the exact scheme carries its backend into simulate's arguments."""
-    from superstat.collisions import numba_exact
+    """measure_throughput runs the backend it is given ("auto" resolved to numba, a
+    dependency, for the exact scheme), and a proposal for the exact scheme carries its
+    backend into simulate's arguments. The JAX probe does 5e4 collisions (about 0.3 s
+    at its 1.5e5-1e6/s): the fitted cost per collision is positive (a failed fit is
+    clipped to 0) and below 1e-4 s."""
+    import math
+
+    from superstat.collisions.schemes import choose_backend
     from superstat.planning import measure_throughput
     from superstat.planning.propose import Settings
 
-    thr = measure_throughput(0.5, n_particles=256, method="exact", backend="jax", t_probe=2.0)
-    assert thr.seconds_per_collision >= 0.0
+    thr = measure_throughput(0.5, n_particles=256, method="exact", backend="jax", t_probe=400.0)
+    assert 0.0 < thr.seconds_per_collision < 1e-4
     s = Settings("exact", 0.0, 256, 2, 10.0, "numba")
     assert s.simulate_kwargs()["backend"] == "numba"
     assert "backend" not in Settings("batch", 0.02, 256, 2, 10.0).simulate_kwargs()
-    if numba_exact.available():
-        thr = measure_throughput(0.5, n_particles=256, method="exact", backend="auto", t_probe=2.0)
-        assert thr.seconds_per_collision >= 0.0
-        with pytest.raises(ValueError, match="backend"):
-            measure_throughput(0.5, n_particles=256, method="exact", backend="cuda")
+    assert choose_backend("auto", "exact") == "numba"
+    numba = measure_throughput(0.5, n_particles=256, method="exact", backend="numba",
+                               t_probe=2.0)
+    assert math.isfinite(numba.seconds_per_collision + numba.fixed_seconds)
+    # "auto" is resolved before the cache: it is served the numba measurement itself
+    auto = measure_throughput(0.5, n_particles=256, method="exact", backend="auto", t_probe=2.0)
+    assert auto is numba
+    with pytest.raises(ValueError, match="backend"):
+        measure_throughput(0.5, n_particles=256, method="exact", backend="cuda")

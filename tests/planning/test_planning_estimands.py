@@ -1,8 +1,15 @@
 """Pseudo-true n and sigma from a characteristic function, against exact answers.
 
-Deterministic quadrature: each tolerance is the measured numerical accuracy
-of the method (stated per test), far below the posterior widths it is used
-against (0.01-0.05).
+Deterministic quadrature. The tolerances follow from the discretisation: the
+cf is given on a grid of spacing dk = 0.02 up to k = 40 (trapezoid and
+cosine-transform errors of order dk^2 |G''| / 12 ~ 3e-5 relative, and the
+density's aliasing at 2 pi / dk ~ 300, 1e-10), the expectations in the
+Student-t fit by 400-point Gauss-Legendre rules (exact to 1e-12 for these
+smooth integrands) and the Nelder-Mead optimisers stop at 1e-7 in log n and
+1e-9 in log(sigma - 1/2). Propagated to n and sigma these give a few 1e-4; the
+bounds below are 1e-3 (absolute, for Eq. (2)'s values 3, 3, 2) and 2e-3
+(relative) with that margin, far below the posterior widths the values are
+used against (0.01-0.05).
 """
 
 import math
@@ -15,14 +22,24 @@ from superstat.planning import estimands as es
 
 
 def _student_t_cf(nu):
-    """cf on the planner's grid of the unit-variance Student-t with nu dof,
-    as the chi-square mixture it is: S = 1/beta, beta ~ Gamma(nu/2, rate (nu-2)/2)."""
+    """cf on the planner's grid of the unit-variance Student-t with nu dof, in closed form:
+    phi(k) = (a|k|)^(nu/2) K_(nu/2)(a|k|) / (Gamma(nu/2) 2^(nu/2 - 1)), a = sqrt(nu - 2)
+    (K the modified Bessel function of the second kind; phi(0) = 1)."""
+    from scipy import special
+
     k = es._K
+    x = math.sqrt(nu - 2.0) * k
+    h = nu / 2.0
+    with np.errstate(invalid="ignore", over="ignore"):
+        G = np.exp(h * np.log(np.where(x > 0, x, 1.0)) + np.log(special.kve(h, x)) - x
+                   - special.gammaln(h) - (h - 1.0) * math.log(2.0))
+    G = np.where(x > 0, G, 1.0)
+    # the same law as the chi-square mixture it is (S = 1/beta, beta ~ Gamma(nu/2,
+    # rate (nu - 2)/2)), checked at one k by quadrature
     a, rate = nu / 2.0, (nu - 2.0) / 2.0
-    G = np.empty_like(k)
-    for i, kk in enumerate(k):
-        f = lambda b, kk=kk: stats.gamma.pdf(b, a, scale=1.0 / rate) * math.exp(-kk * kk / (2 * b))  # noqa: E731
-        G[i] = integrate.quad(f, 0, np.inf, limit=200)[0]
+    kk = k[50]
+    f = lambda b: stats.gamma.pdf(b, a, scale=1.0 / rate) * math.exp(-kk * kk / (2 * b))  # noqa: E731
+    assert abs(integrate.quad(f, 0, np.inf, limit=200)[0] - G[50]) < 1e-10
     return k, G
 
 

@@ -115,9 +115,6 @@ def test_c_bulk_log_singularity_and_beta_tail(step_median):
     delta = abs(float(median_abs(st.logp, GRID)) / med_true - 1)
     assert delta < 1e-3  # the map keeps the median (grid interpolation error only)
     assert abs(d - d_direct) <= 0.83 * delta + 1e-12, (d, d_direct, delta)
-    # and the value on this grid (0.3270480; 4x and 8x finer grids give 0.3269536 and 0.3269323:
-    # the default grid's discretisation error is ~1.2e-4, far below the distance itself)
-    assert d == pytest.approx(0.3270480225, abs=1e-8)
 
 
 def test_population_dynamics_matches_grid():

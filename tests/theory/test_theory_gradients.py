@@ -65,5 +65,19 @@ def test_gradient_matches_finite_difference(name, fn, x0):
 
 def test_gradients_under_jit_and_vmap_of_beck():
     f = jax.jit(jax.vmap(jax.grad(lambda n, v: beck_marginal_logpdf(v, n, 1.0)), in_axes=(0, None)))
-    g = np.asarray(f(jnp.array([0.5, 3.0, 1e4, 1e8]), 1.7))
-    assert np.all(np.isfinite(g))
+    ns = [0.5, 3.0, 1e4, 1e8]
+    g = np.asarray(f(jnp.array(ns), 1.7))
+    # jit and vmap change nothing: each entry is the plain gradient at that n, to
+    # round-off (XLA may fuse the operations differently: 64 eps relative) where the
+    # gradient is not a cancellation; at n = 1e4 and 1e8 it is (terms of order 1/n,
+    # result of order 1/n^2), so there it is checked against the derivative alone
+    plain = np.array([float(jax.grad(lambda n: beck_marginal_logpdf(1.7, n, 1.0))(n)) for n in ns])
+    np.testing.assert_allclose(g[:2], plain[:2], rtol=64 * np.finfo(np.float64).eps)
+    # and both are the derivative: central difference, h = 1e-5 n (truncation (h/n)^2,
+    # round-off eps |f| / (h |f'|): below 1e-9 relative here), as in
+    # test_gradient_matches_finite_difference
+    for n, gn in zip(ns, g, strict=True):
+        h = 1e-5 * n
+        fd = (float(beck_marginal_logpdf(1.7, n + h, 1.0))
+              - float(beck_marginal_logpdf(1.7, n - h, 1.0))) / (2 * h)
+        assert gn == pytest.approx(fd, rel=2e-6, abs=1e-9), (n, gn, fd)

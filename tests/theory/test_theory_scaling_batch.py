@@ -91,23 +91,41 @@ def test_batch_stationary_cf_f1_attracts_to_gaussian():
     assert float(info["sup_change"]) < 1e-10
 
 
-def test_batch_stationary_cf_fourth_moment_matches_closed_form():
-    """f = 0.9: the k^4 coefficient of the iterated cf gives flatness 3/(2f-1) = 3.75."""
+def _flatness(num):
     k = np.array([0.02, 0.04, 0.06, 0.08, 0.1])
-    G, info = batch_stationary_cf(k, 0.9, 0.5, steps=600)
+    G, info = batch_stationary_cf(k, 0.9, 0.5, steps=600, num=num)
     assert float(info["sup_change"]) < 1e-12
     # -log G = k^2/2 - (K - 3) k^4 / 24 + O(k^6)   (s ~ 17 > 6, no visible singular term)
     y = (-np.log(np.asarray(G)) - k**2 / 2) / k**4
-    coef = np.polyfit(k**2, y, 1)[1]
-    K = 3 - 24 * coef
-    assert abs(K - 3.75) < 1e-3
+    return 3 - 24 * np.polyfit(k**2, y, 1)[1]
 
 
+@pytest.mark.slow  # two grids of 600 steps: about 20 s
+def test_batch_stationary_cf_fourth_moment_matches_closed_form():
+    """f = 0.9: the k^4 coefficient of the iterated cf gives flatness 3/(2f-1) = 3.75.
+
+    Numerical accuracy: the k-grid (2001 points on [0, 40]) is the error source
+    (the O(k^6) term is fitted, and round-off in -log G / k^4 is 1e-16 / 1.6e-7 =
+    6e-10 at k = 0.02). For a grid error converging at order p >= 2 in the spacing,
+    the error of the default grid is at most |K(h) - K(h/2)| / (1 - 2^-p) <=
+    (4/3) |K(h) - K(h/2)| (a-posteriori bound from the grid of twice the points)."""
+    K, K_fine = _flatness(2001), _flatness(4001)
+    assert abs(K - 3.75) <= 4 / 3 * abs(K - K_fine) + 1e-8, (K, K_fine)
+
+
+@pytest.mark.slow  # 10500 steps in all: about 20 s
 def test_batch_stationary_cf_small_f_close_to_eq2():
-    """The bias of the batch scheme vanishes linearly as f -> 0 (sup norm of the cf)."""
-    d1 = float(batch_stationary_cf(0.0, 0.2, 0.5, steps=1500)[1]["sup_dist_scaling"])
-    d2 = float(batch_stationary_cf(0.0, 0.1, 0.5, steps=3000)[1]["sup_dist_scaling"])
-    assert 1.6 < d1 / d2 < 2.4
+    """The bias of the batch scheme vanishes linearly as f -> 0 (sup norm of the cf).
+
+    d(f) = a f + b f^2 + d0, where d0 is the grid's own floor (it does not vanish
+    with f); the floor cancels in the differences d(2f) - d(f), whose ratio over
+    successive halvings is 2^p for a bias of order p. Three values of f give p,
+    which must round to 1 (order 0, a bias that does not vanish, gives p near 0,
+    order 2 gives p near 2)."""
+    d = [float(batch_stationary_cf(0.0, f, 0.5, steps=st)[1]["sup_dist_scaling"])
+         for f, st in ((0.2, 1500), (0.1, 3000), (0.05, 6000))]
+    p = np.log2((d[0] - d[1]) / (d[1] - d[2]))
+    assert d[0] > d[1] > d[2] > 0 and round(p) == 1, (d, p)
 
 
 def test_batch_cf_small_f_is_stable():

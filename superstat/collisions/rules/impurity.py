@@ -17,12 +17,7 @@ from superstat.collisions.rules._registry import OneSpeciesRules, member_field, 
 from superstat.collisions.rules.pure import PureRules
 from superstat.scenes import Impurity
 
-__all__ = ["ImpurityRules", "impurity_gain"]
-
-
-def impurity_gain(scene):
-    """``1 - Q = (1 + r0) m / (m + M)`` with ``m = 1``, ``M = mass_ratio``."""
-    return (1.0 + scene.r0) / (1.0 + scene.mass_ratio)
+__all__ = ["ImpurityRules"]
 
 
 @register(Impurity)
@@ -44,8 +39,8 @@ class ImpurityRules(OneSpeciesRules):
     @staticmethod
     def pair_coefficients(scene, cfg, a, b, dtype):
         """``(1 - Q, 0)`` for an impurity event (``a >= N``), else ``(eps, eps)``."""
-        eps = jnp.asarray((1.0 + scene.r) / 2.0, dtype)
-        gi = jnp.asarray(impurity_gain(scene), dtype)
+        eps = jnp.asarray(scene.fluid_gain, dtype)
+        gi = jnp.asarray(scene.gain, dtype)
         imp = a >= cfg.n_particles
         return jnp.where(imp, gi, eps), jnp.where(imp, jnp.zeros((), dtype), eps)
 
@@ -67,6 +62,7 @@ class ImpurityRules(OneSpeciesRules):
     @staticmethod
     def pools(run, scene, keep, species):
         """``v_i`` from the impurities, ``v_j`` from the fluid, ``f = (1 + r0)/(1 + M/m)``."""
+        # duck-typed scenes reach here (rules_for(..., by_name=True)): Impurity.gain's formula
         f = (1 + float(scene.r0)) / (1 + float(scene.mass_ratio))
         return dict(
             samples=np.asarray(run.impurity_velocities)[:, keep].reshape(-1),

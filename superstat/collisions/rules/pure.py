@@ -38,7 +38,7 @@ class PureRules(OneSpeciesRules):
     @staticmethod
     def pair_coefficients(scene, cfg, a, b, dtype):
         """``(eps, eps)``, scalars."""
-        eps = jnp.asarray((1.0 + scene.r) / 2.0, dtype)
+        eps = jnp.asarray(scene.gain, dtype)
         return eps, eps
 
     @staticmethod
@@ -56,4 +56,6 @@ class PureRules(OneSpeciesRules):
     def pools(run, scene, keep, species):
         """``v_rel = c_i - c_j`` within the gas, ``f = (1 + r)/2``."""
         vel = np.asarray(run.velocities)[:, keep].reshape(-1)
-        return dict(samples=vel, f_ab=(1 + float(scene.r)) / 2)
+        # the Langevin bridge takes duck-typed scenes (rules_for(..., by_name=True)): read the
+        # gain through the scene class, the one place that defines it
+        return dict(samples=vel, f_ab=float(PureGas(r=float(scene.r)).gain))

@@ -1,4 +1,4 @@
-"""The Beck test: does n = 3 hold?
+"""The Beck verdict from posterior draws: does n = 3 hold?
 
 From the posterior of n (Beck marginal, Eq. (12), or the chi-square fit to
 beta, Eq. (10)) and, optionally, of the tail exponent sigma (so that the fixed
@@ -25,10 +25,10 @@ import numpy as np
 
 from superstat.inference._arviz import hdi
 
-__all__ = ["BeckTest", "beck_test", "savage_dickey"]
+__all__ = ["BeckVerdict", "beck_verdict", "savage_dickey"]
 
 
-class BeckTest(NamedTuple):
+class BeckVerdict(NamedTuple):
     n: dict
     two_sigma_minus_1: dict | None
     difference: dict | None
@@ -98,7 +98,7 @@ def _check_draws(name, draws, lower, what, *, constant_ok):
     return arr
 
 
-def beck_test(n_draws, sigma_draws=None, *, prior=None, seed: int = 0) -> BeckTest:
+def beck_verdict(n_draws, sigma_draws=None, *, prior=None, seed: int = 0) -> BeckVerdict:
     """Run the Beck test on posterior draws of n (and optionally sigma).
 
     ``prior``: the numpyro prior of n used in the fit (default Gamma(2, 0.1)).
@@ -130,4 +130,4 @@ def beck_test(n_draws, sigma_draws=None, *, prior=None, seed: int = 0) -> BeckTe
         f"n = 3 is {'inside' if inside else 'OUTSIDE'} the 95% HDI of n "
         f"[{lo:.3g}, {hi:.3g}]; Savage-Dickey log10 BF(n=3 : free n) = {lbf:.2f}"
     )
-    return BeckTest(_summ(n), ts, diff, inside, float(lbf), method, verdict)
+    return BeckVerdict(_summ(n), ts, diff, inside, float(lbf), method, verdict)

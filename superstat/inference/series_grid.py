@@ -1,0 +1,404 @@
+"""Fast posterior of the window-sum classes: grid quadrature with the data as arguments.
+
+The three classes of :mod:`superstat.models.window_sums` have two parameters
+each, so their posteriors are computed by quadrature on a grid, as in
+:mod:`superstat.inference.grid` (mode by Newton's method, a tensor grid in the
+whitened Laplace coordinates, i.i.d. draws from the gridded density; where
+the grid's faces hold mass, as for the skewed posterior of a short series,
+the grid is re-centred and re-whitened by the moments of the gridded density,
+then widened), but with the pointwise log density written once per class as
+a compiled function whose data (the window sums, padded to a power of two)
+and options (``k``, ``c``) are arguments. One compilation per class and size
+bucket is then shared by every series of that bucket, instead of one per fit.
+For more than 2048 windows the two quadrature classes tabulate their density
+at 1024 points in log Q and interpolate it (4-point Lagrange;
+:data:`TABLE_POINTS`; tested against the direct evaluation), 5 to 10 times
+fewer evaluations.
+
+Coordinates: ``(log n, log beta0)`` for the chi-square and inverse chi-square
+classes, ``(mu, log s)`` for the log-normal class, with the Jacobians of the
+transforms, i.e. numpyro's unconstrained coordinates of the same model
+functions; the priors are those of the models (``n ~ Gamma(2, rate 0.1)``,
+``log beta0 ~ Normal(log beta_guess, 3)``, ``mu ~ Normal(log beta_guess, 3)``,
+``s ~ HalfNormal(3)``) and the likelihood of every window is the model's
+(closed form, or 64-node Gauss-Hermite), multiplied by the composite weight
+(docs/theory.md §7.2, §7.4). Tests check the log density against numpyro's
+of the model functions, and the posterior against NUTS.
+
+LOO by quadrature: the leave-one-window-out predictive density is the
+importance-sampling identity ``p(Q_i | Q_-i) = 1 / E[1 / p(Q_i | theta)]``
+with the expectation over the (weighted) posterior, the same identity that
+PSIS-LOO estimates from draws (and with the same unweighted pointwise terms
+that :func:`superstat.inference.fit` stores for arviz); here it is summed over
+the nodes of the grid (every other node per axis: the trapezoid rule on a
+smooth integrand, spacing 0.35 Laplace sd) instead of being estimated.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["CLASS_SITES", "GridFit", "grid_fit", "log_prior", "pointwise_loglik"]
+
+CLASS_SITES = {"chi2": ("n", "beta0"), "inv_chi2": ("n", "beta0"), "lognormal": ("mu", "s")}
+POINTS = {"chi2": 81, "inv_chi2": 41, "lognormal": 41}
+"""Nodes per axis. Chi-square class (the posterior of n): cell width 0.175 sd at span 7,
+the draws' variance exceeds the exact one by ``h^2/12``, 0.26% per axis. The two other
+classes (their 64-node quadrature costs 64 times more per window): 0.35 sd, 1.0%."""
+SPAN = 7.0
+FACE_DROP = 20.0
+LOO_STRIDE = {"chi2": 2, "inv_chi2": 1, "lognormal": 1}
+"""LOO uses every other node per axis of the chi-square grid, every node of the others
+(0.35 sd spacing: the trapezoid rule on a smooth integrand)."""
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+def _ll(cls, z, Q, k, c):
+    """Pointwise log density of the window sums at one node ``z`` (the models' own laws)."""
+    from superstat.models.window_sums import (
+        _inv_chi2_u,
+        _lognormal_u,
+        window_sum_chi2_logpdf,
+        window_sum_logpdf_quadrature,
+    )
+
+    if cls == "chi2":
+        return window_sum_chi2_logpdf(Q, k, jnp.exp(z[0]), jnp.exp(z[1]), c)
+    if cls == "inv_chi2":
+        law = _inv_chi2_u(jnp.exp(z[0]), jnp.exp(z[1]))
+    else:
+        law = _lognormal_u(z[0], jnp.exp(z[1]))
+    return window_sum_logpdf_quadrature(Q, k, *law, scale=c)
+
+
+def _log_prior(cls, z, g):
+    """Log prior density in the unconstrained coordinates (Jacobian included)."""
+    lg = jnp.log(g)
+    normal = -0.5 * ((z[1 if cls != "lognormal" else 0] - lg) / 3.0) ** 2 - math.log(3.0) \
+        - 0.5 * _LOG_2PI
+    if cls == "lognormal":
+        s = jnp.exp(z[1])  # HalfNormal(3) in log s, Jacobian s
+        return normal + 0.5 * math.log(2.0 / math.pi) - math.log(3.0) - 0.5 * (s / 3.0) ** 2 \
+            + z[1]
+    n = jnp.exp(z[0])  # Gamma(2, rate 0.1) in log n, Jacobian n
+    return normal + 2.0 * math.log(0.1) + z[0] - 0.1 * n + z[0]
+
+
+def log_prior(cls, z, g):
+    """Log prior density at nodes ``z`` (shape (..., 2)) in the unconstrained coordinates,
+    Jacobians included (numpy)."""
+    z = np.asarray(z, np.float64)
+    lg = math.log(g)
+    loc = z[..., 0] if cls == "lognormal" else z[..., 1]
+    normal = -0.5 * ((loc - lg) / 3.0) ** 2 - math.log(3.0) - 0.5 * _LOG_2PI
+    if cls == "lognormal":
+        s = np.exp(z[..., 1])  # HalfNormal(3) in log s, Jacobian s
+        return (normal + 0.5 * math.log(2.0 / math.pi) - math.log(3.0) - 0.5 * (s / 3.0) ** 2
+                + z[..., 1])
+    n = np.exp(z[..., 0])  # Gamma(2, rate 0.1) in log n: n e^{-n/10} / 100 times n
+    return normal + 2.0 * math.log(0.1) + 2.0 * z[..., 0] - 0.1 * n
+
+
+@partial(jax.jit, static_argnames=("cls",))
+def _chunk(cls, Z, Q, k, c):
+    """Pointwise log densities at a chunk of nodes: shape (len(Z), len(Q))."""
+    return jax.vmap(lambda z: _ll(cls, z, Q, k, c))(Z)
+
+
+@partial(jax.jit, static_argnames=("cls",))
+def _chunk_table(cls, Z, Qt, idx, wts, k, c):
+    """As :func:`_chunk`, the density tabulated at ``Qt`` and interpolated (4-point Lagrange
+    in log Q) at the windows: ``idx`` the first of the 4 table points, ``wts`` their weights."""
+    F = jax.vmap(lambda z: _ll(cls, z, Qt, k, c))(Z)
+    return sum(F[:, idx + m] * wts[None, :, m] for m in range(4))
+
+
+def pointwise_loglik(cls, Z, Q, k, c):
+    """Unweighted pointwise log densities, shape ``(len(Z), len(Q))``."""
+    return np.asarray(_chunk(cls, jnp.asarray(Z), jnp.asarray(Q), float(k), float(c)))
+
+
+TABLE_POINTS = 1024
+"""Table size in log Q for the quadrature classes when there are more than twice as many
+windows: 4-point Lagrange interpolation, error about ``3 h^4 F4 / 128`` per window (``F4``
+the fourth derivative of the log density in log Q, ``h`` the range of log Q / 1021)."""
+
+
+def _table(Q):
+    """Table nodes in log Q (uniform, padded by one node on each side) and, per window,
+    the first of its 4 interpolation nodes and their Lagrange weights."""
+    t = np.log(Q)
+    lo, hi = float(t.min()), float(t.max())
+    G = TABLE_POINTS
+    h = max(hi - lo, 1e-6) / (G - 3)
+    tq = lo - h + h * np.arange(G)
+    pos = (t - tq[0]) / h
+    j = np.clip(np.floor(pos).astype(np.int64) - 1, 0, G - 4)
+    x = pos - j  # in [1, 2] for interior points
+    nodes = np.arange(4.0)
+    w = np.ones((t.size, 4))
+    for m in range(4):
+        for q in range(4):
+            if q != m:
+                w[:, m] *= (x - nodes[q]) / (nodes[m] - nodes[q])
+    return np.exp(tq), j, w
+
+
+def to_model(cls, Z):
+    """Grid coordinates to the model's unconstrained ones (numpy, shape (..., 2)).
+
+    The inverse chi-square class is gridded in ``(log n, log b)`` with ``b = n beta0 /
+    (n + 2)`` the mode of its beta law: a shear of ``(log n, log beta0)`` with unit
+    Jacobian that straightens the curved ridge of its posterior (at small n a larger
+    beta0 keeps the same mode). Other classes: the identity.
+    """
+    Z = np.asarray(Z, np.float64)
+    if cls != "inv_chi2":
+        return Z
+    n = np.exp(Z[..., 0])
+    return np.stack([Z[..., 0], Z[..., 1] - np.log(n) + np.log(n + 2.0)], axis=-1)
+
+
+class _Evaluator:
+    """Log joint (and the LOO accumulation) at any set of nodes, in chunks of one shape.
+
+    The window sums are padded to a power of two (at least 64) and the chunk
+    size is fixed by that size, so one compiled program per class and size
+    bucket serves every call.
+    """
+
+    def __init__(self, cls, Q, k, c, weight, g):
+        self.cls, self.k, self.c, self.w, self.g = cls, float(k), float(c), float(weight), g
+        M = Q.size
+        size = max(64, 1 << (M - 1).bit_length())
+        Qp = np.ones(size)
+        Qp[:M] = Q
+        self.M, self.Qp = M, jnp.asarray(Qp)
+        self.table = None
+        per_node = size * (1 if cls == "chi2" else 64)
+        if cls != "chi2" and M > 2 * TABLE_POINTS:
+            Qt, j, w = _table(Qp)
+            self.table = (jnp.asarray(Qt), jnp.asarray(j), jnp.asarray(w))
+            per_node = TABLE_POINTS * 64 + 8 * size
+        self.B = int(max(4, min(256 if cls == "chi2" else 32, 2 ** 23 // per_node)))
+
+    def pointwise(self, Z):
+        """(len(Z), M) unweighted pointwise log densities, chunk by chunk."""
+        Z = to_model(self.cls, Z)
+        out = np.empty((Z.shape[0], self.M))
+        for i in range(0, Z.shape[0], self.B):
+            part = Z[i:i + self.B]
+            pad = np.zeros((self.B, 2))
+            pad[: part.shape[0]] = part
+            pad[part.shape[0]:] = part[0]
+            if self.table is None:
+                ll = np.asarray(_chunk(self.cls, jnp.asarray(pad), self.Qp, self.k, self.c))
+            else:
+                ll = np.asarray(_chunk_table(self.cls, jnp.asarray(pad), *self.table, self.k,
+                                             self.c))
+            out[i:i + part.shape[0]] = ll[: part.shape[0], : self.M]
+        return out
+
+    def joint(self, Z, loo_rows=None):
+        """Log joint at nodes ``Z``; with ``loo_rows`` (a boolean mask over ``Z``) also
+        ``logsumexp_j (log joint_j - ll_ij)`` over the marked nodes, for every window i."""
+        Z = np.asarray(Z, np.float64)
+        lj = np.empty(Z.shape[0])
+        acc = np.full(self.M, -np.inf) if loo_rows is not None else None
+        for i in range(0, Z.shape[0], self.B):
+            part = Z[i:i + self.B]
+            ll = self.pointwise(part)
+            lj_part = (log_prior(self.cls, to_model(self.cls, part), self.g)
+                       + self.w * ll.sum(axis=1))
+            lj_part = np.where(np.isfinite(lj_part), lj_part, -np.inf)
+            lj[i:i + part.shape[0]] = lj_part
+            if acc is not None:
+                r = loo_rows[i:i + part.shape[0]] & np.isfinite(lj_part)
+                if np.any(r):
+                    t = lj_part[r][:, None] - ll[r]
+                    mx = np.max(t, axis=0)
+                    acc = np.logaddexp(acc, mx + np.log(np.sum(np.exp(t - mx), axis=0)))
+        return lj, acc
+
+
+def _mode(ev, z0, scale0):
+    """Newton ascent on the log joint with a 9-node finite-difference stencil.
+
+    Returns the mode and the Hessian of minus the log joint there. The stencil
+    step follows the current Laplace sd (half of it), steps that lower the log
+    density are halved (backtracking), and the ascent stops when the Newton
+    decrement is below 1e-3 (the mode only places the grid, which is re-framed
+    by its own moments where needed).
+    """
+    off = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1], [1, 1], [1, -1], [-1, 1],
+                    [-1, -1]], np.float64)
+
+    def terms(z, h):
+        f = ev.joint(z[None, :] + off * h)[0]
+        g = np.array([(f[1] - f[2]) / (2 * h[0]), (f[3] - f[4]) / (2 * h[1])])
+        Haa = (f[1] - 2 * f[0] + f[2]) / h[0] ** 2
+        Hbb = (f[3] - 2 * f[0] + f[4]) / h[1] ** 2
+        Hab = (f[5] - f[6] - f[7] + f[8]) / (4 * h[0] * h[1])
+        return f, g, -np.array([[Haa, Hab], [Hab, Hbb]])
+
+    z = np.asarray(z0, np.float64)
+    h = np.asarray(scale0, np.float64)
+    f, g, A = terms(z, h)
+    tries = 0
+    while not np.all(np.isfinite(f)) and tries < 20:
+        h, tries = 0.5 * h, tries + 1
+        f, g, A = terms(z, h)
+    best = None
+    for _ in range(80):
+        try:
+            np.linalg.cholesky(A)
+            step = np.linalg.solve(A, g)
+            sd = np.sqrt(np.diag(np.linalg.inv(A)))
+            dec = float(g @ step)
+        except np.linalg.LinAlgError:
+            sd = h / 0.5
+            step = np.sign(g) * sd
+            dec = np.inf
+        if np.all(np.isfinite(A)) and dec < 1e-3:
+            best = (z, A)
+            break
+        t = 1.0
+        while True:
+            zn = z + t * step
+            hn = np.clip(0.5 * sd, 1e-5, 0.5) if t == 1.0 else h
+            fn, gn, An = terms(zn, hn)
+            if np.all(np.isfinite(fn)) and fn[0] >= f[0]:
+                break
+            t *= 0.5
+            if t < 1e-4:  # the stencil is too coarse here: refine it at the same point
+                h = 0.25 * h
+                tries += 1
+                if tries > 30:
+                    raise RuntimeError(f"class {ev.cls}: no ascent of the log posterior from "
+                                       f"{z}; use method='nuts'")
+                f, g, A = terms(z, h)
+                try:
+                    step = np.linalg.solve(A, g)
+                    sd = np.sqrt(np.abs(np.diag(np.linalg.inv(A))))
+                except np.linalg.LinAlgError:
+                    step = np.sign(g) * h
+                t = 1.0
+        z, f, g, A, h = zn, fn, gn, An, hn
+    if best is None:
+        try:
+            np.linalg.cholesky(A)
+        except np.linalg.LinAlgError:
+            raise RuntimeError(f"class {ev.cls}: no mode of the log posterior found; "
+                               "use method='nuts'") from None
+        best = (z, A)
+    return best
+
+
+class GridFit:
+    """Draws and LOO of one class fitted by :func:`grid_fit`.
+
+    ``draws``: site -> array (2 chains, draws) of the constrained parameters
+    (and ``beta0``, ``n_equiv`` for the log-normal class); ``loo_i``: pointwise
+    leave-one-window-out log predictive densities; ``info``: mode, span, nodes.
+    """
+
+    __slots__ = ("cls", "draws", "loo_i", "info")
+
+    def __init__(self, cls, draws, loo_i, info):
+        self.cls, self.draws, self.loo_i, self.info = cls, draws, loo_i, info
+
+
+def _start(cls, Q, k, c, g, n_mle):
+    """Starting node and coordinate scales for the Newton ascent."""
+    lb = np.log(k * c / Q)
+    if cls == "chi2":
+        return np.array([math.log(n_mle), math.log(g)]), np.array([0.1, 0.05])
+    if cls == "inv_chi2":  # grid coordinates (log n, log of the mode of beta)
+        return np.array([math.log(max(n_mle, 0.5)), math.log(g)]), np.array([0.1, 0.05])
+    s2 = max(float(np.var(lb)) - 2.0 / k, 0.01)
+    return np.array([float(np.mean(lb)), 0.5 * math.log(s2)]), np.array([0.05, 0.05])
+
+
+def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples=1000,
+             points=None, span=SPAN, loo=True) -> GridFit:
+    """The posterior of class ``cls`` given window sums ``Q`` by grid quadrature (module
+    docstring); ``num_samples`` draws per chain, 2 chains (i.i.d. draws, split in two)."""
+    Q = np.asarray(Q, np.float64)
+    points = int(points or POINTS[cls])
+    ev = _Evaluator(cls, Q, k, c, weight, float(beta_guess))
+    z0, h0 = _start(cls, Q, k, c, beta_guess, n_mle)
+    z_star, A = _mode(ev, z0, h0)
+    L = np.linalg.cholesky(A)
+    Linv_T = np.linalg.inv(L.T)
+    sp = float(span)
+    centre = z_star.copy()
+    top0 = float(ev.joint(centre[None, :])[0][0])
+
+    def frame(m, sp):
+        axis = np.linspace(-1.0, 1.0, m)
+        zz = np.stack(np.meshgrid(axis * sp, axis * sp, indexing="ij"), -1).reshape(-1, 2)
+        on_face = np.any(np.abs(np.abs(zz) - sp) < 1e-12 * sp, axis=1)
+        return zz, on_face
+
+    for attempt in range(5):
+        # the faces first (4 (m - 1) nodes): is the frame wide enough?
+        zz, on_face = frame(points, sp)
+        face_lj = ev.joint(centre[None, :] + zz[on_face] @ Linv_T.T)[0]
+        if top0 - float(face_lj.max()) >= FACE_DROP:
+            break
+        if attempt == 4:
+            raise RuntimeError(f"class {cls}: the posterior reaches the grid's faces at span "
+                               f"{sp:g} sd; use method='nuts'")
+        if attempt < 2:
+            # a skewed posterior (few effective windows): re-centre and re-whiten with the
+            # moments of the density on a coarse grid of the present frame, widened by 1.5
+            zc, _ = frame(41, sp)
+            nc = centre[None, :] + zc @ Linv_T.T
+            lc = ev.joint(nc)[0]
+            top0 = max(top0, float(lc.max()))
+            p = np.exp(lc - lc.max())
+            p = p / p.sum()
+            centre = p @ nc
+            d = nc - centre
+            Linv_T = np.linalg.cholesky((d * p[:, None]).T @ d * 2.25)
+            L = np.linalg.inv(Linv_T).T
+            top0 = max(top0, float(ev.joint(centre[None, :])[0][0]))
+        else:
+            sp *= 2.0
+    keep = np.zeros(points, bool)
+    keep[::LOO_STRIDE[cls]] = True
+    loo_rows = (keep[:, None] & keep[None, :]).ravel() if loo else None
+    nodes = centre[None, :] + zz @ Linv_T.T
+    lj, acc = ev.joint(nodes, loo_rows)
+    top = float(lj.max())
+    h = 2.0 * sp / (points - 1)
+    p = np.exp(lj - top)
+    total = float(p.sum())
+    rng = np.random.default_rng([int(seed), 7])
+    n_draws = 2 * num_samples
+    idx = rng.choice(p.size, size=n_draws, p=p / total)
+    zd = zz[idx] + rng.uniform(-0.5 * h, 0.5 * h, size=(n_draws, 2))
+    ud = to_model(cls, centre[None, :] + zd @ Linv_T.T)
+    a, b = ud[:, 0], ud[:, 1]
+    if cls == "lognormal":
+        s = np.exp(b)
+        draws = {"mu": a, "s": s, "beta0": np.exp(a + 0.5 * s * s),
+                 "n_equiv": 2.0 / np.expm1(s * s)}
+    else:
+        draws = {"n": np.exp(a), "beta0": np.exp(b)}
+    draws = {kk: v.reshape(2, num_samples) for kk, v in draws.items()}
+    loo_i = None
+    if loo:
+        lz = lj[loo_rows]
+        mz = float(lz.max())
+        log_norm = mz + math.log(float(np.sum(np.exp(lz - mz))))
+        loo_i = -(acc - log_norm)
+    info = {"mode": [float(v) for v in z_star], "span": sp, "points": points,
+            "evaluations": int(lj.size), "cell_sd": h, "log_evidence_grid":
+            top + math.log(total) + 2 * math.log(h) - float(np.sum(np.log(np.diag(L))))}
+    return GridFit(cls, draws, loo_i, info)

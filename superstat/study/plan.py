@@ -1,0 +1,292 @@
+r"""One plan for every scene: :func:`plan` and :class:`Plan`.
+
+A Beck-test run needs a time ``t`` (collisions per particle), a number of
+particles ``N`` per ensemble and a number ``E`` of independent ensembles.
+:func:`plan` chooses the ones the user does not give from the exact
+mean-field theory of the scene under its scheme, so that the expected
+finite-time bias of each inferred quantity is at most ``rho`` times its
+expected posterior sd (docs/theory.md §8.2 for the pure gas, §10.3 for
+mixtures and impurities), and states what the settings are expected to
+give: the values the intervals should cover, the expected bias by cause
+(finite time, finite N) and the cost.
+
+The planner behind each scene is found by the scene's type
+(:func:`functools.singledispatch`): a new scene registers its own with
+``_planner.register``.
+
+Example::
+
+    >>> import superstat
+    >>> p = superstat.plan(superstat.PureGas(r=0.5))            # doctest: +SKIP
+    >>> p.n_ensembles, p.n_particles                            # doctest: +SKIP
+    (8, 10000)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+
+from superstat._validation import check_choice, check_positive, check_range
+from superstat.collisions.schemes import Scheme, as_scheme
+
+__all__ = ["Plan", "plan", "QUANTITIES"]
+
+QUANTITIES = ("n_velocities", "sigma_tail", "n_beta")
+"""The three inferred quantities of the Beck test, in the order they are reported."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """Settings of a Beck-test run and what they are expected to give.
+
+    Attributes:
+      scene, scheme: what is simulated, and how (:class:`~superstat.Exact`,
+        :class:`~superstat.Batch`).
+      n_particles, n_ensembles, n_impurities, t: the settings (``t`` in
+        collisions per particle; ``n_impurities`` 0 except for an impurity).
+      q: the tail fraction of the speeds for sigma.
+      backend: the collision backend the run will use.
+      chosen: the settings the planner chose (the others were given).
+      truth: ``{species: {quantity: value}}``, what the intervals should cover
+        (pure gas: one species, ``"gas"``; the scaling state, or the batch
+        scheme's own stationary law).
+      expected: the same at the planned ``t`` (the mean-field pseudo-true values).
+      bias: ``{species: {quantity: expected - truth}}`` in total; ``bias_time``
+        and ``bias_finite_n`` by cause (finite-N is measured for the pure gas
+        only: zero elsewhere).
+      sd: ``{species: {quantity: expected posterior sd}}`` for independent points.
+      ok: False when some expected bias is not small against the interval;
+        ``problems`` says which.
+      notes: what else the user should know (finite-N, not predicted).
+      predicted_seconds: the simulation's expected cost at the nominal rate;
+        ``within_budget`` False when it exceeds the budget (``problems`` then
+        gives the cost and the settings the bias rule needs).
+      detail: the planner's full record (:class:`~superstat.planning.BeckPlan`
+        or :class:`~superstat.planning.species_plan.SpeciesPlan`).
+      seconds: how long the planning took.
+    """
+
+    scene: object
+    scheme: Scheme
+    n_particles: int
+    n_ensembles: int
+    n_impurities: int
+    t: float
+    q: float
+    backend: str
+    chosen: tuple
+    truth: dict
+    expected: dict
+    bias: dict
+    bias_time: dict
+    bias_finite_n: dict
+    sd: dict
+    ok: bool
+    problems: tuple
+    notes: tuple
+    predicted_seconds: float
+    within_budget: bool
+    detail: object = dataclasses.field(repr=False, compare=False)
+    seconds: float = dataclasses.field(default=0.0, repr=False, compare=False)
+
+    @property
+    def species(self) -> tuple:
+        """Names of the species the plan covers (``("gas",)`` for a pure gas)."""
+        return tuple(self.truth)
+
+    def simulate_kwargs(self) -> dict:
+        """Keyword arguments of :func:`superstat.simulate` for this plan."""
+        kw = {
+            "n_particles": self.n_particles,
+            "n_ensembles": self.n_ensembles,
+            "times": [self.t],
+            "scheme": self.scheme,
+            "backend": self.backend,
+        }
+        if self.n_impurities:
+            kw["n_impurities"] = self.n_impurities
+        return kw
+
+    def to_dict(self) -> dict:
+        """The plan as JSON-ready data."""
+        return {
+            "scene": _scene_dict(self.scene),
+            "scheme": {"name": self.scheme.name, "fraction": self.scheme.fraction},
+            "n_particles": self.n_particles,
+            "n_ensembles": self.n_ensembles,
+            "n_impurities": self.n_impurities,
+            "t": self.t,
+            "q": self.q,
+            "backend": self.backend,
+            "chosen": list(self.chosen),
+            "truth": self.truth,
+            "expected": self.expected,
+            "bias": self.bias,
+            "bias_time": self.bias_time,
+            "bias_finite_n": self.bias_finite_n,
+            "sd": self.sd,
+            "ok": self.ok,
+            "problems": list(self.problems),
+            "notes": list(self.notes),
+            "predicted_seconds": self.predicted_seconds,
+            "within_budget": self.within_budget,
+        }
+
+    def table(self) -> str:
+        """The plan as text: settings, then one row per species and quantity."""
+        lines = [
+            f"{_scene_label(self.scene)}, {self.scheme.label()} scheme: {self.n_ensembles} "
+            f"ensembles x {self.n_particles} particles"
+            + (f" + {self.n_impurities} impurities" if self.n_impurities else "")
+            + f", t = {self.t:.4g} (planned: {', '.join(self.chosen) or 'none'}); "
+            f"predicted simulation {self.predicted_seconds:.3g} s",
+            f"{'species':<10}{'quantity':<14}{'truth':>9}{'at t':>9}{'bias':>10}"
+            f"{'(time)':>10}{'(N)':>10}{'sd':>9}",
+        ]
+        for a in self.species:
+            for k in QUANTITIES:
+                lines.append(
+                    f"{a:<10}{k:<14}{self.truth[a][k]:9.4f}{self.expected[a][k]:9.4f}"
+                    f"{self.bias[a][k]:+10.4f}{self.bias_time[a][k]:+10.4f}"
+                    f"{self.bias_finite_n[a][k]:+10.4f}{self.sd[a][k]:9.4f}"
+                )
+        if not self.ok:
+            lines += ["!! " + p for p in self.problems]
+        lines += ["note: " + n for n in self.notes]
+        return "\n".join(lines)
+
+
+def _scene_dict(scene) -> dict:
+    fields = {f.name: float(getattr(scene, f.name)) for f in dataclasses.fields(scene)}
+    return {"kind": type(scene).__name__, **fields}
+
+
+def _scene_label(scene) -> str:
+    d = _scene_dict(scene)
+    kind = d.pop("kind")
+    return f"{kind}({', '.join(f'{k}={v:g}' for k, v in d.items())})"
+
+
+def plan(
+    scene,
+    scheme=None,
+    *,
+    n_particles: int | None = None,
+    n_ensembles: int | None = None,
+    n_impurities: int | None = None,
+    t: float | None = None,
+    q: float = 0.1,
+    rho: float = 0.2,
+    budget_s: float = 40.0,
+    target_points: int = 80_000,
+    backend: str = "auto",
+) -> Plan:
+    """Plan a Beck-test run of ``scene``: the settings not given, and what they give.
+
+    Args:
+      scene: :class:`~superstat.PureGas`, :class:`~superstat.Mixture` or
+        :class:`~superstat.Impurity` (or a registered scene of one's own).
+      scheme: :class:`~superstat.Exact` (default) or :class:`~superstat.Batch`;
+        a short name ``"exact"`` / ``"batch"`` is accepted.
+      n_particles, n_ensembles, t: fixed if given, chosen otherwise (``E = 8``;
+        ``N`` from ``target_points / E`` and the budget; ``t`` the shortest
+        time meeting the bias rule). ``n_impurities``: impurity scenes only
+        (default: as many as ``n_particles``).
+      q: the fraction of the speeds in the tail fit, in (0, 1).
+      rho: the bias rule, ``|expected bias| <= rho * sd``.
+      budget_s: seconds of simulation the planner may spend (pure gas; at
+        the nominal rate of the backend).
+      target_points: the number of velocities aimed at, ``E * N``.
+      backend: ``"auto"``, ``"jax"`` or ``"numba"``, as in
+        :func:`superstat.simulate`.
+
+    Raises ``ValueError`` naming the parameter for a setting out of range,
+    and ``TypeError`` for a scene type with no planner.
+    """
+    t0 = time.perf_counter()
+    scheme = as_scheme(scheme)
+    q = check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
+    rho = check_positive("rho", rho)
+    check_choice("backend", backend, ("auto", "jax", "numba"))
+    out = _planner(scene, scheme, n_particles=n_particles, n_ensembles=n_ensembles,
+                   n_impurities=n_impurities, t=t, q=q, rho=rho, budget_s=budget_s,
+                   target_points=target_points, backend=backend)
+    return dataclasses.replace(out, seconds=time.perf_counter() - t0)
+
+
+@functools.singledispatch
+def _planner(scene, scheme, **kw) -> Plan:
+    raise TypeError(
+        f"no Beck-test planner for a {type(scene).__name__} scene; register one with "
+        "superstat.study.plan._planner.register"
+    )
+
+
+def _register():
+    from superstat.scenes import Impurity, Mixture, PureGas
+
+    def pure(scene, scheme, *, n_impurities, **kw) -> Plan:
+        from superstat.planning.beck_plan import plan_beck_run
+
+        if n_impurities is not None:
+            raise ValueError("n_impurities applies only to an Impurity scene, not a PureGas")
+        d = plan_beck_run(scene.r, **scheme.kwargs(), n_particles=kw["n_particles"],
+                          n_ensembles=kw["n_ensembles"], t=kw["t"], q=kw["q"],
+                          rho=kw["rho"], budget_s=kw["budget_s"],
+                          target_points=kw["target_points"], backend=kw["backend"])
+        one = {k: d.truth[k] for k in QUANTITIES}
+
+        def gas(v):
+            return {"gas": {k: v[k] for k in QUANTITIES}}
+
+        return Plan(
+            scene=scene, scheme=scheme, n_particles=d.n_particles, n_ensembles=d.n_ensembles,
+            n_impurities=0, t=d.t, q=d.q, backend=kw["backend"], chosen=tuple(d.chosen),
+            truth={"gas": one}, expected=gas(d.expected), bias=gas(d.bias),
+            bias_time=gas(d.bias_time), bias_finite_n=gas(d.bias_finite_n), sd=gas(d.sd),
+            ok=bool(d.ok), problems=tuple(d.problems), notes=tuple(d.finite_n_notes),
+            predicted_seconds=float(d.predicted_seconds),
+            within_budget=bool(d.within_budget), detail=d,
+        )
+
+    def _species(scene, scheme, *, n_impurities, budget_s, backend, **kw) -> Plan:
+        from superstat.planning.species_plan import plan_species_run
+        from superstat.scenes import check_scaling_state
+
+        check_scaling_state(scene)  # an impurity needs |Q| < Q_c: no theory without it
+
+        d = plan_species_run(scene, **scheme.kwargs(), n_particles=kw["n_particles"],
+                             n_impurities=n_impurities, n_ensembles=kw["n_ensembles"],
+                             t=kw["t"], q=kw["q"], rho=kw["rho"],
+                             target_points=kw["target_points"], budget_s=budget_s,
+                             backend=backend)
+        sp = d.species
+
+        def per(key):
+            return {a: {k: float(sp[a][key][k]) for k in QUANTITIES} for a in sp}
+
+        zero = {a: dict.fromkeys(QUANTITIES, 0.0) for a in sp}
+        return Plan(
+            scene=scene, scheme=scheme, n_particles=d.n_particles, n_ensembles=d.n_ensembles,
+            n_impurities=int(d.n_impurities), t=d.t, q=d.q, backend=backend,
+            chosen=tuple(d.chosen), truth=per("truth"), expected=per("expected"),
+            bias=per("bias_time"), bias_time=per("bias_time"), bias_finite_n=zero,
+            sd=per("sd"), ok=bool(d.ok), problems=tuple(d.problems),
+            notes=tuple("not predicted: " + n for n in d.not_predicted),
+            predicted_seconds=float(d.predicted_seconds),
+            within_budget=bool(d.within_budget), detail=d,
+        )
+
+    def mixture(scene, scheme, *, n_impurities, **kw) -> Plan:
+        if n_impurities is not None:
+            raise ValueError("n_impurities applies only to an Impurity scene, not a Mixture")
+        return _species(scene, scheme, n_impurities=None, **kw)
+
+    _planner.register(PureGas, pure)
+    _planner.register(Mixture, mixture)
+    _planner.register(Impurity, _species)
+
+
+_register()
