@@ -48,26 +48,7 @@ def test_no_import_cycles_between_modules():
     ``from a import b`` (b a module) to ``a.b``, ``from a import f`` to ``a``; a module's
     own parent packages are not edges (Python initialises them first), imports inside
     functions are not counted (deferred on purpose)."""
-    files = [p for p in PKG.rglob("*.py")]
-    modules = {_module_name(p) for p in files}
-    graph = {_module_name(p): _top_level_imports(p, _module_name(p), modules) for p in files}
-    state, stack, cycles = {}, [], []
-
-    def visit(u):
-        state[u] = 1
-        stack.append(u)
-        for v in sorted(graph[u]):
-            if state.get(v) == 1:
-                cycles.append(stack[stack.index(v):] + [v])
-            elif state.get(v) is None:
-                visit(v)
-        stack.pop()
-        state[u] = 2
-
-    for m in sorted(graph):
-        if state.get(m) is None:
-            visit(m)
-    assert not cycles, cycles
+    assert not _cycles(everywhere=False), _cycles(everywhere=False)
 
 
 def _cycles(everywhere: bool) -> list:

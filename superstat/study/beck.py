@@ -130,10 +130,10 @@ def check_before_run(plan: Plan, **opts) -> None:
       settings the bias rule needs; raise ``budget_s`` or give the settings.
     * The analysis cannot use the plan with ``opts`` (the options of
       :func:`superstat.inference.beck_analysis`): too few ensembles for the
-      method, too few particles per ensemble for the per-ensemble fits, a bad
-      option.
+      method, too few particles per ensemble for the per-ensemble fits, too
+      few tail speeds for the fraction ``q`` in some species, a bad option.
     """
-    from superstat.inference.pure_gas import MIN_PARTICLES, check_beck_options
+    from superstat.inference.pure_gas import MIN_PARTICLES, MIN_TAIL, check_beck_options
 
     if plan.chosen and not plan.within_budget:
         over = [p for p in plan.problems if "budget_s" in p]
@@ -141,6 +141,12 @@ def check_before_run(plan: Plan, **opts) -> None:
                          + "; ".join(over or plan.problems))
 
     check_beck_options(plan.n_ensembles, q=plan.q, **opts)
+    for a, n in plan.counts.items():
+        if plan.q * n < MIN_TAIL:
+            raise ValueError(
+                f"q = {plan.q:g} leaves about {plan.q * n:.0f} speeds per ensemble of species {a} "
+                f"({n} particles) in the tail fit, which needs at least {MIN_TAIL}: raise "
+                f"n_particles or q (q >= {min(1.0, 1.5 * MIN_TAIL / n):.3g} at this size)")
     if plan.n_particles < MIN_PARTICLES:
         raise ValueError(f"n_particles must be >= {MIN_PARTICLES} for the per-ensemble fits, "
                          f"got {plan.n_particles}")

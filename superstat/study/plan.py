@@ -63,6 +63,7 @@ class Plan:
       predicted_seconds: the simulation's expected cost at the nominal rate;
         ``within_budget`` False when it exceeds the budget (``problems`` then
         gives the cost and the settings the bias rule needs).
+      counts: ``{species: particles per ensemble}``.
       detail: the planner's full record (:class:`~superstat.planning.BeckPlan`
         or :class:`~superstat.planning.species_plan.SpeciesPlan`).
       seconds: how long the planning took.
@@ -88,6 +89,7 @@ class Plan:
     notes: tuple
     predicted_seconds: float
     within_budget: bool
+    counts: dict
     detail: object = dataclasses.field(repr=False, compare=False)
     seconds: float = dataclasses.field(default=0.0, repr=False, compare=False)
 
@@ -132,6 +134,7 @@ class Plan:
             "notes": list(self.notes),
             "predicted_seconds": self.predicted_seconds,
             "within_budget": self.within_budget,
+            "counts": self.counts,
         }
 
     def table(self) -> str:
@@ -203,13 +206,17 @@ def plan(
         :func:`superstat.simulate`.
 
     Raises ``ValueError`` naming the parameter for a setting out of range,
-    and ``TypeError`` for a scene type with no planner.
+    and ``TypeError`` for a scene type with no planner. Turns on JAX's 64-bit
+    mode (:func:`superstat.enable_x64`): the theory is computed in float64.
     """
+    from superstat._precision import enable_x64
+
     t0 = time.perf_counter()
     scheme = as_scheme(scheme)
     q = check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
     rho = check_positive("rho", rho)
     check_choice("backend", backend, ("auto", "jax", "numba"))
+    enable_x64()  # the theory's values in float64, whatever ran before
     out = _planner(scene, scheme, n_particles=n_particles, n_ensembles=n_ensembles,
                    n_impurities=n_impurities, t=t, q=q, rho=rho, budget_s=budget_s,
                    target_points=target_points, backend=backend)
@@ -248,11 +255,11 @@ def _register():
             bias_time=gas(d.bias_time), bias_finite_n=gas(d.bias_finite_n), sd=gas(d.sd),
             ok=bool(d.ok), problems=tuple(d.problems), notes=tuple(d.finite_n_notes),
             predicted_seconds=float(d.predicted_seconds),
-            within_budget=bool(d.within_budget), detail=d,
+            within_budget=bool(d.within_budget), counts={"gas": int(d.n_particles)}, detail=d,
         )
 
     def _species(scene, scheme, *, n_impurities, budget_s, backend, **kw) -> Plan:
-        from superstat.planning.species_plan import plan_species_run
+        from superstat.planning.species_plan import _counts, plan_species_run
         from superstat.scenes import check_scaling_state
 
         check_scaling_state(scene)  # an impurity needs |Q| < Q_c: no theory without it
@@ -276,7 +283,9 @@ def _register():
             sd=per("sd"), ok=bool(d.ok), problems=tuple(d.problems),
             notes=tuple("not predicted: " + n for n in d.not_predicted),
             predicted_seconds=float(d.predicted_seconds),
-            within_budget=bool(d.within_budget), detail=d,
+            within_budget=bool(d.within_budget),
+            counts={a: int(n) for a, n in _counts(scene, d.n_particles, d.n_impurities).items()},
+            detail=d,
         )
 
     def mixture(scene, scheme, *, n_impurities, **kw) -> Plan:

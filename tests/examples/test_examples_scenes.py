@@ -33,9 +33,11 @@ def _check_species(res, names):
     assert res["not_predicted"]
 
 
-TINY = [
+TINY = [  # q N >= 50 tail speeds per species and ensemble (the tail fit's minimum)
+    "--tail-q",
+    "0.2",
     "--particles",
-    "600",
+    "1200",
     "--ensembles",
     "4",
     "--t",
