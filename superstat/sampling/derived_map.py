@@ -14,12 +14,12 @@ import jax.numpy as jnp
 __all__ = ["derived_map_population_step"]
 
 
-def derived_map_population_step(key, v, c=0.5):
-    """Population dynamics form of the map: ``v' = sqrt(c) (v_i - v_j) Z``.
+def derived_map_population_step(key, v, c_beta=0.5):
+    """Population dynamics form of the map: ``v' = sqrt(c_beta) (v_i - v_j) Z``.
 
     ``v`` is a 1-D sample; partners ``j`` are drawn uniformly with replacement
-    (``jax.random.randint``, no permutation), ``Z`` standard normal; ``c`` is the
-    constant of Eq. (8), ``1/beta = c v_rel^2``. One call applies the map once,
+    (``jax.random.randint``, no permutation), ``Z`` standard normal; ``c_beta`` is the
+    constant ``c`` of Eq. (8), ``1/beta = c_beta v_rel^2``. One call applies the map once,
     so iterating it follows :func:`superstat.theory.derived_map_step` on samples.
 
     Example::
@@ -32,4 +32,4 @@ def derived_map_population_step(key, v, c=0.5):
     k1, k2 = jax.random.split(key)
     j = jax.random.randint(k1, v.shape, 0, v.shape[0])
     z = jax.random.normal(k2, v.shape, v.dtype)
-    return jnp.sqrt(c) * (v - v[j]) * z
+    return jnp.sqrt(c_beta) * (v - v[j]) * z

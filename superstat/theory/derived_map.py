@@ -5,7 +5,7 @@ density ``P(v)``,
 
 1. the relative velocity ``v_rel = v_i - v_j`` of two independent particles,
    ``P_rel = P * P`` (Eq. (15));
-2. the inverse temperature of Eq. (8), ``1/beta = c v_rel^2`` with
+2. the inverse temperature of Eq. (8), ``1/beta = c v_rel^2`` (``c_beta`` in the code) with
    ``c = f_ab^2/gamma`` (the constant is arbitrary: "beta is defined but for a
    multiplicative constant"), so that, Eq. (13),
    ``P(beta) = P_rel((c beta)^(-1/2)) c^(-1/2) beta^(-3/2)``;
@@ -101,10 +101,10 @@ class DerivedMapState(NamedTuple):
 
 
 class DerivedMapInfo(NamedTuple):
-    """Per-step diagnostics: the ``c`` of Eq. (8) used, ``P_rel(0)``, the norm before
+    """Per-step diagnostics: the constant ``c_beta`` of Eq. (8) used (``1/beta = c_beta v_rel^2``), ``P_rel(0)``, the norm before
     renormalising."""
 
-    c: jax.Array
+    c_beta: jax.Array
     p_rel0: jax.Array
     norm: jax.Array
 
@@ -165,25 +165,25 @@ def relative_velocity_logpdf(logp, grid: LogGrid = LogGrid()):
     return out, p_rel0
 
 
-def induced_beta_logpdf(logp_rel, c, grid: LogGrid = LogGrid()):
-    """Eq. (8), (13): ``log P(beta)`` at ``beta = 1/(c w^2)`` for the grid's ``w``.
+def induced_beta_logpdf(logp_rel, c_beta, grid: LogGrid = LogGrid()):
+    """Eq. (8), (13): ``log P(beta)`` at ``beta = 1/(c_beta w^2)`` for the grid's ``w``.
 
     Returns ``(log_beta, log P(beta))`` (``log_beta`` decreasing along the grid).
-    ``P(beta) = P_rel((c beta)^(-1/2)) c^(-1/2) beta^(-3/2)`` (both signs of ``v_rel``).
+    ``P(beta) = P_rel((c_beta beta)^(-1/2)) c_beta^(-1/2) beta^(-3/2)`` (both signs of ``v_rel``).
     """
-    log_beta = -jnp.log(c) - 2.0 * grid.l
-    return log_beta, logp_rel - 0.5 * jnp.log(c) - 1.5 * log_beta
+    log_beta = -jnp.log(c_beta) - 2.0 * grid.l
+    return log_beta, logp_rel - 0.5 * jnp.log(c_beta) - 1.5 * log_beta
 
 
-def superstat_from_relative(logp_rel, p_rel0, c, v_log, grid: LogGrid = LogGrid()):
-    """Eq. (11) with Eq. (13): ``log P'(v)`` at ``log|v| = v_log``, ``v' = sqrt(c) |v_rel| Z``.
+def superstat_from_relative(logp_rel, p_rel0, c_beta, v_log, grid: LogGrid = LogGrid()):
+    """Eq. (11) with Eq. (13): ``log P'(v)`` at ``log|v| = v_log``, ``v' = sqrt(c_beta) |v_rel| Z``.
 
-    ``P'(v) = (2/sqrt c) int P_rel(e^l) phi(|v| e^-l / sqrt c) dl``; below the grid
-    ``P_rel = P_rel(0)`` gives ``(2/sqrt c) P_rel(0) E1(x0^2/2) / (2 sqrt(2 pi))``,
-    ``x0 = |v| e^-lo / sqrt c``; above it the last slope continues.
+    ``P'(v) = (2/sqrt c_beta) int P_rel(e^l) phi(|v| e^-l / sqrt c_beta) dl``; below the grid
+    ``P_rel = P_rel(0)`` gives ``(2/sqrt c_beta) P_rel(0) E1(x0^2/2) / (2 sqrt(2 pi))``,
+    ``x0 = |v| e^-lo / sqrt c_beta``; above it the last slope continues.
     """
     l = grid.l
-    half_logc = 0.5 * jnp.log(c)
+    half_logc = 0.5 * jnp.log(c_beta)
     x = jnp.exp(v_log[:, None] - l[None, :] - half_logc)
     body = (
         logsumexp(_trap_logw(grid)[None, :] + logp_rel[None, :] - 0.5 * x * x, axis=1)
@@ -208,23 +208,26 @@ def median_abs(logp, grid: LogGrid = LogGrid()):
     return jnp.exp(jnp.interp(0.5, cdf, l))
 
 
-def derived_map_step(state: DerivedMapState, grid: LogGrid = LogGrid(), *, scale="median", c=0.5):
+def derived_map_step(
+    state: DerivedMapState, grid: LogGrid = LogGrid(), *, scale="median", c_beta=0.5
+):
     """One application of the derived map ``P -> P_rel -> P(beta) -> P'``, Eq. (13)-(18).
 
     Args:
       state: ``log P(|v|)`` on ``grid``.
-      scale: how the free constant ``c`` of Eq. (8) is chosen: ``"fixed"`` (use ``c``),
-        ``"variance"`` (``c = 1/2``, which keeps a finite variance fixed: ``<v'^2> = 2c<v^2>``)
+      scale: how the free constant ``c_beta`` of Eq. (8) (``1/beta = c_beta v_rel^2``) is
+        chosen: ``"fixed"`` (use ``c_beta``), ``"variance"`` (``c_beta = 1/2``, which keeps a
+        finite variance fixed: ``<v'^2> = 2 c_beta <v^2>``)
         or ``"median"`` (keep the median of ``|v|``: needed for ``sigma <= 3/2`` where
         the variance is infinite).
-      c: the constant for ``scale="fixed"``.
+      c_beta: the constant for ``scale="fixed"``.
 
     Returns:
       ``(new_state, DerivedMapInfo)``. The new density is renormalised on the grid;
       ``info.norm`` is its quadrature norm before that (a check of the numerics).
     """
     check_choice("scale", scale, ("fixed", "variance", "median"))
-    check_range("c", c, 0.0, None, lo_open=True)
+    check_range("c_beta", c_beta, 0.0, None, lo_open=True)
     logp = state.logp
     logp_rel, p_rel0 = relative_velocity_logpdf(logp, grid)
     if scale == "median":
@@ -233,20 +236,20 @@ def derived_map_step(state: DerivedMapState, grid: LogGrid = LogGrid(), *, scale
     elif scale == "variance":
         c_used = jnp.asarray(0.5)
     else:
-        c_used = jnp.asarray(c, dtype=logp.dtype)
+        c_used = jnp.asarray(c_beta, dtype=logp.dtype)
     new = superstat_from_relative(logp_rel, p_rel0, c_used, grid.l, grid)
     lognorm = _log_norm(new, grid)
     return DerivedMapState(new - lognorm), DerivedMapInfo(c_used, p_rel0, jnp.exp(lognorm))
 
 
 def iterate_derived_map(
-    state: DerivedMapState, n_iter: int, grid: LogGrid = LogGrid(), *, scale="median", c=0.5
+    state: DerivedMapState, n_iter: int, grid: LogGrid = LogGrid(), *, scale="median", c_beta=0.5
 ):
     """``n_iter`` applications of :func:`derived_map_step`; returns all iterates (leading axis)."""
     check_int("n_iter", n_iter, 1)
 
     def body(s, _):
-        s2, info = derived_map_step(s, grid, scale=scale, c=c)
+        s2, info = derived_map_step(s, grid, scale=scale, c_beta=c_beta)
         return s2, (s2.logp, info)
 
     _, (logps, infos) = jax.lax.scan(body, state, None, length=n_iter)

@@ -68,10 +68,14 @@ def tsallis_q(n):
     return 1.0 + 2.0 / (jnp.asarray(n) + 1.0)
 
 
-def n_from_tsallis_q(q):
-    """Inverse of :func:`tsallis_q`: ``n = 2/(q - 1) - 1``, valid for ``1 < q < 3``."""
-    check_range_all("q", q, 1.0, 3.0, lo_open=True, hi_open=True)
-    return 2.0 / (jnp.asarray(q) - 1.0) - 1.0
+def n_from_tsallis_q(q_tsallis):
+    """Inverse of :func:`tsallis_q`: ``n = 2/(q - 1) - 1``, valid for ``1 < q < 3``.
+
+    The parameter is named ``q_tsallis`` because ``q`` elsewhere in the library is a
+    tail fraction (the share of largest speeds a tail fit uses).
+    """
+    check_range_all("q_tsallis", q_tsallis, 1.0, 3.0, lo_open=True, hi_open=True)
+    return 2.0 / (jnp.asarray(q_tsallis) - 1.0) - 1.0
 
 
 def v0_from_beta0(n, beta0):

@@ -55,7 +55,7 @@ def test_a_power_law_tail_is_preserved(step_median, sigma, n_iter, tol):
         pred = (
             math.log(2)
             + a_old
-            + (sigma - 0.5) * math.log(float(info.c))
+            + (sigma - 0.5) * math.log(float(info.c_beta))
             + p / 2 * math.log(2)
             + math.lgamma((p + 1) / 2)
             - 0.5 * math.log(math.pi)
@@ -74,7 +74,7 @@ def test_b_gaussian_maps_to_k0_and_is_not_a_fixed_point():
         np.asarray(lr)[m], (-(V**2) / 4 - 0.5 * math.log(4 * math.pi))[m], atol=1e-4
     )
     assert float(p0) == pytest.approx(1 / math.sqrt(4 * math.pi), rel=1e-10)
-    st1, info = jax.jit(lambda s: derived_map_step(s, GRID, scale="fixed", c=0.5))(st0)
+    st1, info = jax.jit(lambda s: derived_map_step(s, GRID, scale="fixed", c_beta=0.5))(st0)
     k0 = np.asarray(k0_marginal_logpdf(V, 0.5))  # a = 1 <=> beta0 = 1/2
     assert np.max(np.abs(np.asarray(st1.logp)[m] - k0[m])) < 1e-4
     # not a fixed point: at v = 5 the K0 law exceeds the Gaussian by a factor e^6.6
@@ -93,12 +93,12 @@ def test_c_bulk_log_singularity_and_beta_tail(step_median):
     assert abs(float(log_singularity_coefficient(lp, GRID))) < 1e-9
     st, info = step_median(lp)
     lr, p0 = relative_velocity_logpdf(lp, GRID)
-    log_beta, logpb = induced_beta_logpdf(lr, info.c, GRID)
+    log_beta, logpb = induced_beta_logpdf(lr, info.c_beta, GRID)
     j = np.argmin(np.abs(np.asarray(log_beta) - math.log(1e10)))
     got = float(logpb[j]) + 1.5 * float(log_beta[j])
-    assert got == pytest.approx(math.log(float(p0)) - 0.5 * math.log(float(info.c)), abs=1e-6)
+    assert got == pytest.approx(math.log(float(p0)) - 0.5 * math.log(float(info.c_beta)), abs=1e-6)
     coef = float(log_singularity_coefficient(st.logp, GRID))
-    pred = float(info.p_rel0) * math.sqrt(2 / (math.pi * float(info.c))) / float(info.norm)
+    pred = float(info.p_rel0) * math.sqrt(2 / (math.pi * float(info.c_beta))) / float(info.norm)
     assert coef == pytest.approx(pred, rel=1e-4)
     # quantify the bulk: L1 distance over |v| < 10 to the Student-t with the same n and median.
     # Deterministic, so tested against its value computed another way: the median-keeping map
