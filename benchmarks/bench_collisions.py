@@ -43,17 +43,29 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import os
-import platform
 import statistics
 import sys
 import time
 
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+from _blocks import (  # noqa: E402
+    dump_json,
+    finish_record,
+    load_note,
+    roundtrip,
+    start_record,
+    stored_block,
+    write_block_text,
+)
+
 BEGIN, END = "<!-- BEGIN bench_collisions -->", "<!-- END bench_collisions -->"
 GPU_BEGIN, GPU_END = "<!-- BEGIN bench_collisions_gpu -->", "<!-- END bench_collisions_gpu -->"
 MIN_WORK = 2e7
-HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def write_block(path, begin, end, text):
@@ -111,7 +123,16 @@ def main(argv=None):
     ap.add_argument("--out", default=None,
                     help="markdown file (default benchmarks/collisions.md, or collisions_gpu.md "
                     "with --gpu); the tables replace the text between the BEGIN/END markers")
+    ap.add_argument("--json", default=None,
+                    help="raw results of the CPU tables (default: collisions.json beside --out)")
+    ap.add_argument("--from-json", default=None, metavar="PATH",
+                    help="rewrite the CPU block from a stored json (no timing)")
     args = ap.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            write_block_text(args.out or os.path.join(HERE, "collisions.md"), NAME,
+                             block(json.load(fh)), "")
+        return 0
     if args.quick and args.work == MIN_WORK:
         args.work = 2e6
     if not args.quick and args.work < MIN_WORK:
@@ -180,7 +201,7 @@ def main_cpu(args, argv):
     sizes = args.sizes or ([12, 16] if args.quick else [16, 20, 22])
     scene = PureGas(r=0.5)
     e = args.ensembles
-    load_before = os.getloadavg()
+    rec = start_record("bench_collisions.py", argv)
     rows = []
 
     def ns_host(n, members, method="exact", f=None):
@@ -289,8 +310,6 @@ def main_cpu(args, argv):
         row = {"N": f"2^{lg}", **interleaved(entries, args.repeats)}
         rows.append(row)
         print({k: v if k == "N" else [round(x, 1) for x in v] for k, v in row.items()}, flush=True)
-    load_after = os.getloadavg()
-
     # memory: bytes of the state per particle
     mem = []
     for dtype in ("float64", "float32"):
@@ -299,30 +318,37 @@ def main_cpu(args, argv):
             st = init(jax.random.key(0), scene, cfg)
             b = sum(a.nbytes for a in jax.tree_util.tree_leaves(st)) / 2**16
             mem.append((dtype, method, b, int(2**30 / b)))
+    stored = roundtrip({
+        "run": finish_record(rec), "devices": len(jax.devices()), "ensembles": e,
+        "repeats": args.repeats, "work": args.work, "jax": jax.__version__,
+        "rows": rows, "memory": mem})
+    dump_json(args.json or os.path.join(os.path.dirname(os.path.abspath(out)),
+                                        "collisions.json"), stored)
+    write_block_text(out, NAME, block(stored), "")
+    print("\n".join(render(stored)))
 
-    peer = "numba exact loop (peer, 1 core)"
-    ratio_cols = ["batch f=0.02", "exact", "exact backend=numba", "exact backend=numba, 2 members",
-                  "batch f=0.02 backend=numba", "batch f=0.02 backend=numba, 2 members"]
-    ratio_lines = ["| N | " + " | ".join(ratio_cols) + " |", "|" + "---|" * (len(ratio_cols) + 1)]
+
+PEER = "numba exact loop (peer, 1 core)"
+RATIO_COLS = ["batch f=0.02", "exact", "exact backend=numba", "exact backend=numba, 2 members",
+              "batch f=0.02 backend=numba", "batch f=0.02 backend=numba, 2 members"]
+NAME = "bench_collisions"
+
+
+def render(stored):
+    """The lines of the block from the stored timings (every repeat of every entry)."""
+    rows = stored["rows"]
+    ratio_lines = ["| N | " + " | ".join(RATIO_COLS) + " |", "|" + "---|" * (len(RATIO_COLS) + 1)]
     for row in rows:
-        ref = statistics.median(row[peer])
-        vals = [ref / statistics.median(row[c]) for c in ratio_cols]
+        ref = statistics.median(row[PEER])
+        vals = [ref / statistics.median(row[c]) if row[c] and not any(x != x for x in row[c])
+                else float("nan") for c in RATIO_COLS]
         ratio_lines.append(
             "| " + row["N"] + " | " + " | ".join("n/a" if v != v else f"{v:.2f}x" for v in vals)
             + " |"
         )
-    cmd = "python benchmarks/bench_collisions.py " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
-    text = [
-        f"Command: `{cmd.strip()}`. Machine: {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores, jax {jax.__version__}, devices {len(jax.devices())}, "
-        f"ensembles {e}, float64. Load average (1 min) {load_before[0]:.1f} before, "
-        f"{load_after[0]:.1f} after: the cores were shared with other jobs unless both are "
-        "below 1, which slows every column alike.",
-        "",
-        f"ns per pair collision, median [min, max] of {args.repeats} interleaved repeats, each "
-        f"on {args.work:.2g} collisions (pure gas, r = 0.5, c and S; initial draw and "
+    return [
+        f"ns per pair collision, median [min, max] of {stored['repeats']} interleaved repeats, "
+        f"each on {stored['work']:.2g} collisions (pure gas, r = 0.5, c and S; initial draw and "
         "compilation excluded; \"2 members\": the same total work split over two members, "
         "one per core):",
         "",
@@ -334,11 +360,20 @@ def main_cpu(args, argv):
         "",
         "| dtype | method | state bytes / particle | particles per GiB |",
         "|---|---|---|---|",
-        *[f"| {d} | {m} | {b:.1f} | {p:,} |" for d, m, b, p in mem],
-        "",
+        *[f"| {d} | {m} | {b:.1f} | {p:,} |" for d, m, b, p in stored["memory"]],
     ]
-    write_block(out, BEGIN, END, text)
-    print("\n".join(text))
+
+
+def note(stored):
+    return (f"devices {stored['devices']}, ensembles {stored['ensembles']}, float64; "
+            + load_note(stored["run"])
+            + " (a shared machine slows every column alike); raw results (every repeat of "
+            "every entry) in benchmarks/collisions.json (`--from-json` rebuilds this block)")
+
+
+def block(stored):
+    """The generated block (markers included) for the stored json ``stored``."""
+    return stored_block(NAME, stored["run"], note(stored), render(stored))
 
 
 def main_gpu(args, argv):

@@ -82,7 +82,7 @@ def _timing_child(size, n, hold, seed):
     peer_wall, peer_cpu = time.perf_counter() - t0, time.process_time() - c0
     return {"peer_cpu": peer_cpu, "size": size, "wall_first": wall, "cpu_first": cpu,
             "wall_second": wall2, "cpu_second": cpu2, "peer_wall": peer_wall, "n": res.n,
-            "verdict": res.verdict, "peer_n": pr["n"], "windows": int(res.Q.size)}
+            "verdict": res.verdict, "peer_n": pr["n"], "windows": int(res.sums.size)}
 
 
 def _accuracy(size, n, hold, replicas, seed):

@@ -94,7 +94,8 @@ def sd_ratio_band(R: int, level: float = 0.99) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True):
+def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True,
+             backend="auto"):
     """R replicas of the main job on one cell; returns (plan, per-replica dicts by replica).
 
     In a ``jax.distributed`` job of several processes each process runs its
@@ -105,14 +106,14 @@ def run_cell(r, size, method, R, seed0, *, samples=1000, warmup=400, quiet=True)
     n_p = jax.process_count()
     if n_p == 1:
         return run_replicas(r, size, method, R, seed0, range(R), samples=samples,
-                            warmup=warmup, quiet=quiet)
+                            warmup=warmup, quiet=quiet, backend=backend)
     from superstat.collisions.multiprocess import share
 
     lo, hi, _ = share(R, n_p, jax.process_index())
     print(f"  process {jax.process_index()} of {n_p} runs replicas {list(range(lo, hi))}",
           flush=True)
     plan, mine = run_replicas(r, size, method, R, seed0, range(lo, hi), samples=samples,
-                              warmup=warmup, quiet=quiet)
+                              warmup=warmup, quiet=quiet, backend=backend)
     recs = [rec for part in allgather_json(mine) for rec in part]
     return plan, sorted(recs, key=lambda rec: rec["replica"])
 
@@ -131,8 +132,12 @@ def allgather_json(obj) -> list:
     return [json.loads(allp[q, : sizes[q]].tobytes()) for q in range(jax.process_count())]
 
 
-def run_replicas(r, size, method, R, seed0, replicas, *, samples=1000, warmup=400, quiet=True):
+def run_replicas(r, size, method, R, seed0, replicas, *, samples=1000, warmup=400, quiet=True,
+                 backend="auto"):
     """Replicas ``replicas`` (indices in 0 .. R - 1) of a cell of R; returns (plan, records).
+
+    ``backend``: the collision backend of ``simulate`` (``"auto"``: compiled for the exact
+    scheme, JAX for the batch scheme; ``"numba"`` compiles the batch scheme too).
 
     Replica ``j`` simulates from member keys ``keys[j E:(j + 1) E]`` of
     ``split(PRNGKey(seed0), R E)`` and infers with seed ``seed0 + j``, so its
@@ -147,14 +152,14 @@ def run_replicas(r, size, method, R, seed0, replicas, *, samples=1000, warmup=40
 
     replicas = list(replicas)
     E, N = size_of(size)
-    plan = plan_beck_run(r, method=method, n_particles=N, n_ensembles=E, backend="auto")
+    plan = plan_beck_run(r, method=method, n_particles=N, n_ensembles=E, backend=backend)
     keys = jax.random.split(jax.random.PRNGKey(seed0), R * E)
     t0 = time.perf_counter()
     c_parts, b_parts = [], []
     for j in replicas:  # one replica's members per call: the same member keys as one batch
         run = simulate(keys[j * E:(j + 1) * E], PureGas(r=r), n_particles=N, times=[plan.t],
                        n_ensembles=E, method=method, fraction=plan.fraction,
-                       observe=("velocities", "S"), backend="auto", processes="local")
+                       observe=("velocities", "S"), backend=backend, processes="local")
         # contiguous, like the slice of one concatenated array that the fit used to get
         c_parts.append(np.ascontiguousarray(np.asarray(run.velocities)[:, -1, :]))
         b_parts.append(1.0 / np.asarray(run.S)[:, -1, :])
@@ -293,6 +298,17 @@ def _load_cache(path) -> dict:
     return cache if jax.process_count() == 1 else allgather_json(cache)[0]
 
 
+def _store_cell(path, key, row) -> None:
+    """Write one cell into the cache file, re-read first: two runs of different cells may
+    share the file (each adds its own cells); replaced atomically."""
+    cache = json.load(open(path)) if os.path.exists(path) else {}
+    cache[key] = row
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "w") as fh:
+        json.dump(cache, fh, indent=1)
+    os.replace(tmp, path)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--replicas", type=int, default=20)
@@ -305,6 +321,9 @@ def main(argv=None):
     p.add_argument("--out", default=os.path.join(HERE, "calibration.md"))
     p.add_argument("--samples", type=int, default=1000)
     p.add_argument("--warmup", type=int, default=400)
+    p.add_argument("--backend", default="auto", choices=["auto", "jax", "numba"],
+                   help="collision backend of the simulations (auto: numba for the exact "
+                        "scheme, jax for the batch scheme)")
     p.add_argument("--coordinator", metavar="HOST:PORT",
                    help="run across processes: jax.distributed.initialize with this coordinator "
                         "('auto': let JAX find it, e.g. under SLURM); off by default")
@@ -335,19 +354,21 @@ def main(argv=None):
                 seed = (args.seed + int(1000 * r) + (0 if method == "exact" else 7)
                         + 131 * _size_rank(size))
                 plan, recs = run_cell(r, size, method, args.replicas, seed,
-                                      samples=args.samples, warmup=args.warmup, quiet=False)
+                                      samples=args.samples, warmup=args.warmup, quiet=False,
+                                      backend=args.backend)
                 row = summarise(recs, truth=plan.truth, t=plan.t, expected_bias=plan.bias)
                 row["seconds"] = time.perf_counter() - t0
                 row["replicas"] = recs
                 row["command"] = cmd
-                row["backend"] = choose_backend("auto", method)
+                row["backend"] = choose_backend(args.backend, method)
                 cache[key] = row
                 if writer:
-                    with open(args.cache, "w") as fh:
-                        json.dump(cache, fh, indent=1)
+                    _store_cell(args.cache, key, row)
                 print(f"  {row['seconds']:.0f} s; inside band: {row['inside_band']}", flush=True)
     if not writer:
         return
+    if os.path.exists(args.cache):  # with the cells other runs added meanwhile
+        cache = {**cache, **json.load(open(args.cache))}
     rows = {k: _resummarise(k, v) for k, v in cache.items()}
     procs = f", {jax.process_count()} processes" if jax.process_count() > 1 else ""
     machine = f"{platform.machine()}, {os.cpu_count()} cores{procs}, jax {jax.__version__}, CPU"

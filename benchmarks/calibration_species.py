@@ -19,7 +19,9 @@ check of :func:`superstat.theory.mixture_tail_exponent` from one larger run
 at several tail fractions.
 
 Run: ``python benchmarks/calibration_species.py [--replicas 20] [--extreme]``
-(writes ``benchmarks/calibration_species.md``; ``--out`` elsewhere).
+(writes the block of ``benchmarks/calibration_species.md``, ``--out`` elsewhere, and the
+raw results, every replica's summaries, to ``benchmarks/calibration_species.json``;
+``--from-json benchmarks/calibration_species.json`` rebuilds the block from them).
 """
 
 from __future__ import annotations
@@ -27,11 +29,19 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import sys
 import time
 
 import numpy as np
+from _blocks import (
+    dump_json,
+    finish_record,
+    load_note,
+    roundtrip,
+    start_record,
+    stored_block,
+)
+
+HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def _band(R, p=0.95):
@@ -175,20 +185,42 @@ def _fmt_cov(k, R, band):
 
 
 def _finite_n_laws():
-    """The fitted finite-N laws of benchmarks/finite_n_species.json ({} when absent)."""
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "finite_n_species.json")
+    """The fitted finite-N laws of benchmarks/finite_n_species.json ({} when absent); the
+    run keeps a copy in its own json, so its block is rebuilt with the laws it used."""
+    path = os.path.join(HERE, "finite_n_species.json")
     if not os.path.exists(path):
         return {}
     with open(path) as fh:
-        return json.load(fh)
+        return json.load(fh).get("laws", {})
 
 
-def write_markdown(path, cases, tail, extreme, command, machine, replicas):
+NAME = "calibration_species"
+HEAD = "# Calibration of the species Beck test (Mixture, Impurity) against theory\n\n"
+
+
+def note(stored):
+    return (load_note(stored["run"]) + "; raw results (every replica's summaries) in "
+            "benchmarks/calibration_species.json (`--from-json` rebuilds this block)")
+
+
+def block(stored):
+    """The generated block (markers included) for the stored json ``stored``."""
+    return stored_block(NAME, stored["run"], note(stored), render(stored))
+
+
+def write_page(path, body):
+    """The whole page: its title and the block (the script writes every line of it)."""
+    with open(path, "w") as fh:
+        fh.write(HEAD + body + "\n")
+
+
+def render(stored):
+    """The lines of the block from the stored runs (every replica's summaries)."""
+    replicas = stored["replicas"]
+    cases, tail, extreme = stored["cases"], stored["tail"], stored["extreme"]
     band = _band(replicas)
     L = []
-    L.append("# Calibration of the species Beck test (Mixture, Impurity) against theory\n")
     L.append(
-        f"Command: `{command}`  \nMachine: {machine}  \n"
         f"Replicas per case: {replicas}; central 99% band of Binomial({replicas}, 0.95): "
         f"[{band[0]}, {band[1]}] covering intervals (a count outside is marked **out**).\n"
     )
@@ -211,16 +243,16 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
         "sd ratio | exp.bias | cov(pseudo) | cov(theory) | fin.N | cov(pseudo+fin.N) |"
     )
     L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    laws = _finite_n_laws()
+    laws = stored["finite_n_laws"]
     for c in cases:
         plan, res = c["plan"], c["results"]
         R = len(res)
         size = (
-            f"{plan.n_particles}"
-            + (f"+{plan.n_impurities}" if plan.n_impurities else "")
-            + f" x {plan.n_ensembles}"
+            f"{plan['n_particles']}"
+            + (f"+{plan['n_impurities']}" if plan["n_impurities"] else "")
+            + f" x {plan['n_ensembles']}"
         )
-        for a in plan.species:
+        for a in plan["species"]:
             for k in ("n_velocities", "sigma_tail", "n_beta"):
                 means = np.array([r["species"][a][k]["mean"] for r in res])
                 widths = np.array(
@@ -236,7 +268,7 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
                 if law is None:
                     fin, kf = "n/a", "n/a"
                 else:
-                    ex = law["C"] * (5000.0 / plan.n_particles) ** (2.0 / 3.0)
+                    ex = law["C"] * (5000.0 / plan["n_particles"]) ** (2.0 / 3.0)
                     tv = d["pseudo_true"][k] + ex
                     hits = sum(
                         r["species"][a][k]["hdi95"][0] <= tv <= r["species"][a][k]["hdi95"][1]
@@ -244,7 +276,7 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
                     )
                     fin, kf = f"{ex:+.4f}", _fmt_cov(hits, R, band)
                 L.append(
-                    f"| {c['label']} | {plan.t:.4g} | {size} | {a} | "
+                    f"| {c['label']} | {plan['t']:.4g} | {size} | {a} | "
                     f"{'yes' if d['student_t_law'] else 'no'} | {k} | {th:.4f} | "
                     f"{d['pseudo_true'][k]:.4f} | {means.mean():.4f} | {scat / np.sqrt(R):.4f} | "
                     f"{sd_post / scat:.2f} | {d['expected_bias'][k]:+.4f} | "
@@ -326,8 +358,7 @@ def write_markdown(path, cases, tail, extreme, command, machine, replicas):
         for r in extreme["rows"]:
             L.append(f"| {r['t']:g} | " + " | ".join(f"{r[k]:.4f}" for k in keys) + " |")
         L.append("")
-    with open(path, "w") as fh:
-        fh.write("\n".join(L))
+    return L
 
 
 def main(argv=None):
@@ -344,14 +375,19 @@ def main(argv=None):
         action="store_true",
         help="add the theory table of p = 1/2, r = 0.95, m2/m1 = 1000 (minutes)",
     )
-    p.add_argument(
-        "--out", default=os.path.join(os.path.dirname(__file__), "calibration_species.md")
-    )
-    p.add_argument("--json", default=None)
+    p.add_argument("--out", default=os.path.join(HERE, "calibration_species.md"))
+    p.add_argument("--json", default=os.path.join(HERE, "calibration_species.json"),
+                   help="raw results: every replica's summaries, the run's times and load")
+    p.add_argument("--from-json", default=None, metavar="PATH",
+                   help="rewrite the block from a stored json (no simulation)")
     args = p.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            write_page(args.out, block(json.load(fh)))
+        return
     if args.replicas < 2:
         p.error("--replicas must be >= 2")
-    import jax
+    rec = start_record("calibration_species.py", argv)
 
     import superstat
 
@@ -381,31 +417,28 @@ def main(argv=None):
         )
         print(f"tail check: {tail['seconds']:.0f} s", flush=True)
     extreme = extreme_theory((500.0, 1000.0, 2000.0, 4000.0, 8000.0)) if args.extreme else None
-    cmd = "python benchmarks/calibration_species.py " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
-    machine = (
-        f"{platform.machine()}, {os.cpu_count()} cores (shared), jax {jax.__version__}, "
-        f"{jax.default_backend().upper()}"
-    )
-    write_markdown(args.out, cases, tail, extreme, cmd.strip(), machine, args.replicas)
-    if args.json:
-        dump = {
-            "cases": [
-                {
-                    "label": c["label"],
-                    "t": c["plan"].t,
-                    "times": c["times"],
-                    "results": c["results"],
-                }
-                for c in cases
-            ],
-            "tail": tail,
-            "extreme": extreme,
-        }
-        with open(args.json, "w") as fh:
-            json.dump(dump, fh, indent=1, default=float)
-    print("wrote", args.out)
+    stored = roundtrip({
+        "run": finish_record(rec),
+        "replicas": args.replicas,
+        "finite_n_laws": _finite_n_laws(),
+        "cases": [
+            {
+                "label": c["label"],
+                "plan": {"t": c["plan"].t, "n_particles": c["plan"].n_particles,
+                         "n_impurities": c["plan"].n_impurities,
+                         "n_ensembles": c["plan"].n_ensembles,
+                         "species": list(c["plan"].species)},
+                "times": c["times"],
+                "results": c["results"],
+            }
+            for c in cases
+        ],
+        "tail": tail,
+        "extreme": extreme,
+    })
+    dump_json(args.json, stored)
+    write_page(args.out, block(stored))
+    print("wrote", args.out, "and", args.json)
 
 
 if __name__ == "__main__":

@@ -37,14 +37,22 @@ chi-square (n = 3, 10), inverse chi-square (n = 3, 10) or log-normal
 mean ``--class-holds`` samples (long against the window, and comparable to
 it), each analysed by :func:`superstat.inference.analyze_series` with all
 three classes (grid route). Written: the confusion table of the verdict
-(the class of largest LOO weight when that weight is at least 0.9, else
-"undecided") against the true class, and the coverage of the true class's
-two parameters by their 95% HDIs.
+(docs/series.md: the class of largest LOO weight when that weight is at
+least 0.9 and its lead passes :func:`superstat.inference.timeseries.lead_tests`,
+else "undecided") against the true class, beside the verdict of the LOO
+weight alone on the same analyses, and the coverage of the true class's two
+parameters by their 95% HDIs. Replicas run in rounds (every case once per
+round); ``--max-minutes`` stops after the last whole round within the time,
+``--rep-start`` adds further replicas in another run, and ``--from-json``
+writes the table from the raw results of several runs.
 
-Interval width on Langevin series (``--study width``, block ``width``): the
-ratio of the RMS posterior sd of n to the sd of the posterior means over
-replicas, with the kurtosis T (a different window for each replica) and with
-one fixed T for all, to tell apart the two sources of the excess scatter.
+Interval width on Langevin series (``--study width``, block ``width``): for
+replica sets of several seeds (``--width-seeds``), the ratio of the spread of
+the posterior means of n to the RMS posterior sd, the spread of ``z = (log
+n_mle - log n) / sd(log n)``, how often ``abs(z) > 2.6``, and the composite
+weight (its median, its relative spread over replicas, and its median where
+``abs(z) > 2``), with the kurtosis T and optionally fixed windows
+(``--width-T``).
 """
 
 from __future__ import annotations
@@ -54,6 +62,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import re
 import sys
 import time
 import warnings
@@ -188,6 +197,7 @@ CLASS_CASES = [("chi2", 3.0), ("chi2", 10.0), ("inv_chi2", 3.0), ("inv_chi2", 10
 def _class_job(job):
     _setup()
     from superstat.inference import analyze_series
+    from superstat.inference.series_result import DECIDE_WEIGHT
 
     law, a, hold, rep, size, seed = job
     rng = np.random.default_rng([seed, rep, int(a * 100), hold, len(law)])
@@ -196,7 +206,8 @@ def _class_job(job):
     try:
         res = analyze_series(u, seed=rep)
     except (ValueError, RuntimeError) as exc:
-        return {"law": law, "a": a, "hold": hold, "rep": rep, "refused": str(exc)}
+        return {"law": law, "a": a, "hold": hold, "rep": rep, "size": size,
+                "refused": str(exc)}
     r2 = res.rms ** 2
     scaled = dict(truth)
     if "beta0" in scaled:
@@ -204,62 +215,143 @@ def _class_job(job):
     else:
         scaled["mu"] = truth["mu"] + math.log(r2)
     cover = {}
-    for k, v in scaled.items():
-        lo, hi = res.params[law][k]["hdi95"]
-        cover[k] = bool(lo <= v <= hi)
-    return {"law": law, "a": a, "hold": hold, "rep": rep, "verdict": res.verdict,
-            "best": res.best, "weights": res.loo_weights, "cover": cover, "T": res.window,
-            "weight": res.weight["weight"], "seconds": time.perf_counter() - t0}
+    if law in res.params:
+        for k, v in scaled.items():
+            lo, hi = res.params[law][k]["hdi95"]
+            cover[k] = bool(lo <= v <= hi)
+    lw = res.loo_weights
+    weight_only = res.best if lw and lw[res.best] >= DECIDE_WEIGHT and len(lw) == 3 \
+        else "undecided"
+    return {"law": law, "a": a, "hold": hold, "rep": rep, "size": size, "verdict": res.verdict,
+            "verdict_weight_only": weight_only, "best": res.best, "weights": lw,
+            "choice": res.choice, "elpd": res.elpd, "cover": cover, "T": res.window,
+            "n_windows": int(res.sums.size), "weight": res.weight["weight"],
+            "notes": list(res.notes), "seconds": time.perf_counter() - t0}
+
+
+def _class_rows(out, verdict_key):
+    names = ["chi2", "inv_chi2", "lognormal", "undecided"]
+    rows = []
+    for size, hold in sorted({(r["size"], r["hold"]) for r in out}, key=lambda t: (t[0], -t[1])):
+        for law, a in CLASS_CASES:
+            rs = [r for r in out if r["law"] == law and r["a"] == a and r["hold"] == hold
+                  and r["size"] == size]
+            ok = [r for r in rs if "refused" not in r]
+            counts = {k: sum(r[verdict_key] == k for r in ok) for k in names}
+            shape = f"n = {a:g}" if law != "lognormal" else f"s = {a:g}"
+            rows.append((law, shape, size, hold, rs, ok, counts))
+    return names, rows
 
 
 def class_study(args, argv):
     """Confusion table and coverage per class (module docstring)."""
     t0 = time.perf_counter()
-    jobs = [(law, a, hold, r, args.class_size, args.seed) for hold in args.class_holds
-            for law, a in CLASS_CASES for r in range(args.replicas)]
-    print(f"{len(jobs)} analyses", flush=True)
-    out = []
-    with mp.get_context("spawn").Pool(args.workers) as pool:
-        for r in pool.imap_unordered(_class_job, jobs):
-            out.append(r)
-            print(r.get("law"), r.get("a"), r.get("hold"), r.get("rep"),
-                  r.get("verdict", r.get("refused")), flush=True)
+    per_round = len(args.class_holds) * len(CLASS_CASES)
+    if args.from_json:
+        # the table from stored raw results of earlier runs (each file: its command, its
+        # wall time and its results)
+        out, runs = [], []
+        for path in args.from_json:
+            with open(path) as fh:
+                rec = json.load(fh)
+            m = re.search(r"--class-size (\d+)", rec["command"])
+            size = int(m.group(1)) if m else 100_000
+            out += [{"size": size} | r for r in rec["results"]]
+            runs.append(f"`{rec['command']}` ({rec['wall_min']:.1f} min wall, load average "
+                        f"{rec['load']:.1f} at the end)")
+        if len({(r["law"], r["a"], r["hold"], r["rep"], r["size"]) for r in out}) != len(out):
+            raise SystemExit("the files repeat a replica (use distinct --rep-start)")
+        done = None
+        note = "table from the raw results of " + "; ".join(runs)
+    else:
+        jobs = [(law, a, hold, r, args.class_size, args.seed)
+                for r in range(args.rep_start, args.rep_start + args.replicas)
+                for hold in args.class_holds for law, a in CLASS_CASES]
+        print(f"{len(jobs)} analyses", flush=True)
+        out = []
+        pool = mp.get_context("spawn").Pool(args.workers)
+        try:
+            for r in pool.imap(_class_job, jobs):
+                out.append(r)
+                print(r.get("law"), r.get("a"), r.get("hold"), r.get("rep"),
+                      r.get("verdict", r.get("refused")), f"{r.get('seconds', 0):.0f} s",
+                      flush=True)
+                if time.perf_counter() - t0 > 60 * args.max_minutes:
+                    break
+        finally:
+            pool.terminate()
+        # keep whole replica rounds only (every cell the same number of replicas)
+        done = len(out) // per_round
+        out = out[: done * per_round]
+        note = None
     wall = time.perf_counter() - t0
-    names = ["chi2", "inv_chi2", "lognormal", "undecided"]
-    lines = [f"Series of {args.class_size} samples, mean of beta near {BETA0:g}; "
-             f"{args.replicas} replicas per case; verdict rule: the class of largest LOO "
-             "weight when that weight is >= 0.9, else undecided (docs/series.md).", "",
-             "| true class | shape | mean holding time | chi2 | inv_chi2 | lognormal | "
-             "undecided | refused | coverage of the true class's parameters (95% HDI) | "
-             "mean T | mean weight |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for hold in args.class_holds:
-        for law, a in CLASS_CASES:
-            rs = [r for r in out if r["law"] == law and r["a"] == a and r["hold"] == hold]
-            ok = [r for r in rs if "refused" not in r]
-            counts = {k: sum(r["verdict"] == k for r in ok) for k in names}
-            cov = ", ".join(f"{k} {sum(r['cover'][k] for r in ok)}/{len(ok)}"
-                            for k in (ok[0]["cover"] if ok else {}))
-            shape = f"n = {a:g}" if law != "lognormal" else f"s = {a:g}"
-            lines.append(
-                f"| {law} | {shape} | {hold} | " + " | ".join(str(counts[k]) for k in names)
-                + f" | {len(rs) - len(ok)} | {cov} | "
-                + (f"{np.mean([r['T'] for r in ok]):.0f} | "
-                   f"{np.mean([r['weight'] for r in ok]):.3f} |" if ok else " | |"))
-    lo, hi = _band(args.replicas)
-    lines += ["", f"Coverage band: with exact intervals the count of {args.replicas} covering "
-              f"is Binomial({args.replicas}, 0.95), 99% band [{lo}, {hi}]."]
-    if args.replicas < 20:
-        lines.insert(0, f"**Reduced study: {args.replicas} replicas per case (the full study "
-                     "has 20).**")
-    note = f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average " \
-           f"{os.getloadavg()[0]:.1f} at the end"
+    from superstat.inference.series_result import CHOICE_ALPHA, DECIDE_WEIGHT
+
+    names, rows = _class_rows(out, "verdict")
+    _, rows_w = _class_rows(out, "verdict_weight_only")
+    reps = sorted({len(r[4]) for r in rows})
+    done = reps[0] if reps else 0
+    lines = [f"Mean of beta near {BETA0:g}; {'/'.join(map(str, reps))} replicas per case "
+             "(column `replicas`). Verdict: the class of largest LOO weight when that weight "
+             f"is >= {DECIDE_WEIGHT} and its lead over each rival passes both conditions of "
+             f"`lead_tests` at one-sided {CHOICE_ALPHA} (the lead in units of its standard "
+             "error against Student's t, and the lead times the lower bound of the effective "
+             "weight against log 9; docs/series.md), else undecided. Column `weight rule "
+             "alone`: the verdict the LOO weight >= 0.9 gives alone (the former rule), on the "
+             "same analyses.", "",
+             "| samples | mean holding time | true class | shape | replicas | chi2 | inv_chi2 | "
+             "lognormal | undecided | refused | wrong | weight rule alone: right / undecided "
+             "/ wrong | coverage of the true class's parameters (95% HDI) | mean T | mean "
+             "windows | mean weight |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    wrong_total, named_total, wrong_w_total = 0, 0, 0
+    for (law, shape, size, hold, rs, ok, counts), (*_, counts_w) in zip(rows, rows_w,
+                                                                      strict=True):
+        cov = ", ".join(f"{k} {sum(r['cover'][k] for r in ok if k in r['cover'])}/"
+                        f"{sum(k in r['cover'] for r in ok)}"
+                        for k in (("n", "beta0") if law != "lognormal" else ("mu", "s")))
+        wrong = sum(counts[k] for k in names[:3] if k != law)
+        wrong_w = sum(counts_w[k] for k in names[:3] if k != law)
+        wrong_total += wrong
+        wrong_w_total += wrong_w
+        named_total += sum(counts[k] for k in names[:3])
+        lines.append(
+            f"| {size} | {hold} | {law} | {shape} | {len(rs)} | "
+            + " | ".join(str(counts[k]) for k in names)
+            + f" | {len(rs) - len(ok)} | {wrong} | {counts_w[law]} / {counts_w['undecided']} / "
+            f"{wrong_w} | {cov} | "
+            + (f"{np.mean([r['T'] for r in ok]):.0f} | "
+               f"{np.mean([r['n_windows'] for r in ok]):.0f} | "
+               f"{np.mean([r['weight'] for r in ok]):.3f} |" if ok else " | | |"))
+    lines += [""] + [f"Coverage band: with exact intervals the count of {n_} covering is "
+                     f"Binomial({n_}, 0.95), 99% band [{_band(n_)[0]}, {_band(n_)[1]}]."
+                     for n_ in reps]
+    n_all = len(out)
+    if n_all:
+        # a one-sided upper 95% bound on the rate of wrong verdicts (Clopper-Pearson)
+        from scipy.stats import beta as beta_law
+
+        ub = float(beta_law.ppf(0.95, wrong_total + 1, n_all - wrong_total))
+        lines.append(f"Wrong verdicts: {wrong_total} of {n_all} analyses ({named_total} named "
+                     f"a class); upper 95% bound on the rate of wrong verdicts {ub:.3f}. "
+                     f"The LOO weight alone: {wrong_w_total} wrong.")
+    if done < 20:
+        lines.insert(0, f"**Reduced study: {done} replicas per case (the full study has 20).**")
+    load = os.getloadavg()[0]
+    if note is None:
+        note = f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average " \
+               f"{load:.1f} at the end"
     sys.path.insert(0, HERE)
     from _blocks import write_generated
 
     if not args.no_write:
         write_generated(args.out, "classes", "calibration_timeseries.py", argv, note, lines, "")
-        with open(os.path.join(HERE, "calibration_timeseries_classes.json"), "w") as fh:
-            json.dump(out, fh, indent=1)
+        if not args.from_json:
+            cmd = "python benchmarks/calibration_timeseries.py " + " ".join(
+                sys.argv[1:] if argv is None else argv)
+            with open(args.class_json, "w") as fh:
+                json.dump({"command": cmd.strip(), "wall_min": wall / 60, "load": load,
+                           "results": out}, fh, indent=1)
     print("\n".join(lines))
     return out
 
@@ -268,52 +360,104 @@ def _width_job(job):
     _setup()
     from superstat.inference import analyze_series
 
-    rep, u, T = job
+    seed, rep, u, T = job
     res = analyze_series(u, T=T, seed=rep, classes="chi2")
-    return {"rep": rep, "T": res.window, "mean": res.n["mean"], "sd": res.n["sd"],
-            "lo": res.n["hdi95"][0], "hi": res.n["hdi95"][1], "fixed": T is not None}
+    w = res.weight
+    return {"seed": seed, "rep": rep, "T": res.window, "mean": res.n["mean"], "sd": res.n["sd"],
+            "lo": res.n["hdi95"][0], "hi": res.n["hdi95"][1], "fixed": T is not None,
+            "weight": w["weight"], "tau_int": w["tau_int"], "n_mle": w["n_mle"],
+            "sd_log_n": w["sd_log_n"], "n_windows": int(res.sums.size)}
+
+
+def _width_row(label, rs, n_true=3.0):
+    """One row of the width table: coverage, the ratio of the spread of the posterior means to
+    the RMS posterior sd, and z = (log n_mle - log n) / sandwich sd of log n per replica."""
+    from scipy import stats
+
+    R = len(rs)
+    m = np.array([r["mean"] for r in rs])
+    sd = math.sqrt(np.mean([r["sd"] ** 2 for r in rs]))
+    cov = sum(r["lo"] <= n_true <= r["hi"] for r in rs)
+    z = np.array([(math.log(r["n_mle"]) - math.log(n_true)) / r["sd_log_n"] for r in rs])
+    lo_q, hi_q = stats.chi2.ppf([0.005, 0.995], R - 1)
+    far = int(np.sum(np.abs(z) > 2.6))
+    w = np.array([r["weight"] for r in rs])
+    wfar = f"{np.median(w[np.abs(z) > 2.0]):.3f}" if np.any(np.abs(z) > 2.0) else "-"
+    clo, chi = _band(R)
+    return (f"| {label} | {R} | {np.mean([r['T'] for r in rs]):.0f} | {cov} [{clo}, {chi}] | "
+            f"{m.mean():.3f} | {m.std(ddof=1) / sd:.2f} | {z.std(ddof=1):.2f} | "
+            f"[{math.sqrt(lo_q / (R - 1)):.2f}, {math.sqrt(hi_q / (R - 1)):.2f}] | {far} | "
+            f"{np.median(w):.3f} | {w.std(ddof=1) / w.mean():.2f} | {wfar} |")
 
 
 def width_study(args, argv):
-    """Langevin series, n = 3: posterior sd against the spread of the posterior means, with
-    the kurtosis T and with fixed windows."""
-    from scipy import stats
+    """Langevin series, n = 3, from several seeds: posterior sd against the spread of the
+    posterior means, the z of each replica, and the noise of the composite weight."""
+    from scipy.stats import spearmanr
 
     t0 = time.perf_counter()
-    ser = _series("langevin", 3.0, args.replicas, args.blocks, args.hold, args.seed)
-    jobs = [(i, u, T) for T in [None] + list(args.width_T) for i, u in enumerate(ser)]
-    with mp.get_context("spawn").Pool(args.workers) as pool:
-        out = list(pool.imap_unordered(_width_job, jobs))
+    seeds = list(args.width_seeds or [args.seed])
+    Ts = [None] + [t for t in args.width_T if t > 0]
+    source = None
+    if args.width_from_json:
+        with open(args.width_from_json) as fh:
+            rec = json.load(fh)
+        out = rec["results"]
+        seeds = sorted({r["seed"] for r in out}, key=lambda v: (v != args.seed, v))
+        Ts = [None] + sorted({r["T"] for r in out if r["fixed"]})
+        source = (f"table from the raw results of `{rec['command']}` ({rec['wall_min']:.1f} "
+                  f"min wall, load average {rec['load']:.1f} at the end)")
+    else:
+        jobs = []
+        for sd_ in seeds:
+            ser = _series("langevin", 3.0, args.replicas, args.blocks, args.hold, sd_)
+            jobs += [(sd_, i, u, T) for T in Ts for i, u in enumerate(ser)]
+        with mp.get_context("spawn").Pool(args.workers) as pool:
+            out = list(pool.imap_unordered(_width_job, jobs))
     wall = time.perf_counter() - t0
     R = args.replicas
-    lo_q, hi_q = stats.chi2.ppf([0.005, 0.995], R - 1)
-    lines = [f"Langevin series, n = 3, {R} replicas of {args.blocks * args.hold} samples "
-             f"(mean holding time {args.hold} samples, gamma = {GAMMA:g}, dt = {DT:g}); "
+    lines = [f"Langevin series, n = 3, {R} replicas of {args.blocks * args.hold} samples per "
+             f"seed (mean holding time {args.hold} samples, gamma = {GAMMA:g}, dt = {DT:g}); "
              "chi-square class, grid route.", "",
-             "| T | mean T | covered | mean n | RMS posterior sd | sd of posterior means | "
-             "ratio | 99% band of the ratio (exact posteriors) | IQR/1.349 of posterior means "
-             "| replicas with abs(mean - n) > 2.6 posterior sd |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for T in [None] + list(args.width_T):
-        rs = [r for r in out if (r["fixed"] and r["T"] == T) or (T is None and not r["fixed"])]
-        m = np.array([r["mean"] for r in rs])
-        sd = math.sqrt(np.mean([r["sd"] ** 2 for r in rs]))
-        cov = sum(r["lo"] <= 3.0 <= r["hi"] for r in rs)
-        iqr = float(np.subtract(*np.percentile(m, [75, 25]))) / 1.349
-        far = sum(abs(r["mean"] - 3.0) > 2.6 * r["sd"] for r in rs)
-        lines.append(f"| {'kurtosis' if T is None else T} | {np.mean([r['T'] for r in rs]):.0f}"
-                     f" | {cov}/{len(rs)} | {m.mean():.3f} | {sd:.3f} | {m.std(ddof=1):.3f} | "
-                     f"{m.std(ddof=1) / sd:.2f} | [{math.sqrt(lo_q / (R - 1)):.2f}, "
-                     f"{math.sqrt(hi_q / (R - 1)):.2f}] | {iqr:.3f} | {far} |")
-    note = f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average " \
-           f"{os.getloadavg()[0]:.1f} at the end"
+             "| seed, T | replicas | mean T | covered [99% band] | mean n | ratio: sd of "
+             "posterior means / RMS posterior sd | sd of z | 99% band of either ratio "
+             "(exact posteriors) | abs(z) > 2.6 | median weight | relative sd of the weight "
+             "| median weight where abs(z) > 2 |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for T in Ts:
+        tl = "kurtosis T" if T is None else f"T = {T}"
+        for sd_ in seeds:
+            rs = [r for r in out if r["seed"] == sd_ and r["fixed"] == (T is not None)
+                  and (T is None or r["T"] == T)]
+            lines.append(_width_row(f"{sd_}, {tl}", rs))
+        if len(seeds) > 1:
+            rs = [r for r in out if r["fixed"] == (T is not None) and (T is None or r["T"] == T)]
+            lines.append(_width_row(f"all seeds, {tl}", rs))
+    for T in Ts:
+        rs = [r for r in out if r["fixed"] == (T is not None) and (T is None or r["T"] == T)]
+        z = [abs(math.log(r["n_mle"]) - math.log(3.0)) / r["sd_log_n"] for r in rs]
+        rho, pval = spearmanr(z, [r["weight"] for r in rs])
+        lines += ["", f"{'Kurtosis T' if T is None else f'T = {T}'}, all {len(rs)} replicas: "
+                  f"Spearman rank correlation of abs(z) with the composite weight {rho:+.2f} "
+                  f"(two-sided p = {pval:.3f}; near 0 if the noise of the weight did not move z)."]
+    lines += ["", "z = (log n_mle - log 3) / sd: the maximum-likelihood log n of the replica "
+              "against the sandwich sd of log n that sets the interval (docs/theory.md §7.4); "
+              "for calibrated intervals its sd over replicas is 1 and abs(z) > 2.6 happens in "
+              "1% of replicas."]
+    load = os.getloadavg()[0]
+    note = source or (f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average "
+                      f"{load:.1f} at the end")
     sys.path.insert(0, HERE)
     from _blocks import write_generated
 
     if not args.no_write:
         write_generated(args.out, "width", "calibration_timeseries.py", argv, note, lines, "")
-        with open(os.path.join(HERE, "calibration_timeseries_width.json"), "w") as fh:
-            json.dump(out, fh, indent=1)
+        if not args.width_from_json:
+            cmd = "python benchmarks/calibration_timeseries.py " + " ".join(
+                sys.argv[1:] if argv is None else argv)
+            with open(os.path.join(HERE, "calibration_timeseries_width.json"), "w") as fh:
+                json.dump({"command": cmd.strip(), "wall_min": wall / 60, "load": load,
+                           "results": out}, fh, indent=1)
     print("\n".join(lines))
     return out
 
@@ -325,7 +469,22 @@ def main(argv=None):
                          "width: Langevin interval width")
     ap.add_argument("--class-size", type=int, default=100_000)
     ap.add_argument("--class-holds", type=int, nargs="+", default=[2000, 100])
-    ap.add_argument("--width-T", type=int, nargs="+", default=[50])
+    ap.add_argument("--rep-start", type=int, default=0,
+                    help="--study classes: index of the first replica (to add replicas)")
+    ap.add_argument("--class-json",
+                    default=os.path.join(HERE, "calibration_timeseries_classes.json"),
+                    help="--study classes: where the raw results go")
+    ap.add_argument("--from-json", nargs="+", default=None,
+                    help="--study classes: write the table from these raw results instead")
+    ap.add_argument("--max-minutes", type=float, default=1e9,
+                    help="--study classes: stop after this many minutes and keep the whole "
+                         "rounds of replicas done")
+    ap.add_argument("--width-T", type=int, nargs="+", default=[50],
+                    help="fixed windows for --study width besides the kurtosis T (0: none)")
+    ap.add_argument("--width-seeds", type=int, nargs="+", default=None,
+                    help="seeds of the replica sets of --study width (default: --seed)")
+    ap.add_argument("--width-from-json", default=None,
+                    help="--study width: write the table from these raw results instead")
     ap.add_argument("--n", type=float, nargs="+", default=[1.5, 3.0, 10.0])
     ap.add_argument("--sources", nargs="+", default=["iid", "langevin"],
                     choices=["iid", "langevin"])

@@ -16,10 +16,12 @@ error over ensembles. A last row per species fits the law
 ``C (5000/N)^(2/3)`` (the pure gas's exponent) by weighted least squares,
 with the chi-square of the fit over its degrees of freedom.
 
-Run (writes its table between markers in benchmarks/finite_n_species.md)::
+Run (writes its table between markers in benchmarks/finite_n_species.md and
+every ensemble's excess, the raw results, to benchmarks/finite_n_species.json)::
 
     python benchmarks/finite_n_species.py
-    python benchmarks/finite_n_species.py --sizes 5000 10000 20000 --ensembles 96 64 48
+    python benchmarks/finite_n_species.py --sizes 5000 10000 20000 40000 --ensembles 96 64 48 32
+    python benchmarks/finite_n_species.py --from-json benchmarks/finite_n_species.json  # table only
 """
 
 from __future__ import annotations
@@ -30,7 +32,15 @@ import os
 import time
 
 import numpy as np
-from _blocks import write_generated
+from _blocks import (
+    dump_json,
+    finish_record,
+    load_note,
+    roundtrip,
+    start_record,
+    stored_block,
+    write_block_text,
+)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 KEYS = ("n_velocities", "n_beta", "sigma_tail")
@@ -77,6 +87,70 @@ def fit_law(Ns, means, ses):
     return C, se, float(np.sum(w * (m - C * x) ** 2) / dof)
 
 
+NAME = "finite_n_species"
+HEAD = ("# Finite-N bias of the species estimates\n\n"
+        "Mean excess of the per-ensemble maximum-likelihood estimates over the mean-field "
+        "pseudo-true values at the planned time, ± its standard error over ensembles, and the "
+        "amplitude C of the law `C (5000/N)^(2/3)` fitted to them.\n\n")
+
+
+def _mean_se(v):
+    v = np.asarray(v, float)
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(v.size))
+
+
+def laws(stored: dict) -> dict:
+    """``{case label: {species: {key: {"C", "se", "chi2_dof", "by_N"}}}}``: the law
+    ``C (5000/N)^(2/3)`` fitted to the stored per-ensemble excesses (read by
+    benchmarks/calibration_species.py)."""
+    out = {}
+    for case in stored["cases"]:
+        rows = case["rows"]
+        for a in rows[0]["excess"]:
+            for k in KEYS:
+                ms = [_mean_se(r["excess"][a][k]) for r in rows]
+                C, se, chi = fit_law([r["N"] for r in rows], [m for m, _ in ms],
+                                     [s for _, s in ms])
+                out.setdefault(case["label"], {}).setdefault(a, {})[k] = {
+                    "C": C, "se": se, "chi2_dof": chi,
+                    "by_N": {str(r["N"]): list(m) for r, m in zip(rows, ms, strict=True)}}
+    return out
+
+
+def render(stored: dict) -> list:
+    """The lines of the block from the stored per-ensemble excesses."""
+    fitted = laws(stored)
+    lines = []
+    for case in stored["cases"]:
+        rows = case["rows"]
+        lines.append(f"### {case['label']}, t = {case['t']:.4g}\n")
+        lines.append("| species | N | ensembles | n (velocities) | n (beta) | sigma | seconds |")
+        lines.append("|---|---|---|---|---|---|---|")
+        for a in rows[0]["excess"]:
+            for r in rows:
+                cells = " | ".join("{:+.4f} ± {:.4f}".format(*_mean_se(r["excess"][a][k]))
+                                   for k in KEYS)
+                lines.append(f"| {a} | {r['N']} | {r['E']} | {cells} | {r['seconds']:.0f} |")
+            law = [f"C = {f['C']:+.4f} ± {f['se']:.4f} (chi2/dof {f['chi2_dof']:.2f})"
+                   for f in (fitted[case["label"]][a][k] for k in KEYS)]
+            lines.append(f"| {a} | law C (5000/N)^(2/3) | | " + " | ".join(law) + " | |")
+        lines.append("")
+    return lines
+
+
+def note(stored: dict) -> str:
+    return ("exact scheme, impurities as many as fluid particles; seconds: simulation and fits "
+            "of one row (the first row of a case includes compilation); "
+            + load_note(stored["run"])
+            + "; raw per-ensemble excesses in benchmarks/finite_n_species.json "
+              "(`--from-json` rebuilds this block)")
+
+
+def block(stored: dict) -> str:
+    """The generated block (markers included) for the stored json ``stored``."""
+    return stored_block(NAME, stored["run"], note(stored), render(stored))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sizes", type=int, nargs="+", default=[5000, 10000, 20000])
@@ -85,10 +159,18 @@ def main(argv=None):
                    help="indices into the case list (default: all)")
     p.add_argument("--out", default=os.path.join(HERE, "finite_n_species.md"))
     p.add_argument("--json", default=os.path.join(HERE, "finite_n_species.json"),
-                   help="the fitted laws, read by benchmarks/calibration_species.py")
+                   help="raw results: every ensemble's excess per row, and the fitted laws "
+                   "(read by benchmarks/calibration_species.py)")
+    p.add_argument("--from-json", default=None, metavar="PATH",
+                   help="rewrite the block from a stored json (no simulation)")
     args = p.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            write_block_text(args.out, NAME, block(json.load(fh)), HEAD)
+        return
     if len(args.sizes) != len(args.ensembles):
         p.error("--sizes and --ensembles must have the same length")
+    rec = start_record("finite_n_species.py", argv)
     import jax
 
     import superstat
@@ -98,7 +180,7 @@ def main(argv=None):
     superstat.enable_x64()
     cases = _cases()
     chosen = range(len(cases)) if args.cases is None else args.cases
-    lines, laws = [], {}
+    out = []
     for ci in chosen:
         label, scene = cases[ci]
         plan = plan_species_run(scene, n_particles=10000, n_ensembles=8)
@@ -111,46 +193,18 @@ def main(argv=None):
                            n_ensembles=E, method="exact", observe=("velocities", "S"),
                            backend="auto", **kw)
             ex = excess(run, t, scene)
-            rows.append((N, E, ex, time.perf_counter() - t0))
+            rows.append({"N": N, "E": E, "seconds": time.perf_counter() - t0,
+                         "excess": {a: {k: np.asarray(v).tolist() for k, v in d.items()}
+                                    for a, d in ex.items()}})
             print(label, N, E,
                   {a: {k: f"{v.mean():+.4f}" for k, v in d.items()} for a, d in ex.items()},
-                  f"{rows[-1][-1]:.0f} s", flush=True)
-        lines.append(f"### {label}, t = {t:.4g}\n")
-        lines.append("| species | N | ensembles | n (velocities) | n (beta) | sigma | seconds |")
-        lines.append("|---|---|---|---|---|---|---|")
-        species = list(rows[0][2])
-        for a in species:
-            for N, E, ex, sec in rows:
-                cells = " | ".join(f"{ex[a][k].mean():+.4f} "
-                                   f"± {ex[a][k].std(ddof=1) / np.sqrt(E):.4f}"
-                                   for k in KEYS)
-                lines.append(f"| {a} | {N} | {E} | {cells} | {sec:.0f} |")
-            law = []
-            for k in KEYS:
-                C, se, chi = fit_law([r[0] for r in rows], [r[2][a][k].mean() for r in rows],
-                                     [r[2][a][k].std(ddof=1) / np.sqrt(r[1]) for r in rows])
-                law.append(f"C = {C:+.4f} ± {se:.4f} (chi2/dof {chi:.2f})")
-                laws.setdefault(label, {}).setdefault(a, {})[k] = {
-                    "C": C, "se": se, "chi2_dof": chi,
-                    "by_N": {str(r[0]): [float(r[2][a][k].mean()),
-                                         float(r[2][a][k].std(ddof=1) / np.sqrt(r[1]))]
-                             for r in rows}}
-            lines.append(f"| {a} | law C (5000/N)^(2/3) | | " + " | ".join(law) + " | |")
-        lines.append("")
-    head = ("# Finite-N bias of the species estimates\n\n"
-            "Mean excess of the per-ensemble maximum-likelihood estimates over the mean-field "
-            "pseudo-true values at the planned time, ± its standard error over ensembles, and the "
-            "amplitude C of the law `C (5000/N)^(2/3)` fitted to them.\n\n")
-    write_generated(args.out, "finite_n_species", "finite_n_species.py", argv,
-                    "exact scheme, impurities as many as fluid particles", lines, head)
-    old = {}
-    if os.path.exists(args.json):
-        with open(args.json) as fh:
-            old = json.load(fh)
-    old.update(laws)
-    with open(args.json, "w") as fh:
-        json.dump(old, fh, indent=1)
-    print("\n".join(lines))
+                  f"{rows[-1]['seconds']:.0f} s", flush=True)
+        out.append({"label": label, "t": t, "rows": rows})
+    stored = roundtrip({"run": finish_record(rec), "cases": out})
+    stored["laws"] = laws(stored)
+    dump_json(args.json, stored)
+    write_block_text(args.out, NAME, block(stored), HEAD)
+    print("\n".join(render(stored)))
 
 
 if __name__ == "__main__":

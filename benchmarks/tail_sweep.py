@@ -36,21 +36,37 @@ its standard error over replicas (``z``; |z| > 3 is suspicious), the ratio of
 the mean posterior sd to the scatter of the posterior means (1 when
 calibrated), and the median seconds per fit (compilation excluded).
 
-Run (writes the block of benchmarks/tail_sweep.md)::
+Run (writes the block of benchmarks/tail_sweep.md, and every replica's posterior
+summary and seconds, the raw results, to benchmarks/tail_sweep.json)::
 
     python benchmarks/tail_sweep.py --replicas 20 --replicas-1e7 20
+    python benchmarks/tail_sweep.py --from-json benchmarks/tail_sweep.json   # table only
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
-import platform
+import sys
 import time
 
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+if HERE not in sys.path:  # also when loaded by file name (tests/inference/test_tail_sweep.py)
+    sys.path.insert(0, HERE)
+
+from _blocks import (  # noqa: E402
+    dump_json,
+    finish_record,
+    load_note,
+    roundtrip,
+    start_record,
+    stored_block,
+    write_block_text,
+)
+
 TRUTH = {"sigma": 2.0, "n": 3.0, "diff": 0.0, "sigma_pl": 2.0, "diff_pl": 0.0}
 LABEL = {
     "sigma": "sigma, Lorentzian tail",
@@ -124,6 +140,16 @@ def summarize(rows, name):
             "sd": float(np.mean(sds)), "scatter": scatter, "ratio": float(np.mean(sds)) / scatter}
 
 
+def sd_ratio_band(R, level=0.99):
+    """Central ``level`` band of the sd ratio of a calibrated posterior over ``R`` replicas:
+    the scatter of ``R`` normal means is ``sd sqrt(chi2_(R-1) / (R - 1))``."""
+    from scipy import stats
+
+    a = (1.0 - level) / 2.0
+    return (float(np.sqrt((R - 1) / stats.chi2.isf(a, R - 1))),
+            float(np.sqrt((R - 1) / stats.chi2.ppf(a, R - 1))))
+
+
 def binomial_band(R, p=0.95, level=0.99):
     """Central ``level`` band of Binomial(R, p), as counts (lo, hi)."""
     from scipy import stats
@@ -148,10 +174,14 @@ def run_size(N, R, *, q=0.1, seed=0, log=print):
         log(f"  N={N:.0e} replica {j}: sigma {rows[-1]['sigma']['mean']:.4f} "
             f"n {rows[-1]['n']['mean']:.4f} sigma_pl {rows[-1]['sigma_pl']['mean']:.4f} "
             f"({s['tail']:.2f} s + {s['t']:.2f} s)")
-    # the first replica of a size pays the compilation
-    med = {k: float(np.median([s[k] for s in secs[1:]] or [secs[0][k]])) for k in secs[0]}
-    return {"N": N, "R": R, "rows": rows, "sec": med, "xmin": float(np.mean(xmins)),
+    return {"N": N, "R": R, "rows": rows, "secs": secs, "sec": median_seconds(secs),
+            "xmins": [float(x) for x in xmins], "xmin": float(np.mean(xmins)),
             "stats": {k: summarize(rows, k) for k in TRUTH}}
+
+
+def median_seconds(secs):
+    """Median seconds per fit over the replicas after the first (which pays the compilation)."""
+    return {k: float(np.median([s[k] for s in secs[1:]] or [secs[0][k]])) for k in secs[0]}
 
 
 def nuts_check(N, seed=0, q=0.1):
@@ -178,32 +208,60 @@ def table(results):
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for res in results:
         lo, hi = binomial_band(res["R"])
+        med = median_seconds(res["secs"])
+        xmin = float(np.mean(res["xmins"]))
         for k in TRUTH:
-            s = res["stats"][k]
-            sec = {"sigma": res["sec"]["tail"], "n": res["sec"]["t"], "sigma_pl": res["sec"]["pl"]}
+            s = summarize(res["rows"], k)
+            sec = {"sigma": med["tail"], "n": med["t"], "sigma_pl": med["pl"]}
             flag = "" if lo <= s["cover"] <= hi else " **out**"
             cost = f"{sec[k]:.3f}" if k in sec else ""
             lines.append(
-                f"| {res['N']:.0e} | {res['R']} | {res['xmin']:.3f} | {LABEL[k]} | "
+                f"| {res['N']:.0e} | {res['R']} | {xmin:.3f} | {LABEL[k]} | "
                 f"{s['cover']}/{s['R']}{flag} | [{lo}, {hi}] | {s['bias']:+.4f} | {s['z']:+.1f} | "
                 f"{s['sd']:.4f} | {s['scatter']:.4f} | {s['ratio']:.2f} | {cost} |")
     return "\n".join(lines)
 
 
-def write_md(path, command, machine, body):
-    begin, end = "<!-- BEGIN tail_sweep -->", "<!-- END tail_sweep -->"
-    head = ("# Tail exponent from 1e4 to 1e7 velocities of Eq. (2)\n\n"
-            "Coverage, bias and width of sigma (truncated Lorentzian tail above the 0.9 "
-            "quantile), n (Student-t) and n - (2 sigma - 1), against a pure power law above "
-            "the same threshold. Written by `benchmarks/tail_sweep.py`; see its docstring.\n\n")
-    block = f"{begin}\nCommand: `{command}`  \nMachine: {machine}\n\n{body}\n{end}\n"
-    text = head + block
-    if os.path.exists(path):
-        old = open(path).read()
-        if begin in old and end in old:
-            text = old[: old.index(begin)] + block + old[old.index(end) + len(end) + 1:]
-    with open(path, "w") as f:
-        f.write(text)
+NAME = "tail_sweep"
+HEAD = ("# Tail exponent from 1e4 to 1e7 velocities of Eq. (2)\n\n"
+        "Coverage, bias and width of sigma (truncated Lorentzian tail above the 0.9 "
+        "quantile), n (Student-t) and n - (2 sigma - 1), against a pure power law above "
+        "the same threshold. Written by `benchmarks/tail_sweep.py`; see its docstring.\n\n")
+
+
+def render(stored):
+    """The lines of the block from the stored replicas (every replica's posterior summary
+    and seconds per fit) and the NUTS checks."""
+    body = table(stored["results"])
+    body += ("\n\nCoverage out of the 99% binomial band is marked **out**. bias z = mean bias / "
+             "(scatter of means / sqrt(R)). n and sigma are fitted separately; the differences "
+             "pair independent draws. s / fit: median over replicas after the first "
+             "(compilation excluded); the power-law fit is closed form. 99% band of the sd "
+             "ratio of a calibrated posterior (sqrt((R - 1) / chi2_(R-1))): "
+             + ", ".join(f"[{lo:.2f}, {hi:.2f}] for R = {R}" for R, (lo, hi) in
+                         sorted({r["R"]: sd_ratio_band(r["R"]) for r in
+                                 stored["results"]}.items()))
+             + ".\n")
+    if stored["checks"]:
+        body += ("\nFull NUTS (`beck_analysis` on the pooled sample, E = 1) against the stage-1 "
+                 "posterior used above, replica 0:\n\n"
+                 "| N | quantity | NUTS mean | NUTS 95% HDI | stage-1 mean | stage-1 95% HDI | "
+                 "NUTS method | NUTS s (both fits) |\n|---|---|---|---|---|---|---|---|\n")
+        for rows, sec in stored["checks"]:
+            for N, lab, m, h, m1, h1, meth in rows:
+                body += (f"| {N:.0e} | {lab} | {m:.4f} | [{h[0]:.4f}, {h[1]:.4f}] | {m1:.4f} | "
+                         f"[{h1[0]:.4f}, {h1[1]:.4f}] | {meth} | {sec:.0f} |\n")
+    return body.rstrip().split("\n")
+
+
+def note(stored):
+    return (load_note(stored["run"]) + "; raw results (every replica's posterior summary and "
+            "seconds) in benchmarks/tail_sweep.json (`--from-json` rebuilds this block)")
+
+
+def block(stored):
+    """The generated block (markers included) for the stored json ``stored``."""
+    return stored_block(NAME, stored["run"], note(stored), render(stored))
 
 
 def main(argv=None):
@@ -216,14 +274,20 @@ def main(argv=None):
     p.add_argument("--nuts-check", type=float, nargs="*", default=[1e4, 1e5],
                    help="sizes at which one replica is also fitted by full NUTS")
     p.add_argument("--out", default=os.path.join(HERE, "tail_sweep.md"))
+    p.add_argument("--json", default=os.path.join(HERE, "tail_sweep.json"),
+                   help="raw results: every replica's posterior summary and seconds")
+    p.add_argument("--from-json", default=None, metavar="PATH",
+                   help="rewrite the block from a stored json (no fits)")
     args = p.parse_args(argv)
-
-    import jax
+    if args.from_json:
+        with open(args.from_json) as fh:
+            write_block_text(args.out, NAME, block(json.load(fh)), HEAD)
+        return None
+    rec = start_record("tail_sweep.py", argv)
 
     import superstat
 
     superstat.enable_x64()
-    t_all = time.perf_counter()
     results = []
     for N in args.sizes:
         N = int(N)
@@ -233,28 +297,13 @@ def main(argv=None):
     for N in args.nuts_check:
         rows, sec = nuts_check(int(N), seed=args.seed, q=args.q)
         checks.append((rows, sec))
-    load = os.getloadavg()
-    wall = time.perf_counter() - t_all
-    machine = (f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__}, CPU; "
-               f"load average {load[0]:.1f} at the end; whole run {wall:.0f} s")
-    body = table(results)
-    body += ("\n\nCoverage out of the 99% binomial band is marked **out**. bias z = mean bias / "
-             "(scatter of means / sqrt(R)). n and sigma are fitted separately; the differences "
-             "pair independent draws. s / fit: median over replicas after the first "
-             "(compilation excluded); the power-law fit is closed form.\n")
-    if checks:
-        body += ("\nFull NUTS (`beck_analysis` on the pooled sample, E = 1) against the stage-1 "
-                 "posterior used above, replica 0:\n\n"
-                 "| N | quantity | NUTS mean | NUTS 95% HDI | stage-1 mean | stage-1 95% HDI | "
-                 "NUTS method | NUTS s (both fits) |\n|---|---|---|---|---|---|---|---|\n")
-        for rows, sec in checks:
-            for N, lab, m, h, m1, h1, meth in rows:
-                body += (f"| {N:.0e} | {lab} | {m:.4f} | [{h[0]:.4f}, {h[1]:.4f}] | {m1:.4f} | "
-                         f"[{h1[0]:.4f}, {h1[1]:.4f}] | {meth} | {sec:.0f} |\n")
-    command = "python benchmarks/tail_sweep.py " + " ".join(argv if argv is not None else
-                                                             __import__("sys").argv[1:])
-    write_md(args.out, command.strip(), machine, body.rstrip())
-    print(body)
+    stored = roundtrip({"run": finish_record(rec), "q": args.q, "seed": args.seed,
+                        "results": [{k: r[k] for k in ("N", "R", "rows", "secs", "xmins")}
+                                    for r in results],
+                        "checks": checks})
+    dump_json(args.json, stored)
+    write_block_text(args.out, NAME, block(stored), HEAD)
+    print("\n".join(render(stored)))
     return results
 
 

@@ -41,7 +41,9 @@ besides the seconds after the imports it gives the whole child process
     python benchmarks/time_to_answer.py --sizes 80000 600000 5000000
     python benchmarks/time_to_answer.py --quick               # V = 8e3 (smoke run)
 
-Writes the block ``time_to_answer`` of benchmarks/time_to_answer.md (``--out``).
+Writes the block ``time_to_answer`` of benchmarks/time_to_answer.md (``--out``) and
+every run of every cell, the raw results, to benchmarks/time_to_answer.json;
+``--from-json benchmarks/time_to_answer.json`` rebuilds the block from them.
 """
 
 from __future__ import annotations
@@ -56,7 +58,20 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-BEGIN, END = "<!-- BEGIN time_to_answer -->", "<!-- END time_to_answer -->"
+sys.path.insert(0, HERE)
+
+from _blocks import (  # noqa: E402
+    dump_json,
+    finish_record,
+    load_note,  # noqa: E402
+    roundtrip,
+    start_record,
+    stored_block,
+    write_block_text,
+)
+
+NAME = "time_to_answer"
+HEAD = "# Time to an answer\n\n"
 
 MAIN_JOB = r"""
 import json, sys, time
@@ -178,9 +193,17 @@ def main(argv=None):
     ap.add_argument("--repeat-up-to", type=float, default=1e6,
                     help="repeat only up to this many velocities (one run above)")
     ap.add_argument("--out", default=os.path.join(HERE, "time_to_answer.md"))
+    ap.add_argument("--json", default=os.path.join(HERE, "time_to_answer.json"),
+                    help="raw results: every run of every cell")
+    ap.add_argument("--from-json", default=None, metavar="PATH",
+                    help="rewrite the block from a stored json (no runs)")
     args = ap.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            write_block_text(args.out, NAME, block(json.load(fh)), HEAD)
+        return
     sizes = [int(s) for s in (args.sizes or ([8000] if args.quick else [80_000, 600_000]))]
-    load_before = os.getloadavg()
+    rec = start_record("time_to_answer.py", argv)
     rows = []
     for V in sizes:
         reps = args.repeats if V <= args.repeat_up_to else 1
@@ -205,25 +228,34 @@ def main(argv=None):
         hand["second run"] = [_child(BY_HAND, *hand_args, numba_cache=numba_hand)
                               for _ in range(reps)]
         print(V, "by hand, second run", hand["second run"], flush=True)
-        rows.append((V, ref, mj, hand))
-    load_after = os.getloadavg()
-    given = argv if argv is not None else sys.argv[1:]
-    cmd = " ".join(["python benchmarks/time_to_answer.py", *given])
+        rows.append({"V": V, "ref": ref, "main": mj, "hand": hand})
+    stored = roundtrip({"run": finish_record(rec), "python": platform.python_version(),
+                        "repeats": args.repeats, "repeat_up_to": args.repeat_up_to,
+                        "rows": rows})
+    dump_json(args.json, stored)
+    write_block_text(args.out, NAME, block(stored), HEAD)
+    print("\n".join(render(stored)))
+
+
+def note(stored):
+    return (f"Python {stored['python']}; " + load_note(stored["run"])
+            + f". Each pipeline in a fresh process, {stored['repeats']} runs per cell up to "
+            f"{stored['repeat_up_to']:.0e} velocities and one above (median [min, max] where "
+            "repeated); seconds from after the imports to the answer (compilation included); "
+            "start-up (interpreter and imports) apart; process = the whole child process, "
+            "start-up included, as a user waits for it; raw results (every run of every cell) "
+            "in benchmarks/time_to_answer.json (`--from-json` rebuilds this block)")
+
+
+def render(stored):
+    """The table's lines from the stored runs (every run of every cell)."""
     lines = [
-        f"Command: `{cmd}`. Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-        f"{platform.python_version()}; load average (1 min) {load_before[0]:.1f} before, "
-        f"{load_after[0]:.1f} after (cores shared with other jobs unless both are below 1). "
-        f"Each pipeline in a fresh process, {args.repeats} runs per cell up to "
-        f"{args.repeat_up_to:.0e} velocities and one above (median [min, max] where "
-        "repeated); seconds from after the imports to the answer (compilation included); "
-        "start-up (interpreter and imports) apart; process = the whole child process, "
-        "start-up included, as a user waits for it.",
-        "",
         "| velocities | setting (E x N, t) | pipeline | simulate s | infer s | total s | "
         "start-up s | process s | n [95%] | alpha = 2 sigma - 1 [95%] | diagnostics |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for V, ref, mj, hand in rows:
+    for row in stored["rows"]:
+        V, ref, mj, hand = row["V"], row["ref"], row["main"], row["hand"]
         setting = f"{ref['E']} x {ref['N']}, t = {ref['t']:.3g}"
         for backend, runs in mj.items():
             name = f"main job, simulate backend={backend}, first run"
@@ -243,24 +275,19 @@ def main(argv=None):
             )
         for which, runs in hand.items():
             h = runs[0]
-            for x in runs:
-                x["infer"] = x["tfit"] + x["hill"]
+            runs = [dict(x, infer=x["tfit"] + x["hill"]) for x in runs]
             lines.append(
                 f"| {V:.0e} | {setting} | by hand: numba loop, t.fit, Hill + bootstrap, {which} | "
                 f"{_cell(runs, 'simulate')} | {_cell(runs, 'infer')} | {_cell(runs, 'total')} | "
                 f"{_cell(runs, 'startup')} | {_cell(runs, 'process_wall')} | {h['n']:.3f} (point) "
                 f"| {h['alpha']:.3f} [{h['alpha_lo']:.3f}, {h['alpha_hi']:.3f}] | none |"
             )
-    text = "\n".join(lines)
-    old = open(args.out).read() if os.path.exists(args.out) else ""
-    block = f"{BEGIN}\n{text}\n{END}"
-    if BEGIN in old and END in old:
-        new = old[: old.index(BEGIN)] + block + old[old.index(END) + len(END):]
-    else:
-        new = (old or "# Time to an answer\n\n") + "\n" + block + "\n"
-    with open(args.out, "w") as fh:
-        fh.write(new)
-    print(text)
+    return lines
+
+
+def block(stored):
+    """The generated block (markers included) for the stored json ``stored``."""
+    return stored_block(NAME, stored["run"], note(stored), render(stored))
 
 
 if __name__ == "__main__":

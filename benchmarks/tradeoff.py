@@ -16,8 +16,10 @@ time and the error against an exact reference:
 4. The planner at work: on three scenes, the proposed settings for a target,
    run, against the target and against the default settings.
 
-Writes ``benchmarks/tradeoff.md`` (tables) and ``benchmarks/tradeoff.png``
-(error against time, Pareto fronts marked).
+Writes the block of ``benchmarks/tradeoff.md`` (tables), ``benchmarks/tradeoff.png``
+(error against time, Pareto fronts marked) and the raw results (every setting's
+timings and errors) to ``benchmarks/tradeoff.json``; ``--from-json
+benchmarks/tradeoff.json`` rebuilds the block and the figure from them.
 
 Usage::
 
@@ -28,9 +30,9 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
-import platform
 import sys
 import time
 
@@ -41,6 +43,16 @@ jax.config.update("jax_enable_x64", True)
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+
+from _blocks import (  # noqa: E402
+    dump_json,
+    finish_record,
+    load_note,
+    roundtrip,
+    start_record,
+    stored_block,
+)
 
 from superstat.collisions import DEFAULT_FRACTION, simulate  # noqa: E402
 from superstat.planning import (  # noqa: E402
@@ -165,7 +177,10 @@ def planner_demo(quick):
         drun, dwall = timed(simulate, jax.random.key(6), PureGas(r=r), observe=("velocities",),
                             **default)
         dd, dse, ddist = cf_deviation(drun.velocities[:, -1, :])
-        rows.append(dict(r=r, target=target, settings=prop.settings, predicted_s=prop.seconds,
+        st = prop.settings
+        settings = dict(method=st.method, fraction=st.fraction, n_particles=st.n_particles,
+                        n_ensembles=st.n_ensembles, t=st.t)
+        rows.append(dict(r=r, target=target, settings=settings, predicted_s=prop.seconds,
                          wall=wall, dist=dist, se=float(se.max()), pred=prop.expected.cf_distance,
                          plan_s=plan_s, default_wall=dwall, default_dist=ddist))
         print(f"planner r={r} {target}: {prop.settings} -> {wall:.2f}s dist={dist:.4f}; "
@@ -173,13 +188,15 @@ def planner_demo(quick):
     return rows
 
 
-def write(col, lan, inf, plan, args, total):
-    lines = ["# Speed against accuracy", "",
-             f"Command: `python benchmarks/tradeoff.py{' --quick' if args.quick else ''}`; "
-             f"{platform.machine()}, {os.cpu_count()} cores, jax {jax.__version__} "
-             f"on {jax.devices()[0].platform}; "
-             f"total {total:.0f} s. Wall times exclude compilation "
-             "(a second, identical call is timed). "
+NAME = "tradeoff"
+HEAD = "# Speed against accuracy\n\n"
+
+
+def render(stored):
+    """The lines of the block from the stored rows (every setting's timings and errors)."""
+    col, lan, inf, plan = (stored[k] for k in ("collisions", "langevin", "inference", "planner"))
+    lines = [f"{stored['platform']}; total {stored['total_s']:.0f} s. Wall times exclude "
+             "compilation (a second, identical call is timed, once per setting). "
              "Rows marked * are on the Pareto front "
              "(no other row is both faster and more accurate).", ""]
     lines += ["## Collision Monte Carlo (pure gas, r = 0.5, Gaussian start)", "",
@@ -220,26 +237,43 @@ def write(col, lan, inf, plan, args, total):
               "target (margin: 3 standard errors per k); the run is then made and measured; "
               "predicted s excludes "
               "compilation, like the measured wall s. Default: batch f = "
-              f"{DEFAULT_FRACTION}, N = 2^14, E = 8, t = 40 (the scale of a typical run).", "",
+              f"{stored['default_fraction']}, N = 2^14, E = 8, t = 40 (the scale of a typical "
+              "run).", "",
               "| r | target | proposed | predicted s | wall s | dist (se) | meets "
               "| default wall s | default dist | default meets |",
               "|---|---|---|---|---|---|---|---|---|---|"]
     for c in plan:
         s = c["settings"]
-        sch = "exact" if s.method == "exact" else f"batch f={s.fraction:g}"
+        sch = "exact" if s["method"] == "exact" else f"batch f={s['fraction']:g}"
         tgt = ", ".join(f"{k.replace('_target', '')} <= {v:g}" for k, v in c["target"].items())
         ok = "yes" if c["dist"] <= c["target"].get("cf_target", math.inf) else "no"
         dok = "yes" if c["default_dist"] <= c["target"].get("cf_target", math.inf) else "no"
-        lines.append(f"| {c['r']} | {tgt} | {sch}, N={s.n_particles}, E={s.n_ensembles}, "
-                     f"t={s.t:g} | {c['predicted_s']:.2f} | "
+        lines.append(f"| {c['r']} | {tgt} | {sch}, N={s['n_particles']}, E={s['n_ensembles']}, "
+                     f"t={s['t']:g} | {c['predicted_s']:.2f} | "
                      f"{c['wall']:.2f} | {c['dist']:.4f} ({c['se']:.4f}) | {ok} "
                      f"| {c['default_wall']:.2f} | {c['default_dist']:.4f} | {dok} |")
-    lines += ["", "![error against time](tradeoff.png)", ""]
-    with open(os.path.join(HERE, "tradeoff.md"), "w") as fh:
-        fh.write("\n".join(lines))
+    lines += ["", "![error against time](tradeoff.png)"]
+    return lines
 
 
-def plot(col, lan, inf):
+def note(stored):
+    return (load_note(stored["run"]) + "; raw results (every setting's timings and errors) in "
+            "benchmarks/tradeoff.json (`--from-json` rebuilds this block and the figure)")
+
+
+def block(stored):
+    """The generated block (markers included) for the stored json ``stored``."""
+    return stored_block(NAME, stored["run"], note(stored), render(stored))
+
+
+def write_page(path, body):
+    """The whole page: its title and the block (the script writes every line of it)."""
+    with open(path, "w") as fh:
+        fh.write(HEAD + body + "\n")
+
+
+def plot(stored, path):
+    col, lan, inf = stored["collisions"], stored["langevin"], stored["inference"]
     import matplotlib
 
     matplotlib.use("Agg")
@@ -270,7 +304,7 @@ def plot(col, lan, inf):
         ax.set_title(title)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(os.path.join(HERE, "tradeoff.png"), dpi=110)
+    fig.savefig(path, dpi=110)
 
 
 def main(argv=None):
@@ -278,14 +312,34 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke run)")
     ap.add_argument("--skip", nargs="*", default=[],
                     choices=["collisions", "langevin", "inference", "planner"])
+    ap.add_argument("--out", default=os.path.join(HERE, "tradeoff.md"))
+    ap.add_argument("--json", default=os.path.join(HERE, "tradeoff.json"),
+                    help="raw results: every setting's timings and errors")
+    ap.add_argument("--from-json", default=None, metavar="PATH",
+                    help="rewrite the block and the figure from a stored json (no runs)")
     args = ap.parse_args(argv)
+    png = os.path.join(os.path.dirname(os.path.abspath(args.out)), "tradeoff.png")
+    if args.from_json:
+        with open(args.from_json) as fh:
+            stored = json.load(fh)
+        write_page(args.out, block(stored))
+        plot(stored, png)
+        return
+    rec = start_record("tradeoff.py", argv)
     t0 = time.perf_counter()
     col = [] if "collisions" in args.skip else sweep_collisions(args.quick)
     lan = [] if "langevin" in args.skip else sweep_langevin(args.quick)
     inf = [] if "inference" in args.skip else sweep_inference(args.quick)
     plan = [] if "planner" in args.skip else planner_demo(args.quick)
-    write(col, lan, inf, plan, args, time.perf_counter() - t0)
-    plot(col, lan, inf)
+    total = time.perf_counter() - t0
+    stored = roundtrip({
+        "run": finish_record(rec), "total_s": total, "default_fraction": DEFAULT_FRACTION,
+        "platform": f"jax on {jax.devices()[0].platform}",
+        "collisions": col, "langevin": lan, "inference": inf, "planner": plan})
+    dump_json(args.json, stored)
+    write_page(args.out, block(stored))
+    plot(stored, png)
+    print("\n".join(render(stored)))
 
 
 if __name__ == "__main__":

@@ -62,7 +62,7 @@ def main(argv=None) -> dict:
     out = {
         "n_chi2": res.n,
         "T_samples": res.T,
-        "n_windows": int(res.Q.size),
+        "n_windows": int(res.sums.size),
         "best_class": res.best,
         "verdict": res.verdict,
         "elpd": res.elpd,
@@ -72,7 +72,7 @@ def main(argv=None) -> dict:
         "scene": {"n": args.n, "beta0": args.beta0, "gamma_tau": args.gamma_tau, "dt": args.dt},
         "settings": {"steps": args.steps, "samples": args.samples, "method": args.method},
     }
-    print(f"T = {res.T:.1f} samples ({res.T * args.dt:.1f}/gamma), {res.Q.size} windows")
+    print(f"T = {res.T:.1f} samples ({res.T * args.dt:.1f}/gamma), {res.sums.size} windows")
     print(res.table())
     print(f"n (chi-square): {interval_line(res.n, 3)}; true n = {args.n}; verdict: {res.verdict}")
     print(f"runtime {out['runtime_s']:.1f} s")

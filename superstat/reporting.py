@@ -201,6 +201,8 @@ def species_report_lines(res, plan, *, tail_q: float) -> list:
                 f"{e['r_hat']:7.3f}{e['ess']:6.0f}")
     say("exp.bias: pseudo-true value at t minus the theory value; (time): pseudo-true at t "
         "minus late-time pseudo-true. Not predicted: " + "; ".join(plan.not_predicted))
+    for note in getattr(plan, "finite_n_notes", ()):
+        shout("!! finite N: " + note)
     meas = res["measured"]
     if "theta" in meas:
         say(f"theta = <w^2>/<v^2>: {meas['theta']:.4f} +- {meas['theta_se'] or float('nan'):.4f} "

@@ -19,6 +19,16 @@ physical quantities (traced, so that a sweep can ``jax.vmap`` over them):
   fluid (restitution ``r0``) and do not act back on it (Ben-Naim & Krapivsky,
   docs/theory.md §4.1). The number of impurities is chosen at simulate time.
 
+Every scene provides the same small protocol (:class:`SceneModel`, docs/scenes.md),
+the one source of its physics that the rest of the library derives from:
+``species`` (names), ``passive`` (species whose collisions do not act back on
+the partner: an impurity), ``masses``, ``fractions`` (number fractions of the
+species that collide with one another), ``gains`` (``g_ab`` of Eq. (5), traceable
+under ``jax.jit``), :meth:`~SceneModel.channels` (the same as plain floats, with
+the partner weights), :meth:`~SceneModel.sizes` (particles per species for ``N``
+particles) and, where a closed form exists, ``theory()``. A scene of one's own
+subclasses :class:`SceneModel` and is a :func:`scene_dataclass`.
+
 Concrete values are validated on construction (a ``ValueError`` naming the
 parameter and its allowed range); a one-element list or array is checked like a
 number, a longer one (a sweep) element by element, and lists become numpy
@@ -42,8 +52,9 @@ import numpy as np
 from superstat._pytree import pytree_dataclass
 from superstat._validation import check_each_range, is_inspectable
 
-__all__ = ["PureGas", "Mixture", "Impurity", "Scene", "Channels", "impurity_mass_range",
-           "check_scaling_state"]
+__all__ = ["PureGas", "Mixture", "Impurity", "Scene", "SceneModel", "Channels",
+           "scene_dataclass", "scene_theory", "impurity_mass_range", "check_scaling_state",
+           "initial_variances"]
 
 
 class Channels(NamedTuple):
@@ -60,6 +71,104 @@ class Channels(NamedTuple):
     weight: tuple
     g: tuple
     names: tuple
+
+
+def scene_theory(scene) -> dict:
+    """``{species: SpeciesTheory}`` (:class:`superstat.theory.mixture.SpeciesTheory`): the
+    scene's ``theory()``, else derived from its channels.
+
+    The fallback, :func:`superstat.theory.mixture.channel_theory`, gives the
+    tail exponent, cooling rate and temperature ratios of any Maxwell scene.
+    """
+    if hasattr(scene, "theory"):
+        return scene.theory()
+    from superstat.theory.mixture import channel_theory
+
+    return channel_theory(scene)
+
+
+def scene_dataclass(cls):
+    """Make ``cls`` a frozen dataclass registered as a JAX pytree (a scene's fields are traced).
+
+    A field marked with :func:`superstat._pytree.static_field` is static
+    instead. Use it on a :class:`SceneModel` subclass of one's own.
+    """
+    return pytree_dataclass(cls)
+
+
+class SceneModel:
+    """The protocol every scene provides; defaults for the derived parts.
+
+    A scene must give (docs/scenes.md):
+
+    * ``species``: a tuple of names, one per species (class attribute);
+    * ``masses``: the mass of each species (in units of an arbitrary mass);
+    * ``fractions``: the number fraction of each species among the particles
+      that collide with one another (they sum to 1; 0 for a passive species);
+    * ``gains``: ``gains[a][b] = g_ab``, the gain of an ``a`` particle meeting a
+      ``b`` one, ``v_a' = v_a - g_ab (v_a - v_b)`` (Eq. (5)); for a momentum
+      conserving collision with restitution ``r_ab``,
+      ``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` (seed Eq. (1)).
+
+    ``masses``, ``fractions`` and ``gains`` are written with arithmetic on the
+    fields only (no ``float``), so that they work on traced fields inside
+    ``jax.jit`` and ``jax.vmap``. Optional: ``passive`` (a tuple of bools:
+    species whose collisions do not act back on the partner, an impurity;
+    default none), ``theory()`` (closed forms,
+    ``{species: superstat.theory.mixture.SpeciesTheory}``; default: the tail
+    exponent and temperatures from the channels,
+    :func:`superstat.theory.mixture.channel_theory`) and
+    ``check_mean_field()`` (refuse parameters without a scaling state).
+
+    Derived here: :meth:`channels` (the weights ``w_ab`` and gains as plain
+    floats: partners are picked uniformly among the colliding particles, so
+    ``w_ab = x_b``), :meth:`sizes` and :func:`initial_variances`.
+    """
+
+    species: tuple = ()
+    passive: tuple | None = None
+
+    def is_passive(self) -> tuple:
+        """One bool per species: True where its collisions do not act back on the partner."""
+        p = type(self).passive
+        return tuple(bool(x) for x in p) if p is not None else (False,) * len(self.species)
+
+    def channels(self) -> Channels:
+        """``Channels(weight, g, names)`` as floats, from ``fractions`` and ``gains``.
+
+        ``weight[a][b] = x_b``: every species meets a partner picked uniformly
+        among the non-passive particles (a passive species meets them too, and
+        is never picked as a partner).
+        """
+        x = tuple(float(v) for v in self.fractions)
+        w = tuple(x for _ in self.species)
+        g = tuple(tuple(float(v) for v in row) for row in self.gains)
+        return Channels(w, g, tuple(self.species))
+
+    def sizes(self, n_particles: int, n_impurities: int = 0) -> dict:
+        """``{species: particles}`` for ``n_particles`` colliding particles (and impurities).
+
+        Species in order occupy consecutive rows; species ``a`` gets
+        ``round(X_a N) - round(X_{a-1} N)`` rows, ``X_a`` the cumulative
+        fraction (a two-species scene: ``round(p N)`` and ``N - round(p N)``); a
+        passive species gets the ``n_impurities`` rows after them.
+        """
+        out, prev, cum = {}, 0, 0.0
+        passive = self.is_passive()
+        for name, x, pas in zip(self.species, self.fractions, passive, strict=True):
+            if pas:
+                out[name] = int(n_impurities)
+                continue
+            cum += float(x)
+            edge = int(np.round(cum * n_particles)) if cum < 1.0 else int(n_particles)
+            out[name] = edge - prev
+            prev = edge
+        return out
+
+
+def initial_variances(scene) -> tuple:
+    """``<v_a^2>`` of each species at the start, ``1/m_a`` (``T0 = 1``), as ``simulate`` draws."""
+    return tuple(1.0 / float(m) for m in scene.masses)
 
 
 def _field(obj, name, lo, hi, **kw):
@@ -85,7 +194,7 @@ def _pos(obj, name):
 
 
 @pytree_dataclass
-class PureGas:
+class PureGas(SceneModel):
     """One species of unit mass with restitution ``r`` in [0, 1].
 
     Collision of i and j: ``v_i' = v_i - eps (v_i - v_j)``,
@@ -95,6 +204,8 @@ class PureGas:
 
     r: float
 
+    species = ("gas",)
+
     def __post_init__(self):
         _unit(self, "r")
 
@@ -103,13 +214,28 @@ class PureGas:
         """``eps = (1 + r)/2``, the gain of Eq. (5) for equal masses (array-valued for a sweep)."""
         return (1.0 + self.r) / 2.0
 
+    @property
+    def masses(self):
+        """``(1,)``: unit mass."""
+        return (1.0,)
+
+    @property
+    def fractions(self):
+        """``(1,)``: one species."""
+        return (1.0,)
+
+    @property
+    def gains(self):
+        """``((eps,),)``."""
+        return ((self.gain,),)
+
     def channels(self) -> Channels:
         """One channel: every collision is with the gas, gain ``eps``."""
         return Channels(((1.0,),), ((float(self.gain),),), ("gas",))
 
 
 @pytree_dataclass
-class Mixture:
+class Mixture(SceneModel):
     """Binary mixture, seed Eq. (1): masses ``m1, m2 > 0``, fraction ``p`` in [0, 1].
 
     Particles ``0 .. round(p N) - 1`` are species 1, the rest species 2;
@@ -123,6 +249,8 @@ class Mixture:
     r11: float
     r22: float
     r12: float
+
+    species = ("1", "2")
 
     def __post_init__(self):
         _pos(self, "m1")
@@ -139,6 +267,22 @@ class Mixture:
         return (((1.0 + self.r11) / 2.0, (1.0 + self.r12) * self.m2 / m),
                 ((1.0 + self.r12) * self.m1 / m, (1.0 + self.r22) / 2.0))
 
+    @property
+    def masses(self):
+        """``(m1, m2)``."""
+        return (self.m1, self.m2)
+
+    @property
+    def fractions(self):
+        """``(p, 1 - p)``."""
+        return (self.p, 1.0 - self.p)
+
+    def theory(self) -> dict:
+        """``{"1", "2": SpeciesTheory}``: tail exponent, temperature ratio, rates (§3.2-3.3)."""
+        from superstat.theory.mixture import mixture_species_theory
+
+        return mixture_species_theory(self)
+
     def channels(self) -> Channels:
         """Partners regardless of species: ``w_ab = x_b`` (``x_1 = p``), gains :attr:`gains`."""
         p = float(self.p)
@@ -147,7 +291,7 @@ class Mixture:
 
 
 @pytree_dataclass
-class Impurity:
+class Impurity(SceneModel):
     """A fluid (unit mass, restitution ``r``) with test-particle impurities.
 
     Each impurity (mass ``M = mass_ratio``) collides at rate 1 with a random
@@ -159,6 +303,9 @@ class Impurity:
     r: float
     r0: float
     mass_ratio: float
+
+    species = ("fluid", "impurity")
+    passive = (False, True)
 
     def __post_init__(self):
         _unit(self, "r")
@@ -186,14 +333,60 @@ class Impurity:
         """``Q_c = sqrt((1 + r^2)/2)``: a scaling state needs ``|Q| < Q_c`` (§4.4)."""
         return np.sqrt((1.0 + np.asarray(self.r, dtype=np.float64) ** 2) / 2.0)
 
+    @property
+    def masses(self):
+        """``(1, M)``: the fluid's unit mass and the impurity's ``M = mass_ratio``."""
+        return (1.0, self.mass_ratio)
+
+    @property
+    def fractions(self):
+        """``(1, 0)``: only the fluid is picked as a partner."""
+        return (1.0, 0.0)
+
+    @property
+    def gains(self):
+        """``((eps, 0), (1 - Q, 0))``: the fluid meets itself, an impurity meets the fluid."""
+        return ((self.fluid_gain, 0.0), (self.gain, 0.0))
+
     def channels(self) -> Channels:
-        """Fluid meets fluid (gain ``eps``); an impurity meets the fluid (gain ``1 - Q``)."""
+        """Fluid meets fluid (gain ``eps``); an impurity meets the fluid (gain ``1 - Q``).
+
+        The impurity's gain is written ``1 - Q`` here (the planner's mean-field
+        law has always been computed so; equal to :attr:`gain` to rounding).
+        """
         w = ((1.0, 0.0), (1.0, 0.0))  # both meet only the fluid (species 0)
-        g = ((float(self.fluid_gain), 0.0), (float(self.gain), 0.0))
+        g = ((float(self.fluid_gain), 0.0), (1.0 - float(self.Q), 0.0))
         return Channels(w, g, ("fluid", "impurity"))
+
+    def sizes(self, n_particles: int, n_impurities: int = 0) -> dict:
+        """``{"fluid": N, "impurity": n_impurities}``."""
+        return {"fluid": int(n_particles), "impurity": int(n_impurities)}
+
+    def theory(self) -> dict:
+        """``{"fluid", "impurity": SpeciesTheory}``: theta, tail amplitude, Kesten root (§4)."""
+        from superstat.theory.impurity import impurity_species_theory
+
+        return impurity_species_theory(self)
+
+    def check_mean_field(self) -> None:
+        """Refuse ``|Q| >= Q_c``: no scaled law of the impurity exists (docs/theory.md §4.4)."""
+        import math
+
+        from superstat._validation import check_range
+
+        check_range("mass_ratio", float(self.mass_ratio), 0.0, None, lo_open=True)
+        r, r0, mu = float(self.r), float(self.r0), float(self.mass_ratio)
+        Q, qc = (mu - r0) / (mu + 1.0), math.sqrt((1.0 + r * r) / 2.0)
+        if not abs(Q) < qc:
+            raise ValueError(
+                f"mass_ratio must give |Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g}, got Q = "
+                f"(mass_ratio - r0)/(mass_ratio + 1) = {Q:.6g}: the impurity's temperature "
+                "relative to the fluid's grows without bound, no scaled law exists "
+                "(docs/theory.md §4.4)")
 
 
 Scene = PureGas | Mixture | Impurity
+"""The built-in scenes (a scene of one's own is any :class:`SceneModel`)."""
 
 
 def impurity_mass_range(r, r0) -> tuple[float, float]:

@@ -53,9 +53,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["EnsembleEstimates", "per_ensemble_mle", "fit_ensembles", "KINDS"]
+__all__ = ["EnsembleEstimates", "JointEstimate", "per_ensemble_mle", "joint_mle", "fit_ensembles",
+           "KINDS", "METHODS"]
 
 KINDS = ("student_t", "chi2", "tail")
+METHODS = ("two-stage", "joint", "auto")
+"""``fit_ensembles`` methods: ``"two-stage"`` (random effects over the per-ensemble
+estimates; ``"auto"`` is it) and ``"joint"`` (one shape for the law pooled over the
+ensembles, uncertainty from the ensembles' spread; see :func:`joint_mle`)."""
 
 
 class EnsembleEstimates(NamedTuple):
@@ -216,6 +221,129 @@ def per_ensemble_mle(kind: str, data, *, xmin: float | None = None, n_bins: int 
     return EnsembleEstimates(kind, theta[:, 0], se, theta, good)
 
 
+class JointEstimate(NamedTuple):
+    """:func:`joint_mle`: the common shape on its log scale ``y`` (``log n``, or
+    ``log(sigma - 1/2)``), its jackknife standard error over the ensembles ``se``, the
+    leave-one-ensemble-out estimates ``y_loo`` (E,), the standard error ``se_iid`` from the
+    curvature (every point treated as independent) and ``converged``."""
+
+    kind: str
+    y: float
+    se: float
+    y_loo: np.ndarray
+    se_iid: float
+    converged: bool
+
+
+def _joint_newton(fgh, th, n_iter: int = 100):
+    """Newton iteration for one shape (column 0, common) and one nuisance per ensemble.
+
+    ``fgh(theta (E, 2)) -> (f, g, H)`` per ensemble; the total is their sum, whose
+    Hessian is an arrow (the shape row against a diagonal of nuisances), solved
+    through its Schur complement ``s = sum H_00 - sum H_01^2 / H_11``; shifted by
+    ``lam I`` until positive definite, no coordinate moving more than 1 per step.
+    Returns ``(theta, s, score of the shape)``.
+    """
+    th = np.array(th, dtype=np.float64)
+    th[:, 0] = th[0, 0]
+    s = g1 = math.nan
+    with np.errstate(all="ignore"):
+        for _ in range(n_iter):
+            _, g, H = fgh(th)
+            A, b, D = float(np.sum(H[:, 0, 0])), H[:, 0, 1], H[:, 1, 1]
+            g1, g2 = float(np.sum(g[:, 0])), g[:, 1]
+            lam = 0.0
+            scale = abs(A) + float(np.sum(np.abs(D))) + 1e-300
+            while True:
+                Dl = D + lam
+                s = A + lam - float(np.sum(b * b / Dl))
+                if np.all(Dl > 0) and s > 0:
+                    break
+                lam = max(2.0 * lam, 1e-9 * scale)
+                if lam > 1e6 * scale:
+                    return th, math.nan, math.nan
+            d1 = (g1 - float(np.sum(b * g2 / Dl))) / s
+            d2 = (g2 - b * d1) / Dl
+            big = max(abs(d1), float(np.max(np.abs(d2))))
+            k = min(1.0, 1.0 / big) if big > 0 else 1.0
+            th[:, 0] -= k * d1
+            th[:, 1] -= k * d2
+            if big < 1e-10:
+                break
+        _, g, H = fgh(th)
+        A, b, D = float(np.sum(H[:, 0, 0])), H[:, 0, 1], H[:, 1, 1]
+        s = A - float(np.sum(b * b / D)) if np.all(D > 0) else math.nan
+        g1 = float(np.sum(g[:, 0]))
+    return th, s, g1
+
+
+def joint_mle(kind: str, data, *, xmin: float | None = None, n_bins: int = 200) -> JointEstimate:
+    """One shape for all ensembles: the maximum likelihood of the law pooled over them.
+
+    ``"student_t"``, ``"chi2"``: the binned likelihoods of :func:`per_ensemble_mle`,
+    summed over the ensembles with a common ``n`` and each ensemble's own scale
+    (``s_e``, ``beta0_e``) free. ``"tail"``: the speeds above ``xmin`` of every
+    ensemble (already in common units, :func:`superstat.inference.pure_gas.ensemble_tail`)
+    in one truncated Lorentzian, ``sigma`` and ``b`` common. The pseudo-true values of
+    :mod:`superstat.planning.estimands` are the limits of exactly these fits (one law,
+    its scale free; docs/theory.md §8.1), whereas the random-effects mean of
+    :func:`fit_ensembles`' two-stage fit is the mean of the per-ensemble ``log n_e``,
+    which differs from it by about the variance of ``log n_e`` over ensembles
+    (docs/theory.md §10.3). The standard error is the jackknife over ensembles
+    (leave one out, refit), so it holds whatever the correlations inside a gas.
+    """
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    from superstat.inference._stage1_numpy import binned_nll, solve_stage1
+
+    a = np.asarray(data, dtype=np.float64)
+    if a.ndim != 2 or a.shape[0] < 2:
+        raise ValueError(f"data must have shape (ensembles >= 2, points), got {a.shape}")
+    E = a.shape[0]
+    if kind == "tail":
+        if xmin is None or not xmin > 0:
+            raise ValueError("kind='tail' needs xmin > 0")
+        rows = [r[np.isfinite(r)] for r in a]
+        b0 = min(1.0, 0.5 * xmin * xmin)
+        th0 = np.array([math.log(1.5), math.log(b0 / (xmin * xmin))])
+
+        def pooled(keep):
+            x = np.concatenate([rows[e] for e in keep])[None, :]
+            th, H, g = solve_stage1("tail", th0, x, float(xmin))
+            ok = bool(np.all(np.linalg.eigvalsh(H[0]) > 0))
+            se = math.sqrt(np.linalg.inv(H[0])[0, 0]) if ok else math.nan
+            return float(th[0, 0]), se, ok and abs(g[0, 0]) * se < 1e-4
+
+        y, se_iid, conv = pooled(range(E))
+        loo = [pooled([j for j in range(E) if j != e]) for e in range(E)]
+    else:
+        from superstat.models.observations import ensemble_histograms
+
+        est = per_ensemble_mle(kind, a, n_bins=n_bins)
+        support = "real" if kind == "student_t" else "positive"
+        edges, counts, scale, _ = ensemble_histograms(a, n_bins=n_bins, support=support)
+        th0 = est.theta.copy()
+        th0[:, 0] = float(np.median(est.theta[:, 0]))
+
+        def fgh_of(keep):
+            return lambda th: binned_nll(kind, th, edges, counts[keep], scale[keep])
+
+        def solve(keep, start):
+            th, s, g1 = _joint_newton(fgh_of(keep), start)
+            se = 1.0 / math.sqrt(s) if s > 0 else math.nan
+            return th, float(th[0, 0]), se, bool(np.isfinite(se) and abs(g1) * se < 1e-4)
+
+        th, y, se_iid, conv = solve(np.arange(E), th0)
+        loo = []
+        for e in range(E):
+            keep = np.array([j for j in range(E) if j != e])
+            loo.append(solve(keep, th[keep])[1:])
+    y_loo = np.array([v[0] for v in loo])
+    conv = conv and all(v[2] for v in loo)
+    se_jk = math.sqrt((E - 1) / E * float(np.sum((y_loo - np.mean(y_loo)) ** 2)))
+    return JointEstimate(kind, y, se_jk, y_loo, se_iid, bool(conv))
+
+
 def stage2_log_density(mu, tau, y, se, *, site="n", prior="gamma", offset=0.0):
     """Log posterior density (unnormalised) of :func:`models.ensembles.random_effects`.
 
@@ -278,8 +406,13 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
 
     Sites ``n`` (``kind`` ``"student_t"``/``"chi2"``) or ``sigma`` (``"tail"``), and ``tau``.
     ``fit.info["stage1"]`` holds the per-ensemble estimates; ``backend``: that of
-    stage 1 (:func:`per_ensemble_mle`). ``method`` is only ``"two-stage"`` (or
-    ``"auto"``): the posterior is exact, so an MCMC method does not apply here
+    stage 1 (:func:`per_ensemble_mle`). ``method``: ``"two-stage"`` (or
+    ``"auto"``), or ``"joint"``: the common shape of the law pooled over the
+    ensembles (:func:`joint_mle`), its draws ``y + se t_(E-1)`` on the log scale
+    (``se`` the jackknife over ensembles, a Student-t of ``E - 1`` degrees of
+    freedom; the prior of ``n`` does not enter, its weight being negligible
+    against thousands of points per ensemble), site ``tau`` absent. The two-stage
+    posterior is exact, so an MCMC method does not apply here
     (:func:`superstat.inference.beck_analysis` takes one and fits the
     hierarchical models with it). Every argument is checked before stage 1; an
     ensemble whose maximum likelihood does not converge raises RuntimeError.
@@ -292,10 +425,11 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
     from superstat.models.priors import PRIORS
 
     check_choice("kind", kind, KINDS)
-    if not isinstance(method, str) or method not in ("two-stage", "auto"):
+    if not isinstance(method, str) or method not in METHODS:
         raise ValueError(
-            "method must be 'two-stage' (or 'auto'): fit_ensembles is the two-stage fit, "
-            f"got {method!r}; for an MCMC method use beck_analysis(method=...) or fit(...)"
+            "method must be 'two-stage' (or 'auto') or 'joint': fit_ensembles fits over "
+            f"ensembles, got {method!r}; for an MCMC method use beck_analysis(method=...) or "
+            "fit(...)"
         )
     check_choice("prior", prior, PRIORS)
     check_int("n_bins", n_bins, 2)
@@ -306,6 +440,9 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
         raise ValueError(f"on_fail must be one of ['ignore', 'raise', 'warn'], got {on_fail!r}")
     check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
     t0 = time.perf_counter()
+    if method == "joint":
+        return _fit_joint(kind, data, xmin=xmin, n_bins=n_bins, num_samples=num_samples,
+                          num_chains=num_chains, seed=seed, on_fail=on_fail, t0=t0)
     est = per_ensemble_mle(kind, data, xmin=xmin, n_bins=n_bins, backend=backend)
     if not np.all(est.converged):
         bad = np.flatnonzero(~est.converged).tolist()
@@ -342,5 +479,47 @@ def fit_ensembles(kind: str, data, *, xmin=None, prior: str = "gamma", n_bins: i
         "n_divergent": 0,
         "stage1": {"estimate": (np.exp(est.y) + offset).tolist(), "se_log": est.se.tolist()},
         "two_stage": True,
+    }
+    return Fit(samples, summary, not problems, problems, info, attrs={"method": info["method"]})
+
+
+def _fit_joint(kind, data, *, xmin, n_bins, num_samples, num_chains, seed, on_fail, t0):
+    """``fit_ensembles(..., method="joint")``: see :func:`joint_mle`."""
+    import time
+
+    from superstat.inference.diagnostics import check_diagnostics, summarize
+    from superstat.inference.fit import Fit
+
+    a = np.asarray(data, dtype=np.float64)
+    if a.ndim != 2 or a.shape[0] < 2:
+        raise ValueError(f"a joint fit needs at least 2 ensembles, got data of shape {a.shape}")
+    if kind == "tail" and (xmin is None or not xmin > 0):
+        raise ValueError("kind='tail' needs xmin > 0")
+    je = joint_mle(kind, a, xmin=xmin, n_bins=n_bins)
+    if not (je.converged and math.isfinite(je.se) and je.se > 0):
+        raise RuntimeError(
+            f"joint maximum likelihood ({kind}) did not converge (or an ensemble left out "
+            "changed nothing): too few points, or data without a power-law tail; use more "
+            "particles or, for the tail, a larger q")
+    E = a.shape[0]
+    rng = np.random.default_rng(seed)
+    offset = 0.5 if kind == "tail" else 0.0
+    site = "sigma" if kind == "tail" else "n"
+    y = je.y + je.se * rng.standard_t(E - 1, size=num_samples * num_chains)
+    draws = np.exp(y) + offset
+    samples = {site: draws.reshape(num_chains, num_samples)}
+    summary = summarize(samples)
+    problems = check_diagnostics(summary, (site,), mcmc=False, on_fail=on_fail)
+    info = {
+        "method": "joint (common shape, per-ensemble scale; jackknife over ensembles)",
+        "dtype": "float64",
+        "n_data": int(np.sum(np.isfinite(a))),
+        "n_ensembles": int(E),
+        "runtime_s": time.perf_counter() - t0,
+        "n_divergent": 0,
+        "joint": {"estimate": float(np.exp(je.y) + offset), "se_log": je.se,
+                  "se_log_iid": je.se_iid,
+                  "leave_one_out": (np.exp(je.y_loo) + offset).tolist()},
+        "two_stage": False,
     }
     return Fit(samples, summary, not problems, problems, info, attrs={"method": info["method"]})

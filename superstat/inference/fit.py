@@ -65,7 +65,7 @@ from superstat.inference.methods import (
     resolve_method,
 )
 
-__all__ = ["fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N", "SEED_MAX"]
+__all__ = ["fit", "check_fit", "Fit", "METHODS", "PrecisionWarning", "FLOAT32_MAX_N", "SEED_MAX"]
 
 METHODS = ("nuts", "binned", "svi", "subsample", "grid", "auto")
 FLOAT32_MAX_N = 100_000
@@ -367,42 +367,12 @@ def fit(
         >>> res = fit(beck_marginal, v, seed=1)   # doctest: +SKIP
         >>> res.summary["n"].hdi95                # doctest: +SKIP
     """
-    requested = resolve_method(method)
-    check_int("num_chains", num_chains, 2, None)
-    check_int("num_warmup", num_warmup, 1, None)
-    check_int("num_samples", num_samples, 1, None)
-    check_int("seed", seed, 0, SEED_MAX)
-    check_int("min_size", min_size, 2, None)
-    check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
-    if not isinstance(log_likelihood, (bool, np.bool_)):
-        raise ValueError(f"log_likelihood must be True or False, got {log_likelihood!r}")
-    check_range("ess_factor", ess_factor, 0.0, 1.0, lo_open=True)
-    if model_kwargs is not None and not isinstance(model_kwargs, dict):
-        raise ValueError(f"model_kwargs must be a dict or None, got {model_kwargs!r}")
-    kw = dict(model_kwargs or {})
-    if dtype is None:
-        dtype = "float64" if jax.config.read("jax_enable_x64") else "float32"
-    dt = resolve_dtype(dtype)
-    if isinstance(headline, str):
-        headline = (headline,)
-    headline = tuple(headline or getattr(model, "headline", ()))
-
-    support = getattr(model, "support", "real")
-    check_choice("model.support", support, ("real", "positive", "tail"))
-    grouped = bool(getattr(model, "grouped", False))
-    x = _check_data(model, data, support, grouped, min_size)
-    _check_support(x, support, kw, grouped)
-    probe = _probe(model, x, kw, grouped)
-    _check_headline(headline, probe["sites"])
-    quadrature, data_forms = model_traits(model)
-    problem = Problem(
-        model=model, x=x, obs=jnp.asarray(x, dtype=dt), dtype=dt, support=support,
-        grouped=grouped, n_points=int(np.sum(np.isfinite(x))), kw=kw,
-        ess_factor=float(ess_factor), log_likelihood=bool(log_likelihood), dims=probe["dims"],
-        pointwise=probe["pointwise"], quadrature=quadrature, data_forms=data_forms,
-    )
-    cfg = requested.resolve(problem)
-    cfg.validate(problem)
+    requested, cfg, problem, headline, dt, x = _prepare(
+        model, data, method=method, num_chains=num_chains, num_warmup=num_warmup,
+        num_samples=num_samples, seed=seed, dtype=dtype, model_kwargs=model_kwargs,
+        log_likelihood=log_likelihood, headline=headline, on_fail=on_fail, min_size=min_size,
+        ess_factor=ess_factor)
+    kw = problem.kw
     if dt == jnp.float32 and x.size > FLOAT32_MAX_N and isinstance(cfg, (FullNUTS, SubsampleHMC)):
         warnings.warn(
             f"float32 NUTS on {x.size} points: the summed log-likelihood loses the "
@@ -442,3 +412,75 @@ def fit(
     )
     return Fit(samples, summary, not problems, problems, info, log_likelihood=ll,
                attrs={"method": info["method"], "dtype": str(dt)})
+
+
+def check_fit(model, data, *, method="auto", **options):
+    """Every check of :func:`fit` on these arguments, with nothing compiled or run.
+
+    Raises the ``ValueError`` that :func:`fit` would raise (bad values, a method the
+    model or the data cannot serve, an option the method does not take) and returns
+    the method object that would run. A caller that fits several models (one data
+    set each) checks them all first, so a method accepted by the first model and
+    refused by a later one is refused before the first fit runs. ``options``: the
+    other keyword arguments of :func:`fit`.
+
+    Example::
+
+        >>> import numpy as np
+        >>> from superstat.models import beck_marginal
+        >>> check_fit(beck_marginal, np.linspace(-3, 3, 500), method="nuts").name
+        'nuts'
+    """
+    unknown = sorted(set(options) - set(_FIT_OPTIONS))
+    if unknown:
+        raise ValueError(f"check_fit got unknown option(s) {unknown}; fit takes {_FIT_OPTIONS}")
+    return _prepare(model, data, method=method, **{**_FIT_DEFAULTS, **options})[1]
+
+
+_FIT_DEFAULTS = dict(num_chains=2, num_warmup=500, num_samples=1000, seed=0, dtype=None,
+                     model_kwargs=None, log_likelihood=False, headline=None, on_fail="warn",
+                     min_size=10, ess_factor=1.0)
+_FIT_OPTIONS = tuple(_FIT_DEFAULTS)
+
+
+def _prepare(model, data, *, method, num_chains, num_warmup, num_samples, seed, dtype,
+             model_kwargs, log_likelihood, headline, on_fail, min_size, ess_factor):
+    """The checks of :func:`fit` (nothing compiled): ``(requested, cfg, problem, headline,
+    dtype, x)``."""
+    requested = resolve_method(method)
+    check_int("num_chains", num_chains, 2, None)
+    check_int("num_warmup", num_warmup, 1, None)
+    check_int("num_samples", num_samples, 1, None)
+    check_int("seed", seed, 0, SEED_MAX)
+    check_int("min_size", min_size, 2, None)
+    check_choice("on_fail", on_fail, ("warn", "raise", "ignore"))
+    if not isinstance(log_likelihood, (bool, np.bool_)):
+        raise ValueError(f"log_likelihood must be True or False, got {log_likelihood!r}")
+    check_range("ess_factor", ess_factor, 0.0, 1.0, lo_open=True)
+    if model_kwargs is not None and not isinstance(model_kwargs, dict):
+        raise ValueError(f"model_kwargs must be a dict or None, got {model_kwargs!r}")
+    kw = dict(model_kwargs or {})
+    if dtype is None:
+        dtype = "float64" if jax.config.read("jax_enable_x64") else "float32"
+    dt = resolve_dtype(dtype)
+    if isinstance(headline, str):
+        headline = (headline,)
+    headline = tuple(headline or getattr(model, "headline", ()))
+
+    support = getattr(model, "support", "real")
+    check_choice("model.support", support, ("real", "positive", "tail"))
+    grouped = bool(getattr(model, "grouped", False))
+    x = _check_data(model, data, support, grouped, min_size)
+    _check_support(x, support, kw, grouped)
+    probe = _probe(model, x, kw, grouped)
+    _check_headline(headline, probe["sites"])
+    quadrature, data_forms = model_traits(model)
+    problem = Problem(
+        model=model, x=x, obs=jnp.asarray(x, dtype=dt), dtype=dt, support=support,
+        grouped=grouped, n_points=int(np.sum(np.isfinite(x))), kw=kw,
+        ess_factor=float(ess_factor), log_likelihood=bool(log_likelihood), dims=probe["dims"],
+        pointwise=probe["pointwise"], quadrature=quadrature, data_forms=data_forms,
+    )
+    cfg = requested.resolve(problem)
+    cfg.validate(problem)
+    return requested, cfg, problem, headline, dt, x

@@ -221,6 +221,35 @@ def _check_tail_counts(x, q: float, n_particles: int) -> None:
         )
 
 
+def _check_fits_first(hier, c, x, b, xmin, prior, common, tail_common) -> None:
+    """Every check of the (up to three) fits of :func:`beck_analysis` before the first runs
+    (:func:`superstat.inference.fit.check_fit`): a method that the velocity model accepts
+    and the tail or beta model refuses is refused before any work."""
+    from superstat.inference.fit import check_fit
+    from superstat.models import (
+        beck_marginal,
+        beck_marginal_ensembles,
+        chi2_beta,
+        chi2_beta_ensembles,
+        lorentzian_tail,
+        lorentzian_tail_ensembles,
+    )
+
+    if hier:
+        check_fit(beck_marginal_ensembles, c, model_kwargs={"prior": prior}, **common)
+        check_fit(lorentzian_tail_ensembles, x, model_kwargs={"xmin": xmin}, **tail_common)
+    else:
+        check_fit(beck_marginal, c.ravel(), model_kwargs={"prior": prior}, **common)
+        check_fit(lorentzian_tail, x[np.isfinite(x)], model_kwargs={"xmin": xmin},
+                  **tail_common)
+    if b is not None:
+        kw = {"prior": prior, "beta_guess": float(np.mean(b))}
+        if hier:
+            check_fit(chi2_beta_ensembles, b, model_kwargs=kw, **common)
+        else:
+            check_fit(chi2_beta, b.ravel(), model_kwargs=kw, **common)
+
+
 def beck_analysis(
     c,
     beta=None,
@@ -312,6 +341,7 @@ def beck_analysis(
         named = method if isinstance(method, str) else None
         tail_method = "nuts" if named == "auto" or (named == "binned" and not hier) else method
         tail_common = {**common, "method": tail_method}
+        _check_fits_first(hier, c, x, b, xmin, prior, common, tail_common)
         if hier:
             fv = fit(beck_marginal_ensembles, c, model_kwargs={"prior": prior}, **common)
             ft = fit(lorentzian_tail_ensembles, x, model_kwargs={"xmin": xmin}, **tail_common)

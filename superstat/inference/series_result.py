@@ -13,10 +13,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SeriesAnalysis", "DECIDE_WEIGHT"]
+__all__ = ["SeriesAnalysis", "DECIDE_WEIGHT", "CHOICE_ALPHA"]
 
 DECIDE_WEIGHT = 0.9
-"""The verdict names a class when its LOO weight is at least this; otherwise "undecided"."""
+"""The verdict names a class only when its LOO weight is at least this."""
+
+CHOICE_ALPHA = 0.05
+"""...and only when its lead over every rival passes both conditions of
+:func:`superstat.inference.timeseries.lead_tests` at this one-sided level; otherwise
+"undecided"."""
 
 _LABEL = {"chi2": "chi-square", "inv_chi2": "inverse chi-square", "lognormal": "log-normal"}
 
@@ -46,8 +51,8 @@ class SeriesAnalysis:
     ``"given"``); ``window`` (samples per window of the fits, after thinning),
     ``thin``, ``dof`` and ``scale`` (``k``, ``c`` of ``beta Q / c ~
     chi-square(k)``), ``rho`` (autocorrelation at fixed beta); ``windows``,
-    ``kappa`` (the local-kurtosis scan); ``Q`` (window sums) and ``betas``
-    (plug-in ``k c / Q``, for the figures only); ``weight`` (composite weight
+    ``kappa`` (the local-kurtosis scan); ``sums`` (the window sums of squares ``Q_w``)
+    and ``betas`` (plug-in ``k c / Q``, for the figures only); ``weight`` (composite weight
     dict, docs/theory.md §7.4); ``method``; ``classes``; ``params`` (class ->
     site -> summary dict with mean, sd, hdi95, r_hat, ess); ``n`` (the summary
     of n, chi-square class); ``elpd`` (class -> summed LOO log predictive
@@ -55,7 +60,10 @@ class SeriesAnalysis:
     error of its difference to the best, corrected for the correlation of
     neighbouring windows), ``loo_weights`` (class -> weight), ``best`` (the
     class of largest elpd), ``verdict`` (``best`` when its weight is at least
-    :data:`DECIDE_WEIGHT`, else ``"undecided"``); ``rms`` (the scale divided
+    :data:`DECIDE_WEIGHT` and its lead over every rival passes the test of
+    :func:`~superstat.inference.timeseries.lead_tests` at level
+    :data:`CHOICE_ALPHA`, else ``"undecided"``), ``choice`` (rival -> that
+    test's lead, se, tau, nu, z, z_needed, w_lo, significant); ``rms`` (the scale divided
     out); ``n_values``; ``notes``; ``fits`` (the per-class fit objects);
     ``samples`` (the rescaled, window-demeaned samples, for the density figure).
     """
@@ -69,7 +77,7 @@ class SeriesAnalysis:
     rho: np.ndarray
     windows: np.ndarray
     kappa: np.ndarray
-    Q: np.ndarray
+    sums: np.ndarray
     betas: np.ndarray
     weight: dict | None
     method: str
@@ -82,6 +90,7 @@ class SeriesAnalysis:
     loo_weights: dict
     best: str
     verdict: str
+    choice: dict
     rms: float
     n_values: int
     runtime_s: float
@@ -100,13 +109,16 @@ class SeriesAnalysis:
                      "(beta in units of 1/rms^2)")
         lines.append(f"long time T = {self.T:.1f} samples ({how}); windows of {self.window} "
                      f"samples{f' after keeping every {self.thin}-th' if self.thin > 1 else ''}"
-                     f", {self.Q.size} windows")
+                     f", {self.sums.size} windows")
         lines.append(f"window sums: beta Q / c ~ chi-square(k), k = {self.dof:.2f}, "
                      f"c = {self.scale:.3f}" + (f"; autocorrelation lags kept: {self.rho.size - 1}"
                                                 if self.rho.size > 1 else ""))
         if self.weight is not None:
+            nu = self.weight.get("nu")
             lines.append(f"composite weight {self.weight['weight']:.4f} (windows per independent "
-                         f"beta about {self.weight['tau_int']:.1f})")
+                         f"beta about {self.weight['tau_int']:.1f}"
+                         + (f", estimated with about {nu:.0f} degrees of freedom" if nu else "")
+                         + ")")
         s = self.n
         lines.append(f"n (chi-square class) = {s['mean']:.3f}, 95% HDI [{s['hdi95'][0]:.3f}, "
                      f"{s['hdi95'][1]:.3f}], r_hat {s['r_hat']:.3f}, ESS {s['ess']:.0f}  "
@@ -125,14 +137,29 @@ class SeriesAnalysis:
                          f"{'' if c not in self.dse else f'{self.dse[c]:7.2f}'} "
                          f"{'' if c not in self.loo_weights else f'{self.loo_weights[c]:7.3f}'}")
         lines.append("")
-        if len(self.classes) > 1:
+        for r, v in self.choice.items():
+            lines.append(f"lead of {_LABEL[self.best]} over {_LABEL[r]}: {v['lead']:.2f} "
+                         f"+- {v['se']:.2f} (about {v['tau']:.1f} windows per independent beta, "
+                         f"{v['nu']:.1f} degrees of freedom): z = {v['z']:.2f} (needed "
+                         f"{v['z_needed']:.2f}), effective lead {v['w_lo'] * v['lead']:.2f} "
+                         f"(needed {math.log(DECIDE_WEIGHT / (1 - DECIDE_WEIGHT)):.2f})")
+        if self.choice:
+            lw = self.loo_weights[self.best]
             if self.verdict == "undecided":
-                lines.append(f"verdict: undecided (largest LOO weight "
-                             f"{self.loo_weights[self.best]:.2f} < {DECIDE_WEIGHT}: the classes "
-                             "are not told apart by this series)")
+                why = []
+                if lw < DECIDE_WEIGHT:
+                    why.append(f"largest LOO weight {lw:.2f} < {DECIDE_WEIGHT}")
+                if not all(v["significant"] for v in self.choice.values()):
+                    why.append(f"lead not significant at one-sided {CHOICE_ALPHA}")
+                if not why:
+                    why.append("a class could not be fitted")
+                lines.append(f"verdict: undecided ({'; '.join(why)}): the classes are not "
+                             "told apart by this series")
             else:
-                lines.append(f"verdict: {_LABEL[self.verdict]} (LOO weight "
-                             f"{self.loo_weights[self.verdict]:.2f})")
+                lines.append(f"verdict: {_LABEL[self.verdict]} (LOO weight {lw:.2f}, lead "
+                             f"significant at one-sided {CHOICE_ALPHA})")
+        if not self.choice and self.verdict == "undecided":
+            lines.append("verdict: undecided (a class could not be fitted; see the notes)")
         for note in self.notes:
             lines.append(f"note: {note}")
         return "\n".join(lines)
@@ -144,12 +171,13 @@ class SeriesAnalysis:
         """Everything but the fit objects and the samples, as JSON-able types."""
         out = {
             "T": self.T, "T_source": self.T_source, "window": self.window, "thin": self.thin,
-            "dof": self.dof, "scale": self.scale, "rho": self.rho, "n_windows": int(self.Q.size),
+            "dof": self.dof, "scale": self.scale, "rho": self.rho, "n_windows": int(self.sums.size),
             "kurtosis_scan": {"windows": self.windows, "kappa": self.kappa},
             "weight": self.weight, "method": self.method, "classes": list(self.classes),
             "params": self.params, "n": self.n, "elpd": self.elpd, "elpd_se": self.elpd_se,
             "dse": self.dse, "loo_weights": self.loo_weights, "best": self.best,
-            "verdict": self.verdict, "decide_weight": DECIDE_WEIGHT, "rms": self.rms,
+            "verdict": self.verdict, "decide_weight": DECIDE_WEIGHT, "choice": self.choice,
+            "choice_alpha": CHOICE_ALPHA, "rms": self.rms,
             "n_values": self.n_values, "runtime_s": self.runtime_s, "notes": list(self.notes),
         }
         return _jsonable(out)

@@ -9,7 +9,11 @@ exponent's ``n_theory`` and ``sigma_theory`` (``covers_theory``) and the
 late-time pseudo-true values the fits converge to (``covers_pseudo_true``),
 with the expected bias of each (docs/theory.md §10). The per-ensemble scale
 of every fit is free, so species velocities need no rescaling by their own
-temperature.
+temperature. Each quantity is fitted jointly over the ensembles (one shape for
+the law pooled over them, :data:`JOINT`), the fit whose limit is the
+pseudo-true value; the two-stage fit's random-effects mean of ``log n_e`` is not,
+for a species whose ensembles differ more than their sampling error
+(docs/theory.md §10.3).
 
 Measured species quantities that the theory also predicts exactly are
 reported beside: the mixture's ``log(T1/T2)`` (docs/theory.md §3.2), the
@@ -27,6 +31,7 @@ from superstat._validation import check_range
 from superstat.reporting import covers, entry
 
 __all__ = [
+    "JOINT",
     "species_arrays",
     "species_beck",
     "check_species_inputs",
@@ -37,17 +42,24 @@ __all__ = [
 ]
 
 KEYS = ("n_velocities", "sigma_tail", "n_beta")
+JOINT = "joint"
+"""The species analysis's fit (``method="auto"`` from ``MIN_ENSEMBLES`` ensembles on): one
+shape for the law pooled over the ensembles, each ensemble's scale free, with its jackknife
+uncertainty over ensembles (:func:`superstat.inference.ensemble_fit.joint_mle`), the fit whose
+limit the pseudo-true values are (docs/theory.md §10.3)."""
 
 
 def species_arrays(run) -> dict:
-    """``{name: (c, beta)}`` at the last time; names ``"1", "2"`` or ``"fluid", "impurity"``."""
+    """``{name: (c, beta)}`` at the last time, one entry per species of the scene (``"1", "2"``
+    for a Mixture, ``"fluid", "impurity"`` for an Impurity)."""
     if run.velocities is None or run.S is None:
         raise ValueError("the run must observe ('velocities', 'S')")
     c = np.asarray(run.velocities)[:, -1, :]
     b = 1.0 / np.asarray(run.S)[:, -1, :]
-    if run.species is not None:
-        one = np.asarray(run.species) == 1
-        return {"1": (c[:, one], b[:, one]), "2": (c[:, ~one], b[:, ~one])}
+    if run.species is not None:  # labels 1, 2, ... in the order of the scene's species
+        lab = np.asarray(run.species)
+        return {name: (c[:, lab == i + 1], b[:, lab == i + 1])
+                for i, name in enumerate(run.scene.species)}
     if run.impurity_velocities is None or run.impurity_S is None:
         raise ValueError("species_arrays needs a Mixture or an Impurity run")
     ci = np.asarray(run.impurity_velocities)[:, -1, :]
@@ -164,9 +176,12 @@ def check_species_inputs(run, plan, *, q=None, method="auto", prior="gamma", num
     for name, (c, beta) in arrays.items():
         c = check_ensemble_data(f"c of species {name}", c)
         check_ensemble_data(f"beta of species {name}", beta, positive=True)
-        opts = check_beck_options(c.shape[0], q=q, method=method, prior=prior,
-                                  num_warmup=num_warmup, num_samples=num_samples,
+        # "joint" needs what the two-stage fit needs (MIN_ENSEMBLES ensembles)
+        opts = check_beck_options(c.shape[0], q=q,
+                                  method="two-stage" if method == JOINT else method,
+                                  prior=prior, num_warmup=num_warmup, num_samples=num_samples,
                                   num_chains=num_chains, seed=seed)
+        opts["method"] = method
         x, _ = ensemble_tail(c, q)
         _check_tail_counts(x, q, c.shape[1])
     return arrays, opts
@@ -188,7 +203,15 @@ def species_beck(
 
     ``plan``: the :class:`superstat.planning.species_plan.SpeciesPlan` of the
     run's own scene; ``q``: the tail fraction, the plan's (``None``: taken from
-    it). Every argument and every species' data is checked before the first
+    it). ``method``: ``"auto"`` (the joint fit, :data:`JOINT`, from
+    ``MIN_ENSEMBLES`` ensembles on; below, the pooled fits of
+    :func:`superstat.inference.pure_gas.beck_analysis`), ``"joint"``,
+    ``"two-stage"`` (the random-effects fit over per-ensemble estimates, whose
+    population value is ``exp(mean log n_e)``: for a species whose ensembles
+    differ more than their sampling error, as the light species of a mixture at a
+    large mass ratio, it is not the pseudo-true value, docs/theory.md §10.3) or any
+    method :func:`superstat.inference.pure_gas.beck_analysis` takes. Every
+    argument and every species' data is checked before the first
     fit (:func:`check_species_inputs`). Returns ``{"species": {name: {...}},
     "measured": {...}, "diagnostics_ok": bool, "notes": [...]}`` with, per
     species, the keys of the pure-gas JSON
@@ -197,8 +220,6 @@ def species_beck(
     ``covers_pseudo_true``, ``expected_bias`` (against the theory),
     ``expected_bias_time``, ``student_t_law`` and ``note``.
     """
-    from superstat.inference.pure_gas import beck_analysis
-
     arrays, opts = check_species_inputs(run, plan, q=q, method=method, prior=prior,
                                         num_warmup=num_warmup, num_samples=num_samples,
                                         num_chains=num_chains, seed=seed)
@@ -206,7 +227,7 @@ def species_beck(
     out, notes, ok_all = {}, [], True
     for name, (c, beta) in arrays.items():
         th = plan.species[name]
-        res = beck_analysis(
+        res = _analysis(
             c,
             beta,
             q=q,
@@ -245,6 +266,7 @@ def species_beck(
             note=th["note"],
             diagnostics_ok=bool(ok),
             xmin=res.xmin,
+            inference=res.fits["n_velocities"].info.get("method"),
         )
         for k in KEYS:
             if not res.fits[k].ok:
@@ -259,6 +281,36 @@ def species_beck(
         "diagnostics_ok": ok_all,
         "notes": notes,
     }
+
+
+def _analysis(c, beta, *, q, method, prior, num_warmup, num_samples, num_chains, seed):
+    """One species' three fits and verdicts: the joint fit (``method`` ``"auto"`` from
+    ``MIN_ENSEMBLES`` ensembles on, or ``"joint"``), else
+    :func:`superstat.inference.pure_gas.beck_analysis` with ``method``."""
+    from superstat.inference.ensemble_fit import fit_ensembles
+    from superstat.inference.pure_gas import (
+        MIN_ENSEMBLES,
+        BeckAnalysis,
+        beck_analysis,
+        ensemble_tail,
+    )
+    from superstat.inference.verdict import beck_verdict
+    from superstat.models.priors import n_prior
+
+    E = c.shape[0]
+    if not (method == JOINT or (method == "auto" and E >= MIN_ENSEMBLES)):
+        return beck_analysis(c, beta, q=q, method=method, prior=prior, num_warmup=num_warmup,
+                             num_samples=num_samples, num_chains=num_chains, seed=seed)
+    kw = dict(method=JOINT, num_samples=num_samples, num_chains=num_chains, seed=seed)
+    x, xmin = ensemble_tail(c, q)
+    fits = {"n_velocities": fit_ensembles("student_t", c, **kw),
+            "sigma_tail": fit_ensembles("tail", x, xmin=xmin, **kw),
+            "n_beta": fit_ensembles("chi2", beta, **kw)}
+    pr = n_prior(prior)
+    bt_v = beck_verdict(fits["n_velocities"].draws("n"), fits["sigma_tail"].draws("sigma"),
+                        prior=pr)
+    bt_b = beck_verdict(fits["n_beta"].draws("n"), prior=pr)
+    return BeckAnalysis(fits, bt_v, bt_b, xmin, q, True, [])
 
 
 def _measured(run, arrays, plan) -> dict:

@@ -26,7 +26,9 @@ Steps, for a series u(t) sampled at equal steps (t counts samples):
    (:mod:`superstat.inference.series_grid`, seconds); ``method="nuts"`` runs
    NUTS and PSIS-LOO on the same models (minutes). The verdict names the
    class of largest LOO weight (:func:`loo_weights`) when that weight is at
-   least 0.9, and is "undecided" otherwise. Windows inside one holding time of beta share it, so the
+   least 0.9 and its lead over each rival is larger than the noise of the
+   series' independent betas (:func:`lead_tests`), and is "undecided"
+   otherwise. Windows inside one holding time of beta share it, so the
    Q's are not independent: the likelihood is a composite one, and its
    weight (an effective-sample-size factor) is the ratio of
    the model-based variance of the estimate of n to its long-run variance
@@ -67,6 +69,8 @@ __all__ = [
     "SeriesAnalysis",
     "analyze_series",
     "loo_weights",
+    "lead_tests",
+    "long_run_tau",
     "chi2_beta_series",
 ]
 
@@ -202,17 +206,47 @@ def effective_dof(rho, T: int, *, demean: bool = True) -> tuple[float, float]:
     return a1 * a1 / a2, a2 / a1
 
 
-def _sokal_tau(x, c: float = 5.0) -> float:
-    """Integrated autocorrelation time with Sokal's automatic window (``W >= c tau``)."""
+def _sokal(x, c: float = 5.0) -> tuple[float, int]:
+    """``(tau, W)``: integrated autocorrelation time, Sokal's automatic window ``W >= c tau``."""
     x = np.asarray(x, dtype=np.float64) - np.mean(x)
     n = x.size
     f = np.fft.rfft(x, n=2 * n)
     acf = np.fft.irfft(f * np.conj(f))[:n]
+    if not acf[0] > 0:  # a constant series: nothing correlated
+        return 1.0, 0
     acf = acf / acf[0]
     taus = 2.0 * np.cumsum(acf) - 1.0
     ok = np.arange(n) >= c * taus
     W = int(np.argmax(ok)) if np.any(ok) else n - 1
-    return float(max(taus[W], 1.0))
+    return float(max(taus[W], 1.0)), W
+
+
+def _sokal_tau(x, c: float = 5.0) -> float:
+    """Integrated autocorrelation time with Sokal's automatic window (``W >= c tau``)."""
+    return _sokal(x, c)[0]
+
+
+def long_run_tau(x, c: float = 5.0) -> dict:
+    """Integrated autocorrelation time of ``x`` for a few independent blocks, and its noise.
+
+    Sokal's windowed estimate ``tau_hat`` (window ``W``) is biased low when the
+    series holds few correlation times: every autocovariance estimate is lowered
+    by the variance of the sample mean, ``sigma^2 tau / M``, so that
+    ``tau_hat ~ tau (1 - (2W + 1)/M) / (1 - tau/M)``; inverted,
+    ``tau = tau_hat / (1 - (2W + 1)/M + tau_hat/M)`` (``inf`` where the
+    denominator is below 0.05: the series is too short to measure tau). The
+    estimate's relative variance is ``2 (2W + 1)/M`` (Madras & Sokal, J. Stat.
+    Phys. 50, 109 (1988)), so a long-run variance built from it carries about
+    ``nu = M / (2W + 1)`` degrees of freedom (a t law with ``nu`` degrees of
+    freedom for a standardised sum, as for a windowed long-run variance with a
+    fixed window fraction). Returns ``{"tau", "tau_raw", "window", "nu"}``.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    M = x.size
+    t, W = _sokal(x, c)
+    den = 1.0 - (2 * W + 1) / M + t / M
+    return {"tau": t / den if den >= 0.05 else math.inf, "tau_raw": t, "window": W,
+            "nu": M / (2 * W + 1)}
 
 
 def _chi2_window_terms(Q, k, scale, th):
@@ -243,8 +277,10 @@ def _chi2_window_terms(Q, k, scale, th):
     return ll, np.stack([sa, sb], axis=1), hess
 
 
-def composite_weight(Q, k: float, scale: float = 1.0, *, beta_guess: float | None = None):
+def composite_weight(sums, k: float, scale: float = 1.0, *, beta_guess: float | None = None):
     """Weight of the window-sum composite likelihood, from the series itself.
+
+    ``sums``: the window sums of squares ``Q_w`` (:func:`window_sums`).
 
     At the maximum of the chi-square window-sum likelihood (in ``log n``,
     ``log beta0``), the influence of window ``w`` on ``log n`` is
@@ -252,14 +288,17 @@ def composite_weight(Q, k: float, scale: float = 1.0, *, beta_guess: float | Non
     Hessian). If the windows were independent and the model right, the
     variance of the estimate would be ``[H^-1]_nn``; its long-run variance is
     ``M var(psi) tau_int`` (``tau_int`` the integrated autocorrelation time of
-    ``psi`` along the series, Sokal's window). The weight is their ratio,
+    ``psi`` along the series, Sokal's window, corrected for its bias in a short
+    series by :func:`long_run_tau` and at most ``M``). The weight is their ratio,
     capped at 1 (docs/theory.md §7.4). Returns a dict with ``weight``,
-    ``tau_int`` (in windows), ``n_mle``, ``beta0_mle``, ``sd_log_n`` (the
-    sandwich standard deviation of ``log n``).
+    ``tau_int`` (in windows), ``tau_raw`` (before the bias correction), ``nu``
+    (degrees of freedom of the long-run variance, :func:`long_run_tau`),
+    ``n_mle``, ``beta0_mle``, ``sd_log_n`` (the sandwich standard deviation of
+    ``log n``).
     """
     from scipy.optimize import minimize
 
-    Q = np.asarray(Q, dtype=np.float64)
+    Q = np.asarray(sums, dtype=np.float64)
     if beta_guess is None:
         beta_guess = float(np.median(k * scale / Q))
 
@@ -276,12 +315,15 @@ def composite_weight(Q, k: float, scale: float = 1.0, *, beta_guess: float | Non
     _, S, Hs = _chi2_window_terms(Q, k, scale, best.x)
     Hinv = np.linalg.inv(-Hs)
     psi_w = S @ Hinv[:, 0]
-    tau = _sokal_tau(psi_w)
+    lr = long_run_tau(psi_w)
+    tau = min(lr["tau"], float(psi_w.size))
     var_lr = psi_w.size * float(np.var(psi_w)) * tau
     weight = float(min(1.0, Hinv[0, 0] / var_lr))
     return {
         "weight": weight,
         "tau_int": tau,
+        "tau_raw": lr["tau_raw"],
+        "nu": lr["nu"],
         "n_mle": float(np.exp(best.x[0])),
         "beta0_mle": float(np.exp(best.x[1])),
         "sd_log_n": math.sqrt(var_lr),
@@ -392,7 +434,8 @@ def loo_weights(elpd: dict, weight: float) -> dict:
     multiplied by the weight (the same magnitude adjustment as the
     likelihood's, docs/theory.md §7.4). The verdict is undecided when the
     largest is below :data:`~superstat.inference.series_result.DECIDE_WEIGHT`
-    (0.9: an effective elpd lead of ``log 9 = 2.2`` over a single rival).
+    (0.9: an effective elpd lead of ``log 9 = 2.2`` over a single rival), or when
+    the lead fails :func:`lead_tests`.
     """
     names = list(elpd)
     e = np.array([elpd[k] for k in names]) * weight
@@ -411,6 +454,57 @@ def _elpd_tables(loo_i: dict):
         d = loo_i[best] - v
         dse[k] = 0.0 if k == best else float(math.sqrt(d.size * np.var(d) * _sokal_tau(d)))
     return elpd, se, dse, best
+
+
+def lead_tests(loo_i: dict, best: str, weight: float, alpha: float | None = None) -> dict:
+    """Does class ``best`` lead each rival by more than the noise of a few independent betas?
+
+    For rival ``r`` the pointwise LOO differences ``d_i = elpd_i(best) - elpd_i(r)``
+    of the ``M`` windows sum to the lead ``D``. Neighbouring windows share a
+    beta: ``tau`` windows carry one independent beta, ``tau`` the larger of the
+    fit's (``1/weight``, the composite weight, docs/theory.md §7.4) and the
+    integrated autocorrelation time of the ``d_i``, both corrected for the bias
+    of a short series (:func:`long_run_tau`). ``tau`` is itself estimated from
+    the series, with ``nu = M / (2 W + 1)`` degrees of freedom (``W`` Sokal's
+    window, at least ``5 tau``): few independent betas, few degrees of freedom.
+    Two conditions, each at the one-sided level ``alpha`` (default
+    :data:`~superstat.inference.series_result.CHOICE_ALPHA`):
+
+    * the lead in units of its standard error ``se = sqrt(M var(d) tau)``,
+      ``z = D / se``, exceeds the ``1 - alpha`` quantile of Student's t with
+      ``nu`` degrees of freedom (the sampling noise of the lead);
+    * the effective lead ``w_lo D`` is at least ``log 9`` (a LOO weight of 0.9
+      against this rival, :func:`loo_weights`), with ``w_lo = (1/tau)
+      chi2_nu(alpha) / nu`` the lower confidence bound of the effective weight
+      (the noise of ``tau``).
+
+    Returns rival -> dict(lead, se, tau, nu, z, z_needed, w_lo, significant).
+    """
+    from scipy.stats import chi2 as chi2_law
+    from scipy.stats import t as student_t
+
+    from superstat.inference.series_result import CHOICE_ALPHA, DECIDE_WEIGHT
+
+    alpha = CHOICE_ALPHA if alpha is None else float(alpha)
+    need_lr = math.log(DECIDE_WEIGHT / (1.0 - DECIDE_WEIGHT))
+    out = {}
+    for r, v in loo_i.items():
+        if r == best:
+            continue
+        d = np.asarray(loo_i[best] - v, np.float64)
+        M = d.size
+        lr = long_run_tau(d)
+        tau = min(max(lr["tau"], 1.0 / weight), float(M))
+        W = max(lr["window"], int(math.ceil(5.0 * tau)))
+        nu = M / (2 * W + 1)
+        lead = float(np.sum(d))
+        se = math.sqrt(M * float(np.var(d)) * tau)
+        z = lead / se if se > 0 else (math.inf if lead > 0 else 0.0)
+        need = float(student_t.isf(alpha, nu))
+        w_lo = float(chi2_law.ppf(alpha, nu)) / nu / tau
+        out[r] = {"lead": lead, "se": se, "tau": tau, "nu": nu, "z": z, "z_needed": need,
+                  "w_lo": w_lo, "significant": bool(z >= need and w_lo * lead >= need_lr)}
+    return out
 
 
 def analyze_series(
@@ -542,9 +636,19 @@ def analyze_series(
         from superstat.inference.diagnostics import summarize
         from superstat.inference.series_grid import grid_fit
 
+        failed = []
         for name in classes:
-            g = grid_fit(name, Q, k=k, c=c, weight=factor, beta_guess=guess, n_mle=n_start,
-                         seed=seed, num_samples=num_samples, loo=len(classes) > 1)
+            try:
+                g = grid_fit(name, Q, k=k, c=c, weight=factor, beta_guess=guess,
+                             n_mle=n_start, seed=seed, num_samples=num_samples,
+                             loo=len(classes) > 1)
+            except RuntimeError as exc:
+                if name == "chi2":
+                    raise
+                failed.append(name)
+                notes.append(f"class {name} left out of the comparison ({exc}); the verdict "
+                             "is undecided")
+                continue
             fits[name] = g
             params[name] = {kk: v.as_dict() for kk, v in summarize(g.draws).items()}
             if g.loo_i is not None:
@@ -573,20 +677,28 @@ def analyze_series(
                 loo = arviz().loo(f.idata, pointwise=True)
                 loo_i[name] = np.asarray(loo.loo_i).ravel()
         method_name = fits["chi2"].info.get("method", str(method))
-    if loo_i:
+    asked = classes
+    classes = tuple(c_ for c_ in classes if c_ in fits)
+    choice = {}
+    if len(loo_i) > 1:
         elpd, elpd_se, dse, best = _elpd_tables(loo_i)
         lw = loo_weights(elpd, factor)
-        verdict = best if lw[best] >= DECIDE_WEIGHT else "undecided"
+        choice = lead_tests(loo_i, best, factor)
+        decided = lw[best] >= DECIDE_WEIGHT and all(v["significant"] for v in choice.values())
+        verdict = best if decided and len(loo_i) == len(asked) else "undecided"
+    elif loo_i:
+        elpd, elpd_se, dse, best = _elpd_tables(loo_i)
+        lw, verdict = {best: 1.0}, "undecided"
     else:
         elpd, elpd_se, dse, lw, best, verdict = {}, {}, {}, {}, classes[0], classes[0]
     w_dm = _windows(x, Ti, demean)
     samples = (w_dm * math.sqrt(Ti / k) if demean else w_dm).ravel()
     return SeriesAnalysis(
         T=float(T_val), T_source=source, window=int(Ti), thin=int(thin), dof=float(k),
-        scale=float(c), rho=rho, windows=np.asarray(windows), kappa=np.asarray(kappa), Q=Q,
+        scale=float(c), rho=rho, windows=np.asarray(windows), kappa=np.asarray(kappa), sums=Q,
         betas=betas, weight=wdict, method=method_name, classes=classes, params=params,
         n=params["chi2"]["n"], elpd=elpd, elpd_se=elpd_se, dse=dse, loo_weights=lw,
-        best=best, verdict=verdict, rms=float(rms), n_values=int(n_values),
+        best=best, verdict=verdict, choice=choice, rms=float(rms), n_values=int(n_values),
         runtime_s=time.perf_counter() - t_start, notes=tuple(notes), fits=fits,
         samples=samples,
     )

@@ -69,10 +69,11 @@ __all__ = [
 
 
 class LangevinState(NamedTuple):
-    """Velocities ``v`` (n_paths,), temperatures ``T = 1/beta`` (n_paths,), step counter."""
+    """Velocities ``v`` (n_paths,), temperatures ``temperature = T = 1/beta`` (n_paths,),
+    step counter."""
 
     v: jax.Array
-    T: jax.Array
+    temperature: jax.Array
     step: jax.Array
 
 
@@ -104,14 +105,15 @@ class LangevinParams:
 class LangevinRun(NamedTuple):
     """Result of :func:`simulate_langevin`.
 
-    ``times`` (n_saves,) in the unit of 1/gamma; ``v`` and ``T``
+    ``times`` (n_saves,) in the unit of 1/gamma; ``v`` and ``temperature``
+    (``T = 1/beta``; the name ``T`` is kept for a series' long time), both
     (n_paths, n_saves) at those times; ``state`` the final state (to continue a
     run); and the settings used.
     """
 
     times: np.ndarray
     v: np.ndarray
-    T: np.ndarray
+    temperature: np.ndarray
     state: LangevinState
     source: Any
     integrator: Any
@@ -127,7 +129,7 @@ class LangevinRun(NamedTuple):
     def beta(self):
         """1/T (inf where T = 0)."""
         with np.errstate(divide="ignore"):
-            return 1.0 / self.T
+            return 1.0 / self.temperature
 
 
 def init(key, source, *, n_paths: int, gamma, v0=None, dtype="float64") -> LangevinState:
@@ -144,7 +146,7 @@ def init(key, source, *, n_paths: int, gamma, v0=None, dtype="float64") -> Lange
     else:
         v = jnp.broadcast_to(jnp.asarray(v0, dt_), (n_paths,))
         T = source.init_T(kT, v, n_paths, gamma, dt_)
-    return LangevinState(v=v, T=jnp.asarray(T, dt_), step=jnp.zeros((), jnp.int32))
+    return LangevinState(v=v, temperature=jnp.asarray(T, dt_), step=jnp.zeros((), jnp.int32))
 
 
 def step(key, state: LangevinState, params: LangevinParams):
@@ -176,14 +178,14 @@ def step(key, state: LangevinState, params: LangevinParams):
             renewed = renewed & fits
             T_draw = pool[jnp.clip(rank, 0, cap - 1)]
         frac = jnp.where(renewed, s / dt, 1)
-        T_new = jnp.where(renewed, T_draw, state.T)
+        T_new = jnp.where(renewed, T_draw, state.temperature)
     else:
         renewed = jnp.zeros((n,), bool)
         skipped = jnp.zeros((), jnp.int32)
         frac = jnp.ones((), dtype)
-        T_new = state.T
-    v = integ.step(state.v, state.T, T_new, frac, gamma, dt, z)
-    new_state = LangevinState(v=v, T=T_new, step=state.step + 1)
+        T_new = state.temperature
+    v = integ.step(state.v, state.temperature, T_new, frac, gamma, dt, z)
+    new_state = LangevinState(v=v, temperature=T_new, step=state.step + 1)
     return new_state, LangevinInfo(renewed=renewed, skipped=skipped)
 
 
@@ -195,7 +197,7 @@ def _advance(key, carry, params):
 
 
 def _observe(carry):
-    return carry[0].v, carry[0].T
+    return carry[0].v, carry[0].temperature
 
 
 INT32_MAX = 2**31 - 1
@@ -323,7 +325,7 @@ def simulate_langevin(
     return LangevinRun(
         times=times,
         v=np.asarray(v).T,
-        T=np.asarray(T).T,
+        temperature=np.asarray(T).T,
         state=state,
         source=source,
         integrator=integrator,

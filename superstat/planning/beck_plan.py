@@ -103,8 +103,16 @@ MIN_PLAN_FRACTION = 0.005
 below it the path to the scheme's stationary law takes more than about 1e6 steps
 (the batch law is then within ``O(f)`` of the exact scheme's)."""
 BATCH_R_MAX = 0.95
-"""Largest restitution planned for the batch scheme (the stationary table's end;
-beyond it the batch map's path to its stationary law takes more than 1e6 steps)."""
+"""Largest restitution at which a batch-scheme plan follows the batch map's own path.
+
+Beyond it the path to the times the rule needs takes more than 1e6 steps (``t / f``;
+``t`` near 2e4 at r = 0.97 and 2e5 at r = 0.99 for 8e4 points), so the plan's
+finite-time bias is that of the continuous-time path (:mod:`superstat.planning.cf_ode`,
+measured from its own limit), taken from the batch scheme's stationary values
+(:func:`superstat.planning.stationary.batch_fixed_point`). The two paths relax alike
+but not identically: at r = 0.95 and 8e4 points the stand-in plans t = 7241 where the
+batch path plans 6089, one grid step longer (its n (beta) bias is 0.0039 against the
+path's 0.0022, 0.12 posterior sd apart; ``tests/planning/test_planning_stationary.py``)."""
 
 
 class BeckPlan(NamedTuple):
@@ -219,16 +227,23 @@ def expected_bias(
     (:func:`superstat.planning.stationary.exact_floor`); ``expected`` is the
     truth plus that bias.
     """
-    e = _pseudo_true_cached(float(r), float(t), method, float(fraction), float(q))
+    path = _path_method(r, method)
+    e = _pseudo_true_cached(float(r), float(t), path, float(fraction), float(q))
     raw = _values(e)
     tv = truth_values or truth(r, method=method, fraction=fraction, q=q)
-    if not is_discrete(method):
+    ref = tv if path == method else truth(r, method=path)
+    if not is_discrete(path):
         floor = dict(_floor_cached(float(r), float(q)))
         floor["difference"] = floor["n_velocities"] - 2.0 * floor["sigma_tail"]
     else:
         floor = dict.fromkeys(QUANTITIES, 0.0)
-    bias = {k: raw[k] - tv[k] - floor[k] for k in QUANTITIES}
+    bias = {k: raw[k] - ref[k] - floor[k] for k in QUANTITIES}
     return {k: tv[k] + bias[k] for k in QUANTITIES}, bias
+
+
+def _path_method(r, method) -> str:
+    """The scheme whose mean-field path gives the finite-time bias (see ``BATCH_R_MAX``)."""
+    return "exact" if is_discrete(method) and float(r) > BATCH_R_MAX else method
 
 
 @functools.lru_cache(maxsize=64)
@@ -263,29 +278,44 @@ def _t_needed(r, n_total, *, method, fraction, q, rho, tv, t_max=math.inf):
 
     Past the transient the biases fall like ``1/t`` (docs/theory.md §8.2), so
     the rule, once met, stays met: the search probes grid indices 0, 1, 3,
-    7, ... until the rule holds, then bisects (on ``log t``, the grid being
+    7, ... (the batch map's path: 0, 4, 8, ..., doubling t, since its cost
+    grows with t) until the rule holds, then bisects (on ``log t``, the grid being
     geometric with ratio ``2^(1/4)``) between the last failing and the first
     passing index. Each probe is one lookup of the mean-field path (its cost
     does not grow with ``t`` for the exact scheme).
     """
     sd = _sd(n_total, q)
     grid = np.asarray([x for x in _T_GRID if x <= t_max] or _T_GRID[:1])
+    path = _path_method(r, method)
+    floor_beta = 0.0 if is_discrete(path) else _floor_cached(float(r), float(q))["n_beta"]
+    ref_beta = tv["n_beta"] if path == method else 3.0
 
     def holds(i):
-        _, b = expected_bias(r, float(grid[i]), method=method, fraction=fraction, q=q,
-                             truth_values=tv)
+        t = float(grid[i])
+        # n from beta is a closed form of the law (no fit): where it alone breaks the rule
+        # (a law still near the Gaussian, n in the thousands) the answer is known without
+        # the three fits, and is the same answer (the rule needs every quantity)
+        k, G = es.mean_field_cf(float(r), t, path, float(fraction))
+        b_beta = es.pseudo_true_chi2(k, G) - ref_beta - floor_beta
+        if not abs(b_beta) / (rho * sd["n_beta"]) <= 1.0:
+            return False
+        _, b = expected_bias(r, t, method=method, fraction=fraction, q=q, truth_values=tv)
         return max(abs(b[k]) / (rho * sd[k]) for k in QUANTITIES) <= 1.0
 
     if holds(0):
         return float(grid[0])
-    lo, step = 0, 1
+    # the batch map's path costs t / f steps, so its probes double t (4 grid steps) and
+    # never overshoot the answer by more than 2x; the continuous-time path's probes cost
+    # the same at every t and double the index
+    discrete = is_discrete(path)
+    lo, step = 0, (4 if discrete else 1)
     while True:
         hi = min(lo + step, grid.size - 1)
         if holds(hi):
             break
         if hi == grid.size - 1:
             return None
-        lo, step = hi, 2 * step
+        lo, step = hi, (step if discrete else 2 * step)
     while hi - lo > 1:
         mid = (lo + hi) // 2
         if holds(mid):
@@ -343,11 +373,6 @@ def plan_beck_run(
                 "Gaussian as its stationary law (central limit theorem; the tail exponent of "
                 "superstat.theory.batch_velocity_tail_exponent is infinite), so n and sigma "
                 "are infinite and there is no Beck test to plan")
-        if r > BATCH_R_MAX:
-            raise ValueError(
-                f"r must be <= {BATCH_R_MAX} for a batch-scheme plan, got {r:g}: beyond it the "
-                "batch map's path to its stationary law takes more than 1e6 steps; plan "
-                "method='exact' (the f -> 0 limit) instead")
     else:
         if fraction is not None:
             raise ValueError(

@@ -366,14 +366,18 @@ def law(weight, g, var0, t: float, *, rtol: float = RTOL, atol: float = ATOL,
     """``(G, var)`` at time ``t``: ``G`` ``(species, NUM)`` on the planner's grid, ``var`` the
     variances relative to the first species'.
 
-    One integration per scene (to ``max(HORIZON, 2 t)``, cached) serves every
+    One integration per scene (to ``HORIZON``, or beyond it to the first
+    ``21^j HORIZON >= 2 t``; cached) serves every
     ``t`` by the dense output of the Radau method. Arguments as in :func:`solve`
     (``weight``, ``g`` and ``var0`` as tuples).
     """
     t = float(t)
     if not (math.isfinite(t) and t > 0):
         raise ValueError(f"t must be finite and > 0, got {t!r}")
-    horizon = HORIZON if t <= HORIZON else 2.0 * t
+    # beyond HORIZON: the first 21^j HORIZON >= 2 t, so that every later time of one search
+    # (the planner's grid ends at 1e8) shares one more integration
+    horizon = HORIZON if t <= HORIZON else HORIZON * 21.0 ** math.ceil(
+        math.log(2.0 * t / HORIZON, 21.0))
     dense, sys_, out = _dense(tuple(map(tuple, weight)), tuple(map(tuple, g)),
                               tuple(float(v) for v in var0), horizon, rtol, atol, float(step))
     y = dense(t).reshape(sys_.A, sys_.num)

@@ -166,9 +166,17 @@ def _M(k, G, a, R=None):
     return float(np.sum(integrand * _WV))
 
 
-def pseudo_true_student_t(k, G) -> tuple[float, float]:
-    """``(n, a)``: the Student-t fit's limit, ``a = n s^2`` (s the scale)."""
+def pseudo_true_student_t(k, G, start: float | None = None) -> tuple[float, float]:
+    """``(n, a)``: the Student-t fit's limit, ``a = n s^2`` (s the scale).
+
+    ``start``: a first guess of ``n`` (default 3, Eq. (2)'s value); the search
+    begins at it with ``a = n - 2`` (the unit-variance Student-t's), which near a
+    Gaussian law (``n`` in the thousands) saves most of the simplex's walk. The
+    optimum does not depend on it (to the tolerance, 1e-7 in ``log n``).
+    """
     R = _ratio_table(k, G)
+    n0 = 3.0 if start is None or not (math.isfinite(start) and start > 0) else float(start)
+    a0 = n0 - 2.0 if n0 > 3.0 else 1.0
 
     def negll(x):
         # constrained by construction: n = exp(x0) > 0, a = exp(x1) > 0
@@ -183,7 +191,7 @@ def pseudo_true_student_t(k, G) -> tuple[float, float]:
         )
         return val if math.isfinite(val) else math.inf
 
-    res = optimize.minimize(negll, [math.log(3.0), 0.0], method="Nelder-Mead",
+    res = optimize.minimize(negll, [math.log(n0), math.log(a0)], method="Nelder-Mead",
                             options={"xatol": 1e-7, "fatol": 1e-13, "maxiter": 2000})
     return float(math.exp(res.x[0])), float(math.exp(res.x[1]))
 
@@ -235,16 +243,27 @@ def _log_norm(sigma: float, b: float, xmin: float) -> float:
     factor is taken in logs; the ``2F1`` has positive parameters and ``0 < y0 < 1``,
     lies between 1 and ``(1 - y0)^(-1)``, and is computed by scipy, or (where
     scipy's value is not finite, very large ``a``) as
-    ``a int_0^1 (1 - y0 u^(1/a))^(-1/2) du / (1 - y0)^(1/2)`` by quadrature.
+    ``a int_0^1 (1 - y0 u^(1/a))^(-1/2) du / (1 - y0)^(1/2)``: by Gauss-Laguerre
+    quadrature in ``v = -a log u`` where the integrand varies on a scale
+    ``a (1 - y0) >= 1/2`` (the case of a near-Gaussian law, whose fit has
+    ``a (1 - y0)`` near ``xmin^2 / 2``), by adaptive quadrature otherwise.
     Returns ``inf`` outside the domain (``sigma <= 1/2``, ``b <= 0``).
     """
     if not (sigma > 0.5 and b > 0 and xmin > 0) or not math.isfinite(sigma * b):
         return math.inf
     a = sigma - 0.5
     y0 = b / (b + xmin * xmin)
-    f = float(special.hyp2f1(a + 0.5, 1.0, a + 1.0, y0))
+    c = a * xmin * xmin / (b + xmin * xmin)  # a (1 - y0)
+    f = math.nan if a >= 30.0 and c >= 1.0 else float(special.hyp2f1(a + 0.5, 1.0, a + 1.0, y0))
     if math.isfinite(f) and f > 0:
         log_int = a * math.log(y0) + 0.5 * math.log1p(-y0) - math.log(a) + math.log(f)
+    elif c >= 0.5:
+        # u = exp(-v / a): int_0^inf e^-v (1 - y0 e^(-v/a))^(-1/2) dv, smooth in v on the
+        # scale a (1 - y0) >= 1/2, so Gauss-Laguerre (80 nodes) is within 1e-11 of it (within
+        # 4e-14 of scipy's 2F1 for a >= 30, a (1 - y0) >= 1, where it is used first: scipy's
+        # series is slow there and often not finite)
+        val = float(np.sum(_LAG_W * (1.0 - y0 * np.exp(-_LAG_X / a)) ** -0.5))
+        log_int = a * math.log(y0) - math.log(a) + math.log(val)
     else:
         val = integrate.quad(lambda u: (1.0 - y0 * u ** (1.0 / a)) ** -0.5, 0.0, 1.0,
                              limit=200)[0]
@@ -252,6 +271,7 @@ def _log_norm(sigma: float, b: float, xmin: float) -> float:
     return 0.5 * math.log(b) - math.log(2.0) + log_int
 
 
+_LAG_X, _LAG_W = special.roots_laguerre(80)
 _TW, _TWW = special.roots_legendre(240)
 _TW = 0.5 * (_TW + 1.0)  # w = xmin / x in (0, 1)
 _TWW = 0.5 * _TWW
@@ -278,8 +298,14 @@ def _tail_moments(k, G, xmin: float, *, x_end: float = 100.0):
     return x, dens * xmin / (_TW * _TW) * _TWW
 
 
-def pseudo_true_tail(k, G, *, q: float) -> tuple[float, float, float]:
-    """``(sigma, b, xmin)`` of the truncated-Lorentzian tail fit above the q-quantile."""
+def pseudo_true_tail(k, G, *, q: float, start: tuple | None = None) -> tuple[float, float, float]:
+    """``(sigma, b, xmin)`` of the truncated-Lorentzian tail fit above the q-quantile.
+
+    ``start``: a first guess ``(sigma, b)`` (default ``(1.5, 1)``). A Student-t
+    of ``n`` degrees and ``a = n s^2`` is this model with ``sigma = (n + 1)/2``,
+    ``b = a``, so the Student-t fit's limit is a close start (exact for
+    Eq. (2)); the optimum does not depend on it (to the tolerance).
+    """
     xmin = tail_threshold(k, G, q)
     x, wd = _tail_moments(k, G, xmin)
     mass = float(np.sum(wd))
@@ -295,7 +321,10 @@ def pseudo_true_tail(k, G, *, q: float) -> tuple[float, float, float]:
         val = sigma * expected_log(b) + _log_norm(sigma, b, xmin)
         return val if math.isfinite(val) else math.inf
 
-    res = optimize.minimize(negll, [math.log(1.5), 0.0], method="Nelder-Mead",
+    s0, b0 = (1.5, 1.0) if start is None else (float(start[0]), float(start[1]))
+    if not (math.isfinite(s0) and s0 > 0.5 and math.isfinite(b0) and b0 > 0):
+        s0, b0 = 1.5, 1.0
+    res = optimize.minimize(negll, [math.log(s0 - 0.5), math.log(b0)], method="Nelder-Mead",
                             options={"xatol": 1e-9, "fatol": 1e-15, "maxiter": 4000})
     return 0.5 + math.exp(res.x[0]), math.exp(res.x[1]), xmin
 
@@ -310,9 +339,14 @@ def pseudo_true(r, t, *, method="exact", fraction=0.02, q=0.1) -> Estimands:
         True
     """
     k, G = mean_field_cf(float(r), float(t), method, float(fraction))
-    n_v, _ = pseudo_true_student_t(k, G)
+    return _fits(k, G, float(q))
+
+
+def _fits(k, G, q):
+    """The three fits to one law, each started from the one before (see their docstrings)."""
     n_b = pseudo_true_chi2(k, G)
-    sigma, b, xmin = pseudo_true_tail(k, G, q=q)
+    n_v, a = pseudo_true_student_t(k, G, start=n_b)
+    sigma, b, xmin = pseudo_true_tail(k, G, q=q, start=(0.5 * (n_v + 1.0), a))
     return Estimands(n_v, n_b, sigma, float(q), xmin, b)
 
 

@@ -6,8 +6,11 @@ the characteristic functions ``F_a(k, t)`` of the physical velocities,
 .. math:: \partial_t F_a(k) = -F_a(k) + \sum_b w_{ab} F_a((1 - g_{ab}) k) F_b(g_{ab} k),
 
 with ``w_ab`` the probability that a collision of an ``a`` particle is with a
-``b`` particle: ``x_b`` in a mixture; for an impurity (``a = imp``) always the
-fluid, ``g = 1 - Q``; the fluid only meets itself, ``g = (1 + r)/2``. ``t``
+``b`` particle and ``g_ab`` its gain, both from the scene's own
+:meth:`~superstat.scenes.SceneModel.channels` (``x_b`` in a mixture; for an
+impurity (``a = imp``) always the fluid, ``g = 1 - Q``; the fluid only meets
+itself, ``g = (1 + r)/2``); the start has ``<v_a^2> = 1/m_a``
+(:func:`superstat.scenes.initial_variances`). ``t``
 counts collisions per particle. Each species is carried in its own scaled
 variable ``kappa = k sqrt(<v_a^2>)`` (unit variance), as the excess over the
 Gaussian, ``G_a = exp(-kappa^2/2) + kappa^2 E_a``, on the planner's grid
@@ -28,14 +31,13 @@ unchanged. Start: Gaussian velocities (``init_state="gaussian"``).
 from __future__ import annotations
 
 import functools
-import math
-from typing import NamedTuple
 
 import numpy as np
 
 from superstat._validation import check_choice, check_positive, check_range
 from superstat.collisions.schemes import is_discrete
 from superstat.planning import cf_ode
+from superstat.scenes import Channels, initial_variances
 
 __all__ = ["Channels", "channels", "species_cf", "K_MAX", "NUM"]
 
@@ -43,48 +45,12 @@ K_MAX = 40.0
 NUM = 2001
 
 
-class Channels(NamedTuple):
-    """Collision channels: ``weight[a, b]`` (rows sum to 1) and ``g[a, b]``; ``names``."""
-
-    weight: tuple
-    g: tuple
-    names: tuple
-
-
-@functools.singledispatch
 def channels(scene) -> Channels:
-    """The collision channels of a scene (one per scene type)."""
-    raise TypeError(f"no species channels for a {type(scene).__name__} scene")
-
-
-def _register():
-    from superstat.scenes import Impurity, Mixture, PureGas
-
-    @channels.register(PureGas)
-    def _(scene):
-        q = (1.0 + float(scene.r)) / 2.0
-        return Channels(((1.0,),), ((q,),), ("gas",))
-
-    @channels.register(Mixture)
-    def _(scene):
-        m1, m2, p = float(scene.m1), float(scene.m2), float(scene.p)
-        r11, r22, r12 = float(scene.r11), float(scene.r22), float(scene.r12)
-        g12 = (1.0 + r12) * m2 / (m1 + m2)
-        g21 = (1.0 + r12) * m1 / (m1 + m2)
-        w = ((p, 1.0 - p), (p, 1.0 - p))
-        g = (((1.0 + r11) / 2.0, g12), (g21, (1.0 + r22) / 2.0))
-        return Channels(w, g, ("1", "2"))
-
-    @channels.register(Impurity)
-    def _(scene):
-        mu = float(scene.mass_ratio)
-        Q = (mu - float(scene.r0)) / (mu + 1.0)
-        w = ((1.0, 0.0), (1.0, 0.0))  # both meet only the fluid (species 0)
-        g = (((1.0 + float(scene.r)) / 2.0, 0.0), (1.0 - Q, 0.0))
-        return Channels(w, g, ("fluid", "impurity"))
-
-
-_register()
+    """The collision channels of a scene: its own :meth:`~superstat.scenes.SceneModel.channels`."""
+    if not hasattr(scene, "channels"):
+        raise TypeError(f"no species channels for a {type(scene).__name__} scene: a scene "
+                        "provides channels() (superstat.scenes.SceneModel, docs/scenes.md)")
+    return scene.channels()
 
 
 @functools.lru_cache(maxsize=8)
@@ -192,23 +158,10 @@ def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02
     check_choice("method", method, ("exact", "batch"))
     fraction = check_range("fraction", fraction, 0.0, 1.0, lo_open=True)
     ch = channels(scene)
-    from superstat.scenes import Impurity, Mixture
-
-    if isinstance(scene, Mixture):
-        var0 = (1.0 / float(scene.m1), 1.0 / float(scene.m2))
-    elif isinstance(scene, Impurity):
-        check_range("mass_ratio", float(scene.mass_ratio), 0.0, None, lo_open=True)
-        r, r0, mu = float(scene.r), float(scene.r0), float(scene.mass_ratio)
-        Q, qc = (mu - r0) / (mu + 1.0), math.sqrt((1.0 + r * r) / 2.0)
-        if not abs(Q) < qc:
-            raise ValueError(
-                f"mass_ratio must give |Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g}, got Q = "
-                f"(mass_ratio - r0)/(mass_ratio + 1) = {Q:.6g}: the impurity's temperature "
-                "relative to the fluid's grows without bound, no scaled law exists "
-                "(docs/theory.md §4.4)")
-        var0 = (1.0, 1.0 / float(scene.mass_ratio))
-    else:
-        var0 = (1.0,)
+    check = getattr(scene, "check_mean_field", None)
+    if check is not None:  # e.g. an impurity needs |Q| < Q_c
+        check()
+    var0 = initial_variances(scene)
     m = max(var0)
     return _species_cf_cached(
         ch,

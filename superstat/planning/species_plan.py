@@ -42,10 +42,17 @@ temperature relaxation rate ``mu2 - mu1`` (the gap between the eigenvalues
 of the linear equations of §3.2) is reported beside it: the time to relax
 comes from the mean-field equations, not from trial.
 
-Not predicted: the finite-N bias of a species (the pure-gas law of
+Finite N. Where a scene's finite-N shift has been measured
+(:data:`FINITE_N_MEASURED`: the seed's Appendix B mixture at ``m2/m1 = 1000``,
+benchmarks/species_finite_n_light.md) the plan reports it per species
+(``bias_finite_n``, at the plan's particle number, from the measured law) and
+lists in ``finite_n_notes`` every quantity whose shift exceeds half the
+interval's expected sd, measured too (the between-ensemble scatter of a light
+species is several times the i.i.d. value, docs/theory.md §10.3). Elsewhere
+the finite-N bias of a species is not predicted (the pure-gas law of
 ``beck_plan.FINITE_N_BIAS`` is measured for one species; the impurity's and
 the mixture species' excesses are measured, not modelled, in
-benchmarks/finite_n_species.md), and the between-ensemble scatter.
+benchmarks/finite_n_species.md), nor the between-ensemble scatter.
 """
 
 from __future__ import annotations
@@ -54,12 +61,11 @@ import functools
 import math
 from typing import NamedTuple
 
-import numpy as np
-
 from superstat._validation import check_choice, check_int, check_positive, check_range
 from superstat.planning import cf_ode
 from superstat.planning import estimands as es
 from superstat.planning.species_cf import species_cf
+from superstat.theory.mixture import SpeciesTheory
 
 __all__ = [
     "SpeciesTheory",
@@ -70,6 +76,8 @@ __all__ = [
     "pseudo_true_species",
     "NOMINAL_RATE",
     "STATIONARY_TOL",
+    "FINITE_N_MEASURED",
+    "finite_n_measured",
 ]
 
 NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7, "batch-numba": 1.5e7}
@@ -78,125 +86,39 @@ cores; ``*-numba``: the compiled CPU backend (as in
 :data:`superstat.planning.beck_plan.NOMINAL_RATE`)."""
 STATIONARY_TOL = 2e-4
 KEYS = ("n_velocities", "n_beta", "sigma_tail")
+FINITE_N_MEASURED = {
+    ("Mixture", (1.0, 1000.0, 0.5, 0.95, 0.95, 0.95)): {
+        "reference_particles": 5000,
+        "species": {
+            "1": {"bias": {"n_velocities": 0.307, "n_beta": 0.25, "sigma_tail": 0.089},
+                  "sd_one_ensemble": {"n_velocities": 3.646, "n_beta": 1.158, "sigma_tail": 1.934},
+                  "exponent": {"n_velocities": 0.5, "n_beta": 0.0, "sigma_tail": 0.5}},
+            "2": {"bias": {"n_velocities": 0.009, "n_beta": -0.005, "sigma_tail": 0.011},
+                  "sd_one_ensemble": {"n_velocities": 0.146, "n_beta": 0.046, "sigma_tail": 0.174},
+                  "exponent": {"n_velocities": 0.0, "n_beta": 0.0, "sigma_tail": 0.0}},
+        },
+        "source": "benchmarks/species_finite_n_light.md",
+    },
+}
+"""Measured finite-N shifts of the joint fit (one shape for the law pooled over the
+ensembles, :func:`superstat.inference.ensemble_fit.joint_mle`) against the mean-field
+pseudo-true value, per scene (type name, field values) and species: ``bias`` at
+``reference_particles`` particles of the species per ensemble, scaling as
+``(reference / N_a)^exponent`` (per quantity: 0, a constant shift, or 1/2, whichever fits
+the measured sizes better); ``sd_one_ensemble``: the jackknife standard error of the joint
+value times ``sqrt(E)`` at the reference size (the sd of an ``E``-ensemble interval is it over
+``sqrt(E)``, scaling as ``(reference / N_a)^(1/2)``). Written from
+``python benchmarks/species_finite_n_light.py`` (its table "Finite-N law"): runs of 64 x 2500,
+2 x 64 x 10^4 and 16 x 4 x 10^4 particles at the planner's t."""
 _T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 94))  # 10 .. 1.0e8
 
 
-class SpeciesTheory(NamedTuple):
-    """What the theory says about one species (no simulation involved).
-
-    ``tail_exponent`` s; ``n_theory = s``; ``sigma_theory = (s + 1)/2``;
-    ``student_t_law``: whether its velocity law is a Student-t (beta
-    chi-square); ``note``: the plain statement for the report; ``extra``:
-    scene quantities (temperature ratio, theta, tail amplitude, ...).
-    """
-
-    name: str
-    tail_exponent: float
-    n_theory: float
-    sigma_theory: float
-    student_t_law: bool
-    note: str
-    extra: dict
-
-
-_NO_T = (
-    "no Student-t law: the theory gives this species no chi-square beta (its S "
-    "recursion is not the pure gas's), so n from the velocities, n from beta and "
-    "2 sigma - 1 need not agree; the intervals test a model that does not hold, "
-    "and they converge to the pseudo-true values ('truth'), not to n_theory, "
-    "which only the far tail reaches"
-)
-
-
-@functools.singledispatch
 def scene_theory(scene) -> dict:
-    """``{species name: SpeciesTheory}`` for a Mixture or an Impurity scene."""
-    raise TypeError(f"scene_theory needs a Mixture or Impurity scene, got {type(scene).__name__}")
+    """``{species name: SpeciesTheory}``: the scene's own ``theory()``, else derived from its
+    channels (:func:`superstat.scenes.scene_theory`)."""
+    from superstat.scenes import scene_theory as own
 
-
-def _register():
-    import superstat.theory as th
-    from superstat.scenes import Impurity, Mixture
-
-    @scene_theory.register(Mixture)
-    def _(scene):
-        args = tuple(float(getattr(scene, f)) for f in ("m1", "m2", "p", "r11", "r22", "r12"))
-        m1, m2, p, r11, r22, r12 = args
-        s = float(th.mixture_tail_exponent(*args))
-        R = float(th.mixture_temperature_ratio(*args))
-        lam = float(th.mixture_cooling_rate(*args))
-        a11, a12, a21, a22 = (float(x) for x in th.mixture_rates(*args))
-        ev = np.sort(np.linalg.eigvals(np.array([[a11, -a12], [-a21, a22]])).real)
-        pure = m1 == m2 and r11 == r22 == r12
-        extra = {
-            "temperature_ratio_T1_over_T2": R,
-            "cooling_rate": lam,
-            "temperature_relaxation_rate": float(ev[1] - ev[0]),
-            "temperature_relaxation_time": float(1.0 / (ev[1] - ev[0])),
-        }
-        note = (
-            "this mixture is the pure gas (equal masses and restitutions): Student-t, n = 3"
-            if pure
-            else _NO_T
-        )
-        return {
-            name: SpeciesTheory(name, s, s, 0.5 * (s + 1.0), pure, note, extra)
-            for name in ("1", "2")
-        }
-
-    @scene_theory.register(Impurity)
-    def _(scene):
-        r, r0, mu = float(scene.r), float(scene.r0), float(scene.mass_ratio)
-        P, Q = (float(x) for x in th.impurity_PQ(r, r0, mu))
-        Pp = P * (1.0 - P)
-        theta = float(th.impurity_theta(P, Q))
-        amp = float(th.impurity_tail_amplitude(P, Q))
-        if 1.0 - abs(Q) ** 3 - 3.0 * Pp > 0:
-            s = 3.0
-        else:  # Kesten-Goldie root of |Q|^s = 1 - s P(1-P) in (2, 3]
-            lo, hi = 2.0, 3.0
-            for _ in range(80):
-                mid = 0.5 * (lo + hi)
-                if abs(Q) ** mid - (1.0 - mid * Pp) > 0:
-                    hi = mid
-                else:
-                    lo = mid
-            s = 0.5 * (lo + hi)
-        # |Q| = P or 1 - P: the impurity law is the fluid's, rescaled (docs/theory.md §10.1)
-        same = min(abs(abs(Q) - P), abs(abs(Q) - (1.0 - P))) < 1e-12
-        extra = {
-            "P": P,
-            "Q": Q,
-            "theta": theta,
-            "T_imp_over_T_fluid": mu * theta,
-            "tail_amplitude": amp,
-            "series_B3_applies": Q >= 0,
-        }
-        fluid = SpeciesTheory(
-            "fluid",
-            3.0,
-            3.0,
-            2.0,
-            True,
-            "the fluid is the pure gas: Student-t, n = 3, sigma = 2",
-            {},
-        )
-        note = (
-            "|Q| = P or 1 - P: the impurity's law is the fluid's, rescaled: Student-t, n = 3"
-            if same
-            else _NO_T + "; its law is Eq. (3), a sum of (1 + c^2)^-m terms (Q >= 0), or the "
-            "perpetuity of docs/theory.md §4.5 (any Q)"
-        )
-        if not math.isfinite(amp):
-            note += (
-                f"; 1 - |Q|^3 - 3P(1-P) <= 0, so the fluid-driven c^-4 tail has no finite "
-                f"amplitude (tail_amplitude = inf): the impurity's own tail c^-(s+1) with "
-                f"s = {s:.4g} < 3 dominates (docs/theory.md §4.5)")
-        imp = SpeciesTheory("impurity", s, s, 0.5 * (s + 1.0), same, note, extra)
-        return {"fluid": fluid, "impurity": imp}
-
-
-_register()
+    return own(scene)
 
 
 @functools.lru_cache(maxsize=1024)
@@ -253,6 +175,27 @@ def stationary_values(
     return prev, t, False
 
 
+def finite_n_measured(scene, counts: dict, n_ensembles: int):
+    """``(bias, sd)`` per species from :data:`FINITE_N_MEASURED` at ``counts[a]`` particles
+    of species ``a`` per ensemble and ``n_ensembles`` ensembles, or ``None`` where the scene
+    has not been measured. A quantity without a resolved shift has bias 0.0."""
+    import dataclasses
+
+    key = (type(scene).__name__,
+           tuple(float(getattr(scene, f.name)) for f in dataclasses.fields(scene)))
+    m = FINITE_N_MEASURED.get(key)
+    if m is None:
+        return None
+    ref = float(m["reference_particles"])
+    bias, sd = {}, {}
+    for a, d in m["species"].items():
+        x = ref / float(counts[a])
+        g = x ** 0.5 / math.sqrt(float(n_ensembles))
+        bias[a] = {k: float(d["bias"][k]) * x ** float(d["exponent"][k]) for k in KEYS}
+        sd[a] = {k: float(d["sd_one_ensemble"][k]) * g for k in KEYS}
+    return bias, sd
+
+
 def _sd(n_points: float, q: float) -> dict:
     f = es.fisher_sd(q)
     return {
@@ -271,7 +214,12 @@ class SpeciesPlan(NamedTuple):
     the theory being ``n_theory`` for both n and ``sigma_theory`` for sigma),
     ``expected_bias`` (``expected - theory``: what an interval's centre is
     expected to miss ``n_theory`` / ``sigma_theory`` by), ``sd`` (Fisher sd
-    at the species' points) and ``n_points``.
+    at the species' points; Eq. (2)'s, a lower bound), ``n_points``, and
+    ``bias_finite_n`` and ``sd_measured`` (the measured finite-N shift and
+    interval sd at the plan's sizes, :func:`finite_n_measured`; ``None`` where
+    the scene has not been measured). ``finite_n_notes``: the quantities whose
+    measured finite-N shift exceeds half the interval's sd, with what it
+    would take to bring it below.
     """
 
     scene: object
@@ -291,28 +239,47 @@ class SpeciesPlan(NamedTuple):
     predicted_seconds: float
     not_predicted: list
     within_budget: bool = True
+    finite_n_notes: tuple = ()
 
 
 def _counts(scene, N, n_imp):
+    """Particles per species (:meth:`superstat.scenes.SceneModel.sizes`); every species that
+    acts back on its partners needs at least 2."""
     from superstat.scenes import Mixture
 
-    if isinstance(scene, Mixture):
+    counts = scene.sizes(N, n_imp)
+    short = [a for a, pas in zip(counts, scene.is_passive(), strict=True)
+             if not pas and counts[a] < 2]
+    if short and isinstance(scene, Mixture):
         p = float(scene.p)
-        n1 = int(round(p * N))  # as superstat.collisions.kernels.n_species1
-        if n1 < 2 or N - n1 < 2:
-            raise ValueError(
-                f"p must leave each species at least 2 particles: p in "
-                f"[{1.5 / N:.3g}, {1.0 - 1.5 / N:.3g}] for n_particles = {N}, got p = {p:g} "
-                f"({n1} and {N - n1} particles)")
-        return {"1": n1, "2": N - n1}
-    return {"fluid": N, "impurity": n_imp}
+        n1 = counts["1"]
+        raise ValueError(
+            f"p must leave each species at least 2 particles: p in "
+            f"[{1.5 / N:.3g}, {1.0 - 1.5 / N:.3g}] for n_particles = {N}, got p = {p:g} "
+            f"({n1} and {N - n1} particles)")
+    if short:
+        raise ValueError(
+            f"n_particles = {N} leaves species {', '.join(short)} fewer than 2 particles "
+            f"({counts}): give more particles")
+    return counts
 
 
 def _check_scene(scene, n_impurities):
     """Refuse, before any work, scenes without a Beck test to plan."""
-    import superstat.theory as th
-    from superstat.scenes import Mixture
+    from superstat.scenes import Impurity, Mixture
+    from superstat.theory import impurity as th
 
+    if not isinstance(scene, (Mixture, Impurity)):  # a scene of one's own
+        if n_impurities is not None:
+            raise ValueError(
+                f"n_impurities is an Impurity-scene setting; got n_impurities={n_impurities!r} "
+                f"for a {type(scene).__name__} (leave it None)")
+        lam = min(float(d.extra.get("cooling_rate", 1.0)) for d in scene_theory(scene).values())
+        if not lam > 0:
+            raise ValueError(
+                f"the scene's cooling rate must be > 0 for a Beck test (got {lam:g}): without "
+                "cooling the Gaussian start stays the law, n and sigma are infinite")
+        return
     if isinstance(scene, Mixture):
         if n_impurities is not None:
             raise ValueError(
@@ -373,11 +340,12 @@ def plan_species_run(
         >>> p.species["1"]["n_theory"]                                    # doctest: +SKIP
         4.0912...
     """
-    from superstat.scenes import Impurity, Mixture
+    from superstat.collisions.rules import follows_protocol
 
-    if not isinstance(scene, (Mixture, Impurity)):
+    if not follows_protocol(scene) or len(scene.species) < 2:
         raise TypeError(
-            f"plan_species_run needs a Mixture or Impurity scene, got {type(scene).__name__}"
+            "plan_species_run needs a scene of two or more species (a Mixture, an Impurity or "
+            f"a scene of one's own, docs/scenes.md), got {type(scene).__name__}"
         )
     check_choice("method", method, ("exact", "batch"))
     if cf_ode.uses_discrete_map(method):
@@ -412,7 +380,7 @@ def plan_species_run(
     else:
         check_int("n_particles", N, 2)
     n_imp = 0
-    if isinstance(scene, Impurity):
+    if any(scene.is_passive()):
         n_imp = n_impurities
         if n_imp is None:
             n_imp, _ = N, chosen.append("n_impurities")
@@ -477,6 +445,14 @@ def plan_species_run(
     pairs = (N / 2.0 + n_imp) * t * E
     seconds = pairs / rate
     within = seconds <= budget_s
+    fin = finite_n_measured(scene, counts, E)
+    finite_n_notes = []
+    for a in species:
+        species[a]["bias_finite_n"] = None if fin is None else fin[0][a]
+        species[a]["sd_measured"] = None if fin is None else fin[1][a]
+        if fin is not None:
+            finite_n_notes += _finite_n_notes(scene, a, fin[0][a], fin[1][a], counts[a], E,
+                                              seconds, N)
     if not conv:
         problems.append(
             f"the late-time state was not reached by t = {t_stat:.3g} (values still moving by "
@@ -487,12 +463,15 @@ def plan_species_run(
             f"state needs t = {t:.4g} (stationary by t = {t_stat:.4g}) with n_particles = {N}, "
             f"n_ensembles = {E} ({pairs:.3g} collisions at {rate:.2g}/s); give budget_s >= "
             f"{seconds:.3g}, fewer points, a larger rho or backend='numba'")
-    not_predicted = [
-        "finite-N bias of a species (not predicted; measured: pure gas +0.04 in n and +0.05 in "
-        "sigma at N = 5000, benchmarks/finite_n.md; impurity sigma +0.05 to +0.09 at N = 5000 "
-        "to 40000, mixture species sigma -0.01 to -0.07, benchmarks/finite_n_species.md)",
-        "the between-ensemble scatter (the hierarchical fit learns it)",
+    not_predicted = [] if fin is not None else [
+        "finite-N bias of a species (not predicted; measured for the pure gas in "
+        "benchmarks/finite_n.md, for impurities and mixture species in "
+        "benchmarks/finite_n_species.md, for the light species of the Appendix B mixture in "
+        "benchmarks/species_finite_n_light.md)",
     ]
+    not_predicted.append(
+        "the between-ensemble scatter (the fits learn it from the ensembles; for a light "
+        "species several times the i.i.d. value, docs/theory.md §10.3)")
     return SpeciesPlan(
         scene=scene,
         method=method,
@@ -511,4 +490,41 @@ def plan_species_run(
         predicted_seconds=seconds,
         not_predicted=not_predicted,
         within_budget=within,
+        finite_n_notes=tuple(finite_n_notes),
     )
+
+
+def _finite_n_notes(scene, a, bias, sd, n_a, E, seconds, N) -> list:
+    """Statements for the quantities of species ``a`` whose measured finite-N shift exceeds
+    half the interval's sd: how far the interval is expected to sit from the pseudo-true
+    value and what more particles would do (the shift scales as ``N^-exponent``, the sd as
+    ``N^-1/2``)."""
+    import dataclasses
+
+    key = (type(scene).__name__,
+           tuple(float(getattr(scene, f.name)) for f in dataclasses.fields(scene)))
+    m = FINITE_N_MEASURED[key]
+    out = []
+    for k in KEYS:
+        if not abs(bias[k]) > 0.5 * sd[k]:
+            continue
+        gam = float(m["species"][a]["exponent"][k])
+        ratio = abs(bias[k]) / sd[k]
+        if gam > 0.5:
+            grow = (2.0 * ratio) ** (1.0 / (gam - 0.5))  # N factor bringing the ratio to 1/2
+            more = (f"it falls below half the sd at {grow:.3g} times the particles "
+                    f"(n_particles = {N * grow:.3g}, about {seconds * grow:.3g} s at the same "
+                    "ensembles)")
+        elif gam > 0.0:
+            more = ("it falls no faster than the sd with more particles, so no particle number "
+                    "brings it below half the sd at these ensembles")
+        else:
+            more = ("it does not fall with more particles while the sd does, so no particle "
+                    "number brings it below half the sd (more particles make it a larger part "
+                    "of the interval)")
+        out.append(
+            f"species {a}, {k}: measured finite-N shift {bias[k]:+.3g} at {n_a} particles of "
+            f"the species per ensemble is {ratio:.2f} of the interval's sd {sd[k]:.3g} "
+            f"({E} ensembles; {m['source']}): the interval is expected to sit that far from "
+            f"the pseudo-true value (the N -> inf answer); {more}")
+    return out

@@ -24,9 +24,10 @@ value changes by less than ``tol`` over a doubling. At the default tail
 fraction ``q = 0.1`` and ``f`` in ``{0.02, 0.01}`` the limits for
 ``r <= 0.95`` are read from a table computed that way (``_stationary_table``,
 written by ``python -m superstat.planning.stationary``; a slow test recomputes
-entries off the table's nodes); other settings are computed on demand (tens
-of seconds as ``r`` nears 1). The table's ``'exact'`` column (the earlier
-Richardson path) is no longer read.
+entries off the table's nodes); other settings (``r`` beyond the table up to
+``r -> 1``, other ``f`` or ``q``) take the map's fixed point by Newton's
+method (:func:`batch_fixed_point`, about ten seconds at any ``r``). The
+table's ``'exact'`` column (the earlier Richardson path) is no longer read.
 
 Time ``t`` counts collisions per particle.
 """
@@ -34,12 +35,14 @@ Time ``t`` counts collisions per particle.
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
 from superstat.planning import estimands as es
 
-__all__ = ["path_values", "path_limit", "stationary_values", "TABLE_F", "TABLE_Q", "TABLE_R_MAX"]
+__all__ = ["path_values", "path_limit", "batch_fixed_point", "stationary_values", "TABLE_F",
+           "TABLE_Q", "TABLE_R_MAX"]
 
 TABLE_F = (0.02, 0.01, "exact")
 TABLE_Q = 0.1
@@ -63,10 +66,8 @@ def path_values(r: float, f, t: float, q: float) -> dict:
 
 
 def _values_of(G, q) -> dict:
-    k = es._K
-    n_v, _ = es.pseudo_true_student_t(k, G)
-    sigma, _, _ = es.pseudo_true_tail(k, G, q=q)
-    return {"n_velocities": n_v, "n_beta": es.pseudo_true_chi2(k, G), "sigma_tail": sigma}
+    e = es._fits(es._K, G, float(q))
+    return {"n_velocities": e.n_velocities, "n_beta": e.n_beta, "sigma_tail": e.sigma_tail}
 
 
 @functools.lru_cache(maxsize=64)
@@ -88,6 +89,68 @@ def path_limit(r: float, f: float, q: float, tol: float = 1e-5, t_cap: float = 1
         prev = cur
 
 
+@functools.lru_cache(maxsize=16)
+def batch_fixed_point(r: float, f: float, *, balanced: bool = True, tol: float = 1e-13,
+                      max_iter: int = 40):
+    """The batch map's stationary law on the planner's grid, by Newton's method.
+
+    Solves ``E = T(E)`` for the excess ``E`` (``G = exp(-k^2/2) + k^2 E``) of
+    :func:`superstat.theory.batch_cf_step`, from Eq. (2)'s excess (the ``f -> 0``
+    answer), with the map's Jacobian from JAX (``E(0) = 0`` is kept by the map,
+    which removes the scale family ``G(ck)`` of fixed points, so ``I - T'`` is
+    invertible). With ``balanced=False`` this is the limit of the iteration (the
+    path of :func:`path_limit`, and the table) at a cost independent of ``r``:
+    the iteration's slowest mode relaxes at a rate near ``f (1 - r^2)^2 / 8`` per
+    step, about ``1e5 / f`` steps to converge at ``r = 0.99``.
+
+    ``balanced`` (default): the grid map's error at Eq. (2) (its value there minus
+    the exact map's, which is in closed form; about 3e-8, from the cubic
+    interpolation) is removed, as for the continuous-time path
+    (:mod:`superstat.planning.cf_ode`). The slow mode amplifies that error by
+    about ``8 / (f (1 - r^2)^2)`` into the limit: at ``r = 0.97`` the unbalanced
+    fixed point is off by 0.003, 0.012 and -0.006 in ``n`` (velocities), ``n``
+    (beta) and ``sigma`` (against the same map on a grid of twice the points),
+    the balanced one agrees with that finer grid within 3e-4, 2e-4 and 2e-3.
+    Returns ``G`` (2001 points on ``[0, 40]``); raises ``RuntimeError`` if the
+    residual is not below ``tol`` after ``max_iter`` steps.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from superstat.planning import batch_path, cf_ode
+    from superstat.theory import batch_cf_step
+
+    k = np.linspace(0.0, batch_path.K_MAX, batch_path.NUM)
+    r, f = float(r), float(f)
+    with jax.enable_x64(True):
+        step = jax.jit(lambda E: batch_cf_step(E, batch_path.K_MAX, f, r))
+        jac = jax.jit(jax.jacfwd(lambda E: batch_cf_step(E, batch_path.K_MAX, f, r)))
+        E2 = cf_ode._eq2_excess(k)
+        E = jnp.asarray(E2, jnp.float64)
+        defect = np.zeros(k.size)
+        if balanced:
+            p = (1.0 - r) / 2.0
+            lam = math.sqrt(1.0 - f * (1.0 - r * r) / 2.0)
+            g2 = lambda x: (1.0 + np.abs(x)) * np.exp(-np.abs(x))  # noqa: E731 - Eq. (2)
+            exact = (1.0 - f) * g2(k / lam) + f * g2(p * k / lam) * g2((1.0 - p) * k / lam)
+            h = k[1] - k[0]
+            inside = (k > 0) & (k / lam < batch_path.K_MAX - 2.0 * h)  # as the map's own mask
+            ks = np.where(k > 0, k, 1.0)
+            exact_e = np.where(inside, (exact - np.exp(-0.5 * k * k)) / (ks * ks), 0.0)
+            defect = np.asarray(step(E)) - exact_e
+        eye = np.eye(k.size)
+        for _ in range(max_iter):
+            res = np.asarray(step(E)) - defect - np.asarray(E)
+            if np.max(np.abs(res)) < tol:
+                break
+            E = E + jnp.asarray(np.linalg.solve(eye - np.asarray(jac(E)), res))
+        else:
+            raise RuntimeError(f"batch map at r={r}, f={f}: Newton's method did not converge "
+                               f"(residual {np.max(np.abs(res)):.2g})")
+        E = np.asarray(E, dtype=float)
+    return np.exp(-0.5 * k * k) + k * k * E
+
+
 @functools.lru_cache(maxsize=1)
 def _table():
     from superstat.planning import _stationary_table as tab
@@ -104,7 +167,9 @@ def _from_table(r: float, f: float):
 
 
 def stationary_values(r, f, q=0.1) -> dict:
-    """Limit of the pseudo-true values on the path (table where available, else :func:`path_limit`).
+    """Limit of the pseudo-true values on the path: the table where available, else the
+    values of the map's fixed point (:func:`batch_fixed_point`, the same limit as
+    :func:`path_limit`, within 1e-7 of the table at r = 0.5, 0.9, 0.95).
 
     ``f``: the batch fraction, or ``None`` for the continuous-time scheme (whose limit is
     Eq. (2) at every r).
@@ -115,7 +180,7 @@ def stationary_values(r, f, q=0.1) -> dict:
     f = float(f)
     if q == TABLE_Q and f in TABLE_F and r <= TABLE_R_MAX:
         return _from_table(r, f)
-    return dict(path_limit(r, f, q)[0])
+    return _values_of(batch_fixed_point(r, f), q)
 
 
 @functools.lru_cache(maxsize=16)

@@ -65,8 +65,9 @@ def beck_test(
     """Plan (unless ``plan`` is given), simulate and analyse a Beck test of ``scene``.
 
     Args:
-      scene: :class:`~superstat.PureGas`, :class:`~superstat.Mixture` or
-        :class:`~superstat.Impurity`.
+      scene: :class:`~superstat.PureGas`, :class:`~superstat.Mixture`,
+        :class:`~superstat.Impurity` or a scene of one's own of two species named
+        ``"1"``, ``"2"`` (docs/scenes.md).
       seed: the seed of the simulation (``jax.random.PRNGKey(seed)``) and of
         the posterior sampling; an int >= 0.
       plan: a plan from :func:`superstat.plan` for this scene; then
@@ -164,7 +165,21 @@ def _check_given_plan(plan, scene, given):
 
 @functools.singledispatch
 def _analyse(scene, run, plan, opts):
-    raise TypeError(f"no Beck-test analysis for a {type(scene).__name__} scene")
+    """A scene of one's own: the species analysis (its species labelled as in ``run.species``)."""
+    from superstat.collisions.rules.generic import follows_protocol
+
+    if not follows_protocol(scene):
+        raise TypeError(f"no Beck-test analysis for a {type(scene).__name__} scene")
+    return _species_report(run, plan, opts)
+
+
+def _species_report(run, plan, opts):
+    from superstat.inference.species import species_arrays, species_beck
+
+    res = species_beck(run, plan.detail, q=plan.q, **opts)
+    arrays = species_arrays(run)
+    return SpeciesReport(analysis=res, arrays=arrays), int(
+        sum(c.size for c, _ in arrays.values()))
 
 
 def _register():
@@ -179,12 +194,7 @@ def _register():
         return PureGasReport(analysis=res, c=c), int(c.size)
 
     def species(scene, run, plan, opts):
-        from superstat.inference.species import species_arrays, species_beck
-
-        res = species_beck(run, plan.detail, q=plan.q, **opts)
-        arrays = species_arrays(run)
-        return SpeciesReport(analysis=res, arrays=arrays), int(
-            sum(c.size for c, _ in arrays.values()))
+        return _species_report(run, plan, opts)
 
     _analyse.register(PureGas, pure)
     _analyse.register(Mixture, species)

@@ -10,9 +10,10 @@ mixtures and impurities), and states what the settings are expected to
 give: the values the intervals should cover, the expected bias by cause
 (finite time, finite N) and the cost.
 
-The planner behind each scene is found by the scene's type
-(:func:`functools.singledispatch`): a new scene registers its own with
-``_planner.register``.
+The pure gas has its own planner (found by the scene's type); every scene of
+two or more species, built in or of one's own (the scene protocol,
+docs/scenes.md), is planned from its channels by
+:func:`superstat.planning.species_plan.plan_species_run`.
 
 Example::
 
@@ -189,8 +190,9 @@ def plan(
     """Plan a Beck-test run of ``scene``: the settings not given, and what they give.
 
     Args:
-      scene: :class:`~superstat.PureGas`, :class:`~superstat.Mixture` or
-        :class:`~superstat.Impurity` (or a registered scene of one's own).
+      scene: :class:`~superstat.PureGas`, :class:`~superstat.Mixture`,
+        :class:`~superstat.Impurity`, or a scene of one's own with at least two
+        species (a :class:`~superstat.scenes.SceneModel`, docs/scenes.md).
       scheme: :class:`~superstat.Exact` (default) or :class:`~superstat.Batch`;
         a short name ``"exact"`` / ``"batch"`` is accepted.
       n_particles, n_ensembles, t: fixed if given, chosen otherwise (``E = 8``;
@@ -223,11 +225,58 @@ def plan(
     return dataclasses.replace(out, seconds=time.perf_counter() - t0)
 
 
+def _species(scene, scheme, *, n_impurities, budget_s, backend, **kw) -> Plan:
+    from superstat.planning.species_plan import plan_species_run
+    from superstat.scenes import check_scaling_state
+
+    check_scaling_state(scene)  # an impurity needs |Q| < Q_c: no theory without it
+
+    d = plan_species_run(scene, **scheme.kwargs(), n_particles=kw["n_particles"],
+                         n_impurities=n_impurities, n_ensembles=kw["n_ensembles"],
+                         t=kw["t"], q=kw["q"], rho=kw["rho"],
+                         target_points=kw["target_points"], budget_s=budget_s,
+                         backend=backend)
+    return _from_species_plan(scene, scheme, d, backend)
+
+
 @functools.singledispatch
 def _planner(scene, scheme, **kw) -> Plan:
-    raise TypeError(
-        f"no Beck-test planner for a {type(scene).__name__} scene; register one with "
-        "superstat.study.plan._planner.register"
+    """A scene of one's own: planned from its protocol by the species planner."""
+    from superstat.collisions.rules.generic import follows_protocol
+
+    if not follows_protocol(scene):
+        raise TypeError(
+            f"no Beck-test planner for a {type(scene).__name__} scene: a scene provides the "
+            "scene protocol (superstat.scenes.SceneModel, docs/scenes.md)"
+        )
+    return _species(scene, scheme, **kw)
+
+
+def _from_species_plan(scene, scheme, d, backend) -> Plan:
+    """The :class:`Plan` of a :class:`~superstat.planning.species_plan.SpeciesPlan`."""
+    sp = d.species
+
+    def per(key):
+        return {a: {k: float(sp[a][key][k]) for k in QUANTITIES} for a in sp}
+
+    def finite_n(a):
+        b = sp[a].get("bias_finite_n")
+        return {k: float(b[k]) if b is not None else 0.0 for k in QUANTITIES}
+
+    fin = {a: finite_n(a) for a in sp}
+    bias_t = per("bias_time")
+    return Plan(
+        scene=scene, scheme=scheme, n_particles=d.n_particles, n_ensembles=d.n_ensembles,
+        n_impurities=int(d.n_impurities), t=d.t, q=d.q, backend=backend,
+        chosen=tuple(d.chosen), truth=per("truth"), expected=per("expected"),
+        bias={a: {k: bias_t[a][k] + fin[a][k] for k in QUANTITIES} for a in sp},
+        bias_time=bias_t, bias_finite_n=fin,
+        sd=per("sd"), ok=bool(d.ok), problems=tuple(d.problems),
+        notes=tuple(d.finite_n_notes) + tuple("not predicted: " + n for n in d.not_predicted),
+        predicted_seconds=float(d.predicted_seconds),
+        within_budget=bool(d.within_budget),
+        counts={a: int(n) for a, n in scene.sizes(d.n_particles, d.n_impurities).items()},
+        detail=d,
     )
 
 
@@ -256,36 +305,6 @@ def _register():
             ok=bool(d.ok), problems=tuple(d.problems), notes=tuple(d.finite_n_notes),
             predicted_seconds=float(d.predicted_seconds),
             within_budget=bool(d.within_budget), counts={"gas": int(d.n_particles)}, detail=d,
-        )
-
-    def _species(scene, scheme, *, n_impurities, budget_s, backend, **kw) -> Plan:
-        from superstat.planning.species_plan import _counts, plan_species_run
-        from superstat.scenes import check_scaling_state
-
-        check_scaling_state(scene)  # an impurity needs |Q| < Q_c: no theory without it
-
-        d = plan_species_run(scene, **scheme.kwargs(), n_particles=kw["n_particles"],
-                             n_impurities=n_impurities, n_ensembles=kw["n_ensembles"],
-                             t=kw["t"], q=kw["q"], rho=kw["rho"],
-                             target_points=kw["target_points"], budget_s=budget_s,
-                             backend=backend)
-        sp = d.species
-
-        def per(key):
-            return {a: {k: float(sp[a][key][k]) for k in QUANTITIES} for a in sp}
-
-        zero = {a: dict.fromkeys(QUANTITIES, 0.0) for a in sp}
-        return Plan(
-            scene=scene, scheme=scheme, n_particles=d.n_particles, n_ensembles=d.n_ensembles,
-            n_impurities=int(d.n_impurities), t=d.t, q=d.q, backend=backend,
-            chosen=tuple(d.chosen), truth=per("truth"), expected=per("expected"),
-            bias=per("bias_time"), bias_time=per("bias_time"), bias_finite_n=zero,
-            sd=per("sd"), ok=bool(d.ok), problems=tuple(d.problems),
-            notes=tuple("not predicted: " + n for n in d.not_predicted),
-            predicted_seconds=float(d.predicted_seconds),
-            within_budget=bool(d.within_budget),
-            counts={a: int(n) for a, n in _counts(scene, d.n_particles, d.n_impurities).items()},
-            detail=d,
         )
 
     def mixture(scene, scheme, *, n_impurities, **kw) -> Plan:

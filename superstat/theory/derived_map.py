@@ -101,8 +101,8 @@ class DerivedMapState(NamedTuple):
 
 
 class DerivedMapInfo(NamedTuple):
-    """Per-step diagnostics: the constant ``c_beta`` of Eq. (8) used (``1/beta = c_beta v_rel^2``), ``P_rel(0)``, the norm before
-    renormalising."""
+    """Per-step diagnostics: the constant ``c_beta`` of Eq. (8) used
+    (``1/beta = c_beta v_rel^2``), ``P_rel(0)``, the norm before renormalising."""
 
     c_beta: jax.Array
     p_rel0: jax.Array

@@ -51,6 +51,7 @@ from superstat._validation import check_int, is_concrete
 from superstat.theory._checks import check_positive_all, check_range_all
 
 __all__ = [
+    "impurity_species_theory",
     "impurity_PQ",
     "impurity_A",
     "impurity_truncation",
@@ -291,3 +292,59 @@ def impurity_pdf(c, P, Q, *, n_max=40, optimal=True):
     n_opt = jnp.where(jnp.all(jnp.isinf(size), axis=-1), n_max, jnp.argmin(size, axis=-1))
     use = n <= n_opt[..., None]
     return jnp.sum(jnp.where(use, terms, 0.0), axis=-1) / math.pi
+
+
+def impurity_species_theory(scene) -> dict:
+    """``{"fluid", "impurity": SpeciesTheory}`` of an :class:`~superstat.scenes.Impurity` (§4).
+
+    The fluid is the pure gas (``s = 3``, Student-t). The impurity's tail
+    exponent is 3, the fluid's, when ``1 - |Q|^3 - 3P(1-P) > 0`` (§4.5), else the
+    Kesten root of ``|Q|^s = 1 - s P(1-P)`` in (2, 3]; its law is the fluid's,
+    rescaled, when ``|Q| = P`` or ``1 - P`` (§10.1). ``extra``: P, Q, theta,
+    ``T_imp/T_fluid``, the ``c^-4`` tail amplitude, whether Eq. (B3) applies.
+    """
+    import math
+
+    from superstat.theory.mixture import NO_STUDENT_T, SpeciesTheory
+
+    r, r0, mu = float(scene.r), float(scene.r0), float(scene.mass_ratio)
+    P, Q = (float(x) for x in impurity_PQ(r, r0, mu))
+    Pp = P * (1.0 - P)
+    theta = float(impurity_theta(P, Q))
+    amp = float(impurity_tail_amplitude(P, Q))
+    if 1.0 - abs(Q) ** 3 - 3.0 * Pp > 0:
+        s = 3.0
+    else:  # Kesten-Goldie root of |Q|^s = 1 - s P(1-P) in (2, 3]
+        lo, hi = 2.0, 3.0
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if abs(Q) ** mid - (1.0 - mid * Pp) > 0:
+                hi = mid
+            else:
+                lo = mid
+        s = 0.5 * (lo + hi)
+    # |Q| = P or 1 - P: the impurity law is the fluid's, rescaled (docs/theory.md §10.1)
+    same = min(abs(abs(Q) - P), abs(abs(Q) - (1.0 - P))) < 1e-12
+    extra = {
+        "P": P,
+        "Q": Q,
+        "theta": theta,
+        "T_imp_over_T_fluid": mu * theta,
+        "tail_amplitude": amp,
+        "series_B3_applies": Q >= 0,
+    }
+    fluid = SpeciesTheory("fluid", 3.0, 3.0, 2.0, True,
+                          "the fluid is the pure gas: Student-t, n = 3, sigma = 2", {})
+    note = (
+        "|Q| = P or 1 - P: the impurity's law is the fluid's, rescaled: Student-t, n = 3"
+        if same
+        else NO_STUDENT_T + "; its law is Eq. (3), a sum of (1 + c^2)^-m terms (Q >= 0), or the "
+        "perpetuity of docs/theory.md §4.5 (any Q)"
+    )
+    if not math.isfinite(amp):
+        note += (
+            f"; 1 - |Q|^3 - 3P(1-P) <= 0, so the fluid-driven c^-4 tail has no finite "
+            f"amplitude (tail_amplitude = inf): the impurity's own tail c^-(s+1) with "
+            f"s = {s:.4g} < 3 dominates (docs/theory.md §4.5)")
+    imp = SpeciesTheory("impurity", s, s, 0.5 * (s + 1.0), same, note, extra)
+    return {"fluid": fluid, "impurity": imp}

@@ -4,7 +4,7 @@ A block lies between ``<!-- BEGIN name -->`` and ``<!-- END name -->``
 (benchmarks/_blocks.py). Where the script keeps its raw results beside the
 table (a json), the block is rebuilt here from that json by the script's own
 render path, without rerunning the measurement, and compared with the file.
-Blocks whose script keeps no raw results yet are listed in ``NO_RAW`` with the
+Blocks whose script keeps no raw results are listed in ``NO_RAW`` with the
 reason; a block or a benchmark page that is in neither list fails the test, so
 a new table cannot appear unchecked. Pages of other benchmark families
 (``OTHERS``) are checked by their own tests.
@@ -26,30 +26,36 @@ from _blocks import read_blocks  # noqa: E402
 #: pages checked elsewhere (the inference and time-series benchmarks)
 OTHERS = {"inference.md", "series.md", "calibration_timeseries.md", "appendix_b.md"}
 
+#: (page, block) -> (script, stored json): rebuilt from the json by ``script.block``
+#: (what ``python benchmarks/<script>.py --from-json <json>`` writes), compared below
+FROM_JSON = {
+    ("langevin.md", "bench_langevin"): ("bench_langevin", "langevin.json"),
+    ("collisions.md", "bench_collisions"): ("bench_collisions", "collisions.json"),
+    ("finite_n.md", "finite_n r=0.5"): ("finite_n", "finite_n_r0.5.json"),
+    ("finite_n.md", "finite_n r=0"): ("finite_n", "finite_n_r0.json"),
+    ("finite_n.md", "finite_n r=0.9"): ("finite_n", "finite_n_r0.9.json"),
+    ("finite_n_species.md", "finite_n_species"): ("finite_n_species", "finite_n_species.json"),
+    ("tail_sweep.md", "tail_sweep"): ("tail_sweep", "tail_sweep.json"),
+    ("time_to_answer.md", "time_to_answer"): ("time_to_answer", "time_to_answer.json"),
+    ("calibration_species.md", "calibration_species"):
+        ("calibration_species", "calibration_species.json"),
+    ("tradeoff.md", "tradeoff"): ("tradeoff", "tradeoff.json"),
+    ("species_finite_n_light.md", "species_finite_n_light"):
+        ("species_finite_n_light", "species_finite_n_light.json"),
+}
+
 #: (page, block) rebuilt from stored results by a test below
-REBUILT = {("langevin.md", "bench_langevin"), ("calibration.md", "calibration")}
+REBUILT = set(FROM_JSON) | {("calibration.md", "calibration")}
 
 #: (page, block) whose script keeps no raw results yet: the reason
 NO_RAW = {
-    ("collisions.md", "bench_collisions"):
-        "timings only; bench_collisions.py writes the table directly (about 10 min to redo)",
     ("collisions_gpu.md", "bench_collisions_gpu"):
         "needs an accelerator; the block says none was present",
-    ("finite_n.md", "finite_n r=0.5"): "finite_n.py keeps no json (hours of simulation)",
-    ("finite_n.md", "finite_n r=0"): "finite_n.py keeps no json (hours of simulation)",
-    ("finite_n.md", "finite_n r=0.9"): "finite_n.py keeps no json (hours of simulation)",
-    ("finite_n_species.md", "finite_n_species"):
-        "finite_n_species.json keeps the fitted laws, not the seconds and ensembles of the table",
-    ("tail_sweep.md", "tail_sweep"): "tail_sweep.py keeps no json (N up to 1e7, 20 replicas)",
-    ("time_to_answer.md", "time_to_answer"): "timings only; time_to_answer.py keeps no json",
 }
 
 #: pages with no generated block: the reason (their numbers are not yet between markers)
 NO_BLOCK = {
     "README.md": "the index of the benchmark pages",
-    "calibration_species.md":
-        "calibration_species.py writes the whole page and keeps no json unless --json is given",
-    "tradeoff.md": "tradeoff.py writes the whole page and keeps no json",
 }
 
 
@@ -81,18 +87,70 @@ def test_every_block_is_rebuilt_or_listed():
     assert set(NO_BLOCK) <= set(_pages())
 
 
-def test_langevin_block_is_rebuilt_from_json():
-    """benchmarks/langevin.md's block is exactly what ``bench_langevin.py --from-json
-    benchmarks/langevin.json`` writes (the script's render of the stored results)."""
+def _on_file(page, name):
+    """The text of block ``name`` of ``page``, markers included."""
+    text = _read(os.path.join(BENCH, page))
+    begin, end = f"<!-- BEGIN {name} -->", f"<!-- END {name} -->"
+    return text[text.index(begin):text.index(end) + len(end)]
+
+
+def _stored(name):
+    with open(os.path.join(BENCH, name)) as fh:
+        return json.load(fh)
+
+
+@pytest.mark.parametrize("page, name", sorted(FROM_JSON))
+def test_block_is_rebuilt_from_json(page, name):
+    """Each block of FROM_JSON is exactly what its script writes from its stored json
+    (``python benchmarks/<script>.py --from-json benchmarks/<json>``): the raw results
+    (every repeat's timing, every replica's or ensemble's estimate) rendered again by
+    the script's own code, without rerunning the measurement."""
+    import importlib
+
+    script, stored = FROM_JSON[(page, name)]
+    mod = importlib.import_module(script)
+    assert mod.block(_stored(stored)) == _on_file(page, name)
+
+
+def test_langevin_page_is_its_block():
+    """benchmarks/langevin.md holds its title and its generated block, nothing else."""
     import bench_langevin
 
-    with open(os.path.join(BENCH, "langevin.json")) as fh:
-        stored = json.load(fh)
     text = _read(os.path.join(BENCH, "langevin.md"))
-    begin, end = "<!-- BEGIN bench_langevin -->", "<!-- END bench_langevin -->"
-    on_file = text[text.index(begin):text.index(end) + len(end)]
-    assert bench_langevin.block(stored) == on_file
+    on_file = _on_file("langevin.md", "bench_langevin")
     assert text.replace(on_file, "").strip() == bench_langevin.TITLE.strip()  # nothing else
+
+
+@pytest.mark.parametrize("script, page, stored", [
+    ("calibration_species", "calibration_species.md", "calibration_species.json"),
+    ("tradeoff", "tradeoff.md", "tradeoff.json"),
+])
+def test_whole_page_is_its_script_output(script, page, stored):
+    """The pages their scripts write whole hold their title and block, nothing else
+    (no figure typed beside the generated ones)."""
+    import importlib
+
+    mod = importlib.import_module(script)
+    assert _read(os.path.join(BENCH, page)) == mod.HEAD + mod.block(_stored(stored)) + "\n"
+
+
+def test_species_laws_are_the_stored_ones():
+    """The finite-N laws stored in finite_n_species.json are those its raw per-ensemble
+    excesses give, and calibration_species.md's `fin.N` columns used those same laws."""
+    import finite_n_species
+
+    stored = _stored("finite_n_species.json")
+    assert stored["laws"] == finite_n_species.laws(stored)
+    assert _stored("calibration_species.json")["finite_n_laws"] == stored["laws"]
+
+
+def test_finite_n_block_is_that_of_its_r():
+    """Each finite_n.md block is named by the restitution its stored json ran at."""
+    import finite_n
+
+    for (page, name), (script, stored) in FROM_JSON.items():
+        if script == "finite_n":
+            assert finite_n.name(_stored(stored)) == name, (page, name, stored)
 
 
 @pytest.mark.slow  # recomputes each cell's truth from the planner: about 30 s

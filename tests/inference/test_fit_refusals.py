@@ -162,3 +162,42 @@ def test_problem_fields_from_the_probe():
     assert not pg["pointwise"]
     assert M.model_traits(beck_marginal) == (True, True)
     assert M.model_traits(four) == (False, False)
+
+
+def test_check_fit_refuses_for_a_later_model_before_the_first_fit():
+    """A caller that fits several models checks them all first (``check_fit``): a method
+    object that the whole-range model accepts and the tail model refuses is refused
+    before the first fit runs (every ``run`` fails the test here), with fit's message."""
+    from superstat.inference.fit import check_fit
+
+    method = BinnedNUTS()
+    assert check_fit(beck_marginal, X, method=method).name == "binned"
+    with pytest.raises(ValueError, match="not a tail model"):
+        check_fit(lorentzian_tail, XT[XT > 0.5], method=method, model_kwargs={"xmin": 0.5})
+    with pytest.raises(ValueError, match="not a tail model"):
+        fit(lorentzian_tail, XT[XT > 0.5], method=method, model_kwargs={"xmin": 0.5})
+    # grouped: pointwise terms are refused for the hierarchical model, by both
+    with pytest.raises(ValueError, match="log_likelihood"):
+        check_fit(beck_marginal_ensembles, X.reshape(4, 100), log_likelihood=True)
+    with pytest.raises(ValueError, match="unknown option"):
+        check_fit(beck_marginal, X, num_chain=2)
+
+
+def test_beck_analysis_checks_every_fit_before_the_first(monkeypatch):
+    """beck_analysis on the pooled path (fewer than MIN_ENSEMBLES ensembles) with a
+    method object that the velocity model accepts and the tail model refuses: refused
+    with fit's message before any fit runs (``fit`` is replaced by one that fails)."""
+    import importlib
+
+    from superstat.inference.pure_gas import beck_analysis
+
+    fit_module = importlib.import_module("superstat.inference.fit")
+
+    def no_fit(*a, **k):
+        raise AssertionError("a fit ran before every fit was checked")
+
+    monkeypatch.setattr(fit_module, "fit", no_fit)
+    rng = np.random.default_rng(3)
+    c = rng.standard_t(3.0, size=(2, 3000)) / np.sqrt(3.0)
+    with pytest.raises(ValueError, match="not a tail model"):
+        beck_analysis(c, q=0.1, method=BinnedNUTS())

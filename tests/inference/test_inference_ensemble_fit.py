@@ -14,11 +14,17 @@ from superstat.inference.pure_gas import ensemble_tail
                          [(2.0, 1.0, 1.36), (0.7, 3.0, 2.0), (8.0, 0.5, 3.0), (2.0, 9.0, 3.0)])
 def test_lorentzian_tail_norm_matches_quadrature(sigma, b, xmin):
     """The series normaliser against adaptive quadrature (deterministic; for
-    b <= xmin^2 its error is below 2^-1024; b > xmin^2: tests/test_extremes_inference.py)."""
+    b <= xmin^2 its truncation error is below 2^-1024; b > xmin^2:
+    tests/test_extremes_inference.py). Tolerance: quadrature asked for a relative
+    error of 1e-12, plus its own error estimate, plus the round-off of the
+    series (1024 positive terms summed in float64: at most 1024 x 2.2e-16 = 2.3e-13
+    relative), all relative errors of the integral, i.e. absolute in its log."""
     from superstat.models.tail import lorentzian_tail_log_norm
 
-    ref = math.log(integrate.quad(lambda x: (1 + x * x / b) ** -sigma, xmin, np.inf)[0])
-    assert float(lorentzian_tail_log_norm(sigma, b, xmin)) == pytest.approx(ref, abs=1e-10)
+    val, err = integrate.quad(lambda x: (1 + x * x / b) ** -sigma, xmin, np.inf,
+                              epsabs=0.0, epsrel=1e-12, limit=200)
+    tol = 1e-12 + err / val + 1024 * np.finfo(float).eps
+    assert abs(float(lorentzian_tail_log_norm(sigma, b, xmin)) - math.log(val)) < tol
 
 
 def test_per_ensemble_mle_matches_scipy():
@@ -91,7 +97,10 @@ def test_bad_kind_and_shape():
 def test_stage2_density_is_the_numpyro_model(site, offset):
     """The grid posterior evaluates the model's density without compiling it;
     it must equal numpyro's log density of models.ensembles.random_effects
-    (plus the Jacobian of the grid coordinates), up to a constant."""
+    (plus the Jacobian of the grid coordinates), up to a constant. Tolerance: the
+    float64 round-off of the two sums (a dozen terms each below 1e3 in size: about
+    1e3 x 12 x 2.2e-16 = 3e-12), well below 1e-10; a term missing or wrong on
+    either side moves the difference by far more."""
     import jax.numpy as jnp
     from numpyro.infer.util import log_density
 
@@ -120,20 +129,46 @@ def test_two_stage_matches_full_hierarchical_nuts():
     """The two-stage fit against full NUTS on the one-stage hierarchical model
     (models.beck_marginal_ensembles: every ensemble's binned likelihood, shape
     and scale per ensemble, non-centred random effect) on the same data,
-    16 x 5000 Student-t(3) points with a random scale per ensemble. The two
-    posteriors of n agree: means within 0.25 posterior sd plus 3.9 Monte Carlo
-    standard errors of the NUTS mean (1e-4), sds within 25% (the Laplace
-    approximation of each ensemble's likelihood and the HalfNormal tau prior
-    on log n in both)."""
+    16 x 5000 Student-t(3) points with a random scale per ensemble (n = 3 in every
+    ensemble). Each check is two-sided at 2.5e-5 (z = 4.21):
+
+    * each posterior covers the truth: |mean - 3| < z sd (for NUTS with its Monte
+      Carlo standard error sd / sqrt(ESS) added in quadrature); with 8e4 points the
+      posterior is normal about the maximum likelihood, whose scatter is the
+      posterior sd (Bernstein-von Mises);
+    * the two posterior sds agree within the Monte Carlo error of each: log of
+      their ratio within z sqrt(1 / (2 ESS_2) + 1 / (2 M)), ESS_2 the effective
+      size of NUTS's squared deviations and M the two-stage's independent draws
+      (var(log sd_hat) = 1 / (2 ESS) for a normal posterior). The two models
+      differ only by the Laplace approximation of each ensemble's likelihood and
+      by profiling the scale instead of integrating it over a wide prior, a
+      relative change of the sd of order 1 / 5000 = 2e-4 per ensemble, far
+      inside the band (about 0.1).
+
+    The two means are not compared with each other at Monte Carlo precision: the
+    two-stage mean averages per-ensemble maximum-likelihood estimates, whose
+    small-sample bias of order 1 / N_e adds up to about sqrt(E / N_e) = 0.06 of a
+    posterior sd with an unknown constant, comparable to NUTS's Monte Carlo error;
+    each is held to the truth instead. Three checks, 7.5e-5 in all.
+    """
+    from numpyro.diagnostics import effective_sample_size
+
     from superstat.inference import fit
     from superstat.models import beck_marginal_ensembles
 
     rng = np.random.default_rng(21)
     v = rng.standard_t(3.0, (16, 5000)) / math.sqrt(3.0) * np.exp(rng.normal(0, 0.1, (16, 1)))
-    two = fit_ensembles("student_t", v, seed=1).summary["n"]
+    two_fit = fit_ensembles("student_t", v, seed=1, num_samples=10_000)
+    two = two_fit.summary["n"]
+    m_two = two_fit.draws("n").size
     full = fit(beck_marginal_ensembles, v, method="binned", seed=1, num_warmup=500,
                num_samples=1000)
     s = full.summary["n"]
+    x = np.asarray(full.draws("n"))
+    ess2 = float(effective_sample_size((x - x.mean()) ** 2))
     mcse = s.sd / math.sqrt(s.ess)
-    assert abs(two.mean - s.mean) < 0.25 * s.sd + 3.9 * mcse, (two, s)
-    assert 0.75 < two.sd / s.sd < 1.25, (two, s)
+    z = stats.norm.isf(1.25e-5)
+    assert abs(two.mean - 3.0) < z * two.sd, two
+    assert abs(s.mean - 3.0) < z * math.hypot(s.sd, mcse), s
+    band = z * math.sqrt(1.0 / (2 * ess2) + 1.0 / (2 * m_two))
+    assert abs(math.log(two.sd / s.sd)) < band, (two, s, band)

@@ -263,7 +263,7 @@ def test_analyze_series_recovers_n_on_one_large_series():
     assert abs(res.n["mean"] - 3.0) < 4.5 * res.n["sd"], res.n
     # the composite weight is well below 1: about 20 windows share a beta
     assert res.weight["weight"] < 0.3
-    assert res.betas.shape == res.Q.shape and res.verdict == "chi2" and res.elpd == {}
+    assert res.betas.shape == res.sums.shape and res.verdict == "chi2" and res.elpd == {}
 
 
 def test_analyze_series_bad_options():
@@ -298,15 +298,18 @@ def _rival_gap(res, rng, size=20_000):
 def test_analyze_series_chooses_the_class_of_the_series():
     """chi-square(3) beta drawn afresh for every window (T = 50 given, 4000
     windows, composite weight near 1). The verdict must be the chi-square
-    class. It names chi-square when w (elpd_chi2 - elpd_rival) >= log 18 = 2.9
-    against both rivals (then its LOO weight is >= 0.9). The expected lead
-    over a rival is M times the mean per-window log-density gap between the
-    true law and the rival at its fitted parameters, with sd sqrt(M) times the
-    gap's sd; both are measured on 20000 fresh windows, and the test first
-    requires the design to put the threshold 2.9/w at least 4.5 sd below the
-    expected lead, so that (normal approximation of a sum of 4000 terms, less
-    the O(1) LOO penalty of two parameters) the verdict fails by chance with
-    probability below 4e-6 per rival, 1e-5 in all."""
+    class. It names chi-square when, against both rivals, w (elpd_chi2 -
+    elpd_rival) >= log 18 = 2.9 (then its LOO weight is >= 0.9) and the lead
+    passes both conditions of lead_tests (lead >= z_needed se and lead >= log 9 /
+    w_lo). The expected lead over a rival is M times the mean per-window
+    log-density gap between the true law and the rival at its fitted
+    parameters, with sd sqrt(M) times the gap's sd; both are measured on 20000
+    fresh windows, and the test first requires the design to put the largest
+    of the three thresholds at least 4.5 sd below the expected lead (the se of
+    the lead is about that sd times sqrt(tau), tau near 1 here), so that
+    (normal approximation of a sum of 4000 terms, less the O(1) LOO penalty of
+    two parameters) the verdict fails by chance with probability below 4e-6
+    per rival, 1e-5 in all."""
     rng = np.random.default_rng(5)
     M, T = 4000, 50
     beta = rng.gamma(1.5, 2 * 2.0 / 3.0, size=M)
@@ -315,7 +318,10 @@ def test_analyze_series_chooses_the_class_of_the_series():
     w = res.weight["weight"]
     for cls, (mean, sd) in _rival_gap(res, np.random.default_rng(6)).items():
         mu, sigma = M * mean, math.sqrt(M) * sd
-        assert (mu - 2.0 - 2.9 / w) / sigma > 4.5, (cls, mu, sigma, w)
+        ch = res.choice[cls]
+        need = max(2.9 / w, math.log(9.0) / ch["w_lo"],
+                   ch["z_needed"] * sigma * math.sqrt(ch["tau"]))
+        assert (mu - 2.0 - need) / sigma > 4.5, (cls, mu, sigma, w, ch)
     assert res.verdict == "chi2", (res.elpd, res.loo_weights)
 
 

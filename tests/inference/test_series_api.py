@@ -57,7 +57,7 @@ def test_scale_invariance(small):
     u, res = small
     for f in (1e200, 1e-200):
         r = analyze_series(u * f, T=40, seed=0, classes="chi2")
-        np.testing.assert_allclose(r.Q, res.Q, rtol=1e-9)
+        np.testing.assert_allclose(r.sums, res.sums, rtol=1e-9)
         assert abs(r.n["mean"] - res.n["mean"]) < 1e-7 * res.n["mean"]
         assert math.isclose(r.rms, res.rms * f, rel_tol=1e-12)
 

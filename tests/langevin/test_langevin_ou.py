@@ -113,7 +113,7 @@ def test_zero_relative_velocity_infinite_beta(dtype):
     src = FromSamples(np.ones(4), tau=0.5)
     run = simulate_langevin(jax.random.key(6), src, gamma=1.0, dt=0.1, n_steps=20,
                             n_paths=64, v0=2.0, dtype=dtype, save_every=10)
-    assert np.all(run.T == 0) and np.all(np.isinf(run.beta))
+    assert np.all(run.temperature == 0) and np.all(np.isinf(run.beta))
     rtol = 1e-5 if dtype == "float32" else 1e-12
     np.testing.assert_allclose(run.v, 2.0 * np.exp(-run.times)[None, :].repeat(64, 0), rtol=rtol)
 
@@ -143,7 +143,7 @@ def test_renewal_rate_and_capacity():
     run = simulate_langevin(jax.random.key(10), LogNormal(0.0, 1.0, 2.0), gamma=1.0,
                             dt=0.1, n_steps=2000, n_paths=500, save_every=1)
     assert run.skipped_renewals == 0 and run.renewal_capacity is not None
-    changes = np.sum(run.T[:, 1:] != run.T[:, :-1])
+    changes = np.sum(run.temperature[:, 1:] != run.temperature[:, :-1])
     expected = 500 * (2000 - 1) * -np.expm1(-0.1 / 2.0)
     assert abs((changes - expected) / np.sqrt(expected)) < Z_MAX
 

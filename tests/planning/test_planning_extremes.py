@@ -36,7 +36,6 @@ BECK_REFUSED = [
     (dict(r=0.5, target_points=0), "target_points"),
     (dict(r=0.5, target_points=-10), "target_points"),
     (dict(r=0.5, fraction=0.7), "fraction"),
-    (dict(r=0.97, method="batch", t=50.0), "r must be <= 0.95"),
     (dict(r=0.5, method="batch", fraction=1e-5), "fraction"),
     (dict(r=0.5, method="batch", fraction=1.0), "Gaussian"),
     (dict(r=0.5, budget_s=0.0), "budget_s"),
@@ -128,6 +127,25 @@ def test_every_r_gets_a_plan_that_meets_or_states_its_rule(r):
     else:
         assert p.problems
         assert p.within_budget or any("exceeds budget_s" in s for s in p.problems)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("r", [0.97, 0.99, 0.999])
+def test_batch_scheme_beyond_the_table_gets_a_plan(r):
+    """Beyond the stationary table (r > 0.95) the batch scheme is planned: its truth is
+    the batch map's fixed point (not the exact scheme's 3, 3, 2), and the plan meets its
+    rule or says why not."""
+    from superstat.planning import stationary
+
+    p = plan_beck_run(r, method="batch", n_particles=10000, n_ensembles=8)
+    fixed = stationary._values_of(stationary.batch_fixed_point(r, 0.02), 0.1)
+    for k in ("n_velocities", "n_beta", "sigma_tail"):
+        assert p.truth[k] == pytest.approx(fixed[k], abs=1e-12)
+    assert abs(p.truth["n_velocities"] - 3.0) > 1e-3  # the scheme's own law
+    if p.ok:
+        assert all(abs(p.bias_time[k]) <= 0.2 * p.sd[k] for k in beck_plan.QUANTITIES)
+    else:
+        assert any("exceeds budget_s" in s for s in p.problems)
 
 
 @pytest.mark.slow

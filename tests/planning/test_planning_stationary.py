@@ -104,3 +104,29 @@ def test_table_between_nodes_at_high_r(r):
         for j, k in enumerate(KEYS):
             bound = 2 * TOL + spline_error_bound(f, j, lo, hi)
             assert abs(tabv[k] - fresh[k]) < bound, (r, f, k, tabv[k], fresh[k], bound)
+
+
+@pytest.mark.slow
+def test_batch_fixed_point_is_the_limit_of_its_path():
+    """Newton's fixed point of the batch map (unbalanced, as the iteration) against the
+    table's limit of the iteration at a node (r = 0.9, f = 0.02; no spline error):
+    within the table's TOL."""
+    fixed = st._values_of(st.batch_fixed_point(0.9, 0.02, balanced=False), 0.1)
+    tabv = st.stationary_values(0.9, 0.02)
+    for k in KEYS:
+        assert abs(fixed[k] - tabv[k]) < TOL, (k, fixed[k], tabv[k])
+
+
+@pytest.mark.slow
+def test_continuous_time_bias_stands_in_for_the_batch_path(monkeypatch):
+    """Beyond the table the batch plan takes the continuous-time path's finite-time bias
+    (beck_plan.BATCH_R_MAX). At the table's end (r = 0.95, 8e4 points), where the batch
+    map's own path also runs, the stand-in's plan (BATCH_R_MAX lowered below 0.95) and
+    the batch path's plan pick times at most one grid step (a factor 2^(1/4)) apart."""
+    from superstat.planning import beck_plan
+
+    own = plan_beck_run(0.95, method="batch", n_particles=10000, n_ensembles=8)
+    monkeypatch.setattr(beck_plan, "BATCH_R_MAX", 0.9)
+    stand_in = plan_beck_run(0.95, method="batch", n_particles=10000, n_ensembles=8)
+    assert stand_in.truth == own.truth
+    assert abs(_T_GRID.index(stand_in.t) - _T_GRID.index(own.t)) <= 1, (stand_in.t, own.t)

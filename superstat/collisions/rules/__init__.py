@@ -6,14 +6,18 @@ species temperatures are measured (``fluid_moments``, ``log_temperatures``),
 what it refuses (``check``), how its rows are labelled (``species``), and
 which velocities a Langevin renewal draws from a run of it (``pools``,
 docs/theory.md Eq. (5)-(8)). The generic code finds them by the type of the
-scene with :func:`rules_for`. Adding a scene is one new module here that
-calls :func:`register` with its scene class, plus its tests.
+scene with :func:`rules_for`. The built-in scenes have one module each here
+(their arithmetic is kept as it is, for bit-identical runs); any other scene
+gets its rules read off the scene protocol (:mod:`.generic`, docs/scenes.md),
+so adding a scene needs no module here.
 
-The numba backend (:mod:`superstat.collisions.numba_exact`) keeps its own
-coefficient tables by ``cfg.kind``.
+The compiled loops (:mod:`superstat.collisions.numba_exact`) take each
+scene's ``compiled_tables`` (codes per row, gains by code pair, masses).
 """
 
-from superstat.collisions.rules._registry import register, registered, rules_for
+from superstat.collisions.rules import _registry
+from superstat.collisions.rules._registry import register, registered
+from superstat.collisions.rules.generic import SceneRules, follows_protocol
 
 # isort: off
 # registration order is the order the scenes are named in messages
@@ -22,4 +26,14 @@ from superstat.collisions.rules import mixture  # noqa: F401
 from superstat.collisions.rules import impurity  # noqa: F401
 # isort: on
 
-__all__ = ["register", "registered", "rules_for"]
+__all__ = ["register", "registered", "rules_for", "SceneRules", "follows_protocol"]
+
+
+def _protocol_rules(scene):
+    return SceneRules if follows_protocol(scene) else None
+
+
+def rules_for(scene, *, article="a ", by_name=False):
+    """The rules of ``scene``: its own module's for a built-in scene, else read off the
+    scene protocol (:class:`SceneRules`), else ``ValueError`` naming the known scenes."""
+    return _registry.rules_for(scene, article=article, by_name=by_name, fallback=_protocol_rules)

@@ -79,11 +79,15 @@ def _names(article="a "):
     return article + (", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else names[0])
 
 
-def rules_for(scene, *, article="a ", by_name=False):
-    """The rules of ``scene`` (by its type), or ``ValueError`` naming the known scenes.
+def rules_for(scene, *, article="a ", by_name=False, fallback=None):
+    """The rules of ``scene``, or ``ValueError`` naming the known scenes.
 
-    ``by_name=True`` also accepts any object whose class has the name of a
-    registered scene class (duck-typed scenes, as the Langevin bridge takes).
+    A built-in scene has its own module (found by its type); ``fallback(scene)``
+    gives the rules of any other (``None`` when it has none):
+    :func:`superstat.collisions.rules.rules_for` passes the scene protocol's
+    (:class:`superstat.collisions.rules.generic.SceneRules`). ``by_name=True``
+    also accepts any object whose class has the name of a built-in scene class
+    (duck-typed scenes, as the Langevin bridge takes).
     """
     for cls in type(scene).__mro__:
         if cls in _RULES:
@@ -92,4 +96,9 @@ def rules_for(scene, *, article="a ", by_name=False):
         for cls, rules in _RULES.items():
             if cls.__name__ == type(scene).__name__:
                 return rules
-    raise ValueError(f"scene must be {_names(article)}, got {type(scene).__name__}")
+    rules = fallback(scene) if fallback is not None else None
+    if rules is not None:
+        return rules
+    raise ValueError(f"scene must be {_names(article)}, got {type(scene).__name__} (or a scene "
+                     "of one's own providing the scene protocol: superstat.scenes.SceneModel, "
+                     "docs/scenes.md)")
