@@ -151,7 +151,20 @@ class _Stop(Exception):
     pass
 
 
-@pytest.mark.parametrize("method", ["nuts", "binned", "svi"])
+def test_svi_is_refused_for_the_hierarchical_fits_before_any_fit(monkeypatch):
+    """SVI has no grouped form: with 4 or more ensembles ``method='svi'`` is refused with
+    fit's message before any fit runs (every fit is checked first)."""
+    fit_module = importlib.import_module("superstat.inference.fit")
+
+    def no_fit(*_a, **_k):  # pragma: no cover - must not be reached
+        raise AssertionError("a fit ran before every fit was checked")
+
+    monkeypatch.setattr(fit_module, "fit", no_fit)
+    with pytest.raises(ValueError, match="grouped model"):
+        pure_gas.beck_analysis(C4, B4, method="svi")
+
+
+@pytest.mark.parametrize("method", ["nuts", "binned"])
 def test_method_reaches_the_hierarchical_fits(monkeypatch, method):
     """With 4 or more ensembles a method of ``fit`` is passed on unchanged to ``fit`` on
     the hierarchical models (it used to be dropped on this path); the two-stage fit is

@@ -67,8 +67,10 @@ def test_bad_flags_name_the_flag(argv, flag, capsys):
 
 
 def test_bad_scene_fields_name_the_field():
-    with pytest.raises(TypeError, match="Mixture or Impurity"):
+    with pytest.raises(TypeError, match="two or more species"):
         plan_species_run(PureGas(0.5))
+    with pytest.raises(TypeError, match="two or more species"):
+        plan_species_run(0.5)
     with pytest.raises(ValueError, match="t"):
         species_cf(Mixture(1.0, 2.0, 0.5, 0.5, 0.5, 0.5), -1.0)
     with pytest.raises(ValueError, match="method"):
