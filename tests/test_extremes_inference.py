@@ -487,9 +487,9 @@ def test_sigma_of_eq2_has_no_threshold_bias(q):
     above the q-quantile, q = 0.1, 0.3, 0.5, is unbiased for sigma = 2. One-sample
     Student-t test on the 16 estimates of log(sigma - 1/2) against log(3/2) (they are
     independent, and at 2000-10000 points each their law is Gaussian to O(1/K));
-    two-sided, per q at Q_RATE / 3, so 1e-4 over the three. With b bounded by xmin^2
-    (xmin = 0.72 and 0.44 here, against b = 1) the fit gave sigma = 1.74 at q = 0.3
-    and 1.39 at q = 0.5, where these estimates scatter by about 0.04 each."""
+    two-sided, per q at Q_RATE / 3, so 1e-4 over the three. A fit with b bounded by
+    xmin^2 (xmin = 0.72 and 0.44 at q = 0.3, 0.5, against b = 1) is biased low at
+    those q and fails this test."""
     rng = np.random.default_rng(20 + int(q * 10))
     c = _eq2(rng, (16, 20000))
     x, xmin = ensemble_tail(c, q)

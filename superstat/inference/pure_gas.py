@@ -221,11 +221,9 @@ def _check_tail_counts(x, q: float, n_particles: int) -> None:
         )
 
 
-def _check_fits_first(hier, c, x, b, xmin, prior, common, tail_common) -> None:
-    """Every check of the (up to three) fits of :func:`beck_analysis` before the first runs
-    (:func:`superstat.inference.fit.check_fit`): a method that the velocity model accepts
-    and the tail or beta model refuses is refused before any work."""
-    from superstat.inference.fit import check_fit
+def _fit_jobs(hier, c, x, b, xmin, prior, common, tail_common) -> dict:
+    """``{quantity: (model, data, fit options)}``: the fits of :func:`beck_analysis` on the
+    hierarchical (``hier``) or the pooled path, n from beta only where ``b`` is given."""
     from superstat.models import (
         beck_marginal,
         beck_marginal_ensembles,
@@ -235,19 +233,18 @@ def _check_fits_first(hier, c, x, b, xmin, prior, common, tail_common) -> None:
         lorentzian_tail_ensembles,
     )
 
+    jobs = {}
     if hier:
-        check_fit(beck_marginal_ensembles, c, model_kwargs={"prior": prior}, **common)
-        check_fit(lorentzian_tail_ensembles, x, model_kwargs={"xmin": xmin}, **tail_common)
+        jobs["n_velocities"] = (beck_marginal_ensembles, c, {"prior": prior}, common)
+        jobs["sigma_tail"] = (lorentzian_tail_ensembles, x, {"xmin": xmin}, tail_common)
     else:
-        check_fit(beck_marginal, c.ravel(), model_kwargs={"prior": prior}, **common)
-        check_fit(lorentzian_tail, x[np.isfinite(x)], model_kwargs={"xmin": xmin},
-                  **tail_common)
+        jobs["n_velocities"] = (beck_marginal, c.ravel(), {"prior": prior}, common)
+        jobs["sigma_tail"] = (lorentzian_tail, x[np.isfinite(x)], {"xmin": xmin}, tail_common)
     if b is not None:
         kw = {"prior": prior, "beta_guess": float(np.mean(b))}
-        if hier:
-            check_fit(chi2_beta_ensembles, b, model_kwargs=kw, **common)
-        else:
-            check_fit(chi2_beta, b.ravel(), model_kwargs=kw, **common)
+        jobs["n_beta"] = ((chi2_beta_ensembles, b, kw, common) if hier
+                          else (chi2_beta, b.ravel(), kw, common))
+    return {k: (m, d, {**opts, "model_kwargs": mk}) for k, (m, d, mk, opts) in jobs.items()}
 
 
 def beck_analysis(
@@ -309,16 +306,8 @@ def beck_analysis(
     _check_tail_counts(x, q, N)
 
     from superstat.inference.ensemble_fit import fit_ensembles
-    from superstat.inference.fit import fit
+    from superstat.inference.fit import check_fit, fit
     from superstat.inference.verdict import beck_verdict
-    from superstat.models import (
-        beck_marginal,
-        beck_marginal_ensembles,
-        chi2_beta,
-        chi2_beta_ensembles,
-        lorentzian_tail,
-        lorentzian_tail_ensembles,
-    )
     from superstat.models.priors import n_prior
 
     hier = E >= MIN_ENSEMBLES
@@ -341,26 +330,20 @@ def beck_analysis(
         named = method if isinstance(method, str) else None
         tail_method = "nuts" if named == "auto" or (named == "binned" and not hier) else method
         tail_common = {**common, "method": tail_method}
-        _check_fits_first(hier, c, x, b, xmin, prior, common, tail_common)
-        if hier:
-            fv = fit(beck_marginal_ensembles, c, model_kwargs={"prior": prior}, **common)
-            ft = fit(lorentzian_tail_ensembles, x, model_kwargs={"xmin": xmin}, **tail_common)
-        else:
-            fv = fit(beck_marginal, c.ravel(), model_kwargs={"prior": prior}, **common)
-            ft = fit(lorentzian_tail, x[np.isfinite(x)], model_kwargs={"xmin": xmin},
-                     **tail_common)
+        jobs = _fit_jobs(hier, c, x, b, xmin, prior, common, tail_common)
+        for model, data, opts in jobs.values():  # every fit checked before the first runs
+            check_fit(model, data, **opts)
+        fv, ft = (fit(jobs[k][0], jobs[k][1], **jobs[k][2])
+                  for k in ("n_velocities", "sigma_tail"))
     fits = {"n_velocities": fv, "sigma_tail": ft}
     pr = n_prior(prior)
     bt_v = beck_verdict(fv.draws("n"), ft.draws("sigma"), prior=pr)
     bt_b = None
     if b is not None:
-        kw = {"prior": prior, "beta_guess": float(np.mean(b))}
         if two_stage:
             fb = fit_ensembles("chi2", b, prior=prior, **two)
-        elif hier:
-            fb = fit(chi2_beta_ensembles, b, model_kwargs=kw, **common)
         else:
-            fb = fit(chi2_beta, b.ravel(), model_kwargs=kw, **common)
+            fb = fit(jobs["n_beta"][0], jobs["n_beta"][1], **jobs["n_beta"][2])
         fits["n_beta"] = fb
         bt_b = beck_verdict(fb.draws("n"), prior=pr)
     return BeckAnalysis(fits, bt_v, bt_b, xmin, q, hier, notes)

@@ -68,7 +68,7 @@ def test_loo_by_quadrature_agrees_with_psis(both):
         names = ("n", "beta0") if cls == "chi2" else ("mu", "s")
         th = np.stack([f.draws(k).ravel() for k in names], axis=1)
         z = np.log(th) if cls == "chi2" else np.stack([th[:, 0], np.log(th[:, 1])], axis=1)
-        ll = pointwise_loglik(cls, z, g.Q, g.dof, g.scale)
+        ll = pointwise_loglik(cls, z, g.sums, g.dof, g.scale)
         r = np.exp(-(ll - ll.max(axis=0)))
         gsum = np.sum(r / r.mean(axis=0), axis=1)
         ess = min(f.summary[k].ess for k in names)
