@@ -3,7 +3,7 @@
 For each n and each source of series, ``--replicas`` series with fresh seeds
 are analysed by :func:`superstat.inference.analyze_series` (the whole
 pipeline: kurtosis time scale, window sums, correlation handling, composite
-weight, NUTS fit of the chi-square window-sum model) and the fraction of 95%
+weight, grid posterior of the chi-square window-sum model) and the fraction of 95%
 intervals (HDI) of n that cover the true n is recorded, with the binomial 99%
 band of that fraction if the intervals were exact. Sources:
 
@@ -20,16 +20,16 @@ over replicas, and (cheap, maximum likelihood only) the bias of n for the
 Langevin series with short windows under the three ways of handling the
 correlation of samples (``none``, ``thin``, ``acf``).
 
-Writes the tables between ``<!-- BEGIN timeseries -->`` and
-``<!-- END timeseries -->`` of ``benchmarks/calibration_timeseries.md``.
+Writes the block ``timeseries`` of ``benchmarks/calibration_timeseries.md`` and the
+raw results to ``benchmarks/calibration_timeseries_n.json`` (``--n-from-json`` writes the
+block from them again).
 
-The replicas are fitted with ``method="svi"`` by default (a full-rank
-Gaussian guide in the unconstrained space, adequate for this two-parameter,
-nearly Gaussian posterior; NUTS costs about 5 times more here, mostly its
-compilation per fit), and ``--nuts-check`` replicas per case are refitted with
-NUTS so that the two can be compared in the same table.
+The replicas are fitted with ``method="grid"`` by default (the default of
+``analyze_series``: quadrature on a grid, the posterior integrated over the noise of
+the composite weight), and ``--nuts-check`` replicas per case are refitted with NUTS
+(at the estimated weight) so that the two can be compared in the same table.
 
-Run: ``python benchmarks/calibration_timeseries.py`` (about 10-15 minutes on 2 cores).
+Run: ``python benchmarks/calibration_timeseries.py`` (about 10-20 minutes on 2 cores).
 
 Model choice (``--study classes``, block ``classes``): series whose beta is
 chi-square (n = 3, 10), inverse chi-square (n = 3, 10) or log-normal
@@ -52,7 +52,14 @@ the posterior means of n to the RMS posterior sd, the spread of ``z = (log
 n_mle - log n) / sd(log n)``, how often ``abs(z) > 2.6``, and the composite
 weight (its median, its relative spread over replicas, and its median where
 ``abs(z) > 2``), with the kurtosis T and optionally fixed windows
-(``--width-T``).
+(``--width-T``); with the posterior integrated over the noise of the weight, also the
+spread of ``z_post`` (the posterior's own standardisation).
+
+Holding times comparable to the window (``--study straddle``, block ``straddle``):
+series as in ``--study classes`` at the last of ``--class-holds``, for the cases whose
+coverage falls there, analysed with the kurtosis window and with the shorter window the
+note of ``analyze_series`` advises; coverage of the true class's parameters for both
+(raw results ``calibration_timeseries_straddle.json``, ``--from-json`` rebuilds).
 """
 
 from __future__ import annotations
@@ -70,7 +77,6 @@ import warnings
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-BEGIN, END = "<!-- BEGIN timeseries -->", "<!-- END timeseries -->"
 BETA0 = 2.0
 GAMMA, DT = 1.0, 0.5
 
@@ -243,6 +249,40 @@ def _class_rows(out, verdict_key):
     return names, rows
 
 
+STRADDLE_BINS = (0.0, 0.15, 0.25, 0.35, 0.5, 1.0)
+
+
+def _straddle_rows(out):
+    """Coverage of the true class's parameters against the fraction of windows that hold a
+    change of beta, ``1 - exp(-T/H)`` (``H`` the mean holding time), pooled over classes."""
+    ok = [r for r in out if "refused" not in r and r.get("cover")]
+    if not ok:
+        return []
+    lines = ["", "Coverage of the true class's parameters (95% HDI) against the fraction of "
+             "windows that hold a change of beta, `1 - exp(-T/H)` (T the window, H the mean "
+             "holding time), all classes pooled: `shape` is n (chi2, inv_chi2) or s "
+             "(lognormal), `location` beta0 or mu. `estimated fraction`: the mean of "
+             "`2 w / (1 + w)` (w the composite weight; `2 / (tau + 1)` with `tau = 1/w` "
+             "windows per independent beta, the estimate a user sees, "
+             "superstat.inference.timeseries.straddle_note).", "",
+             "| mean holding time | fraction of windows holding a change | analyses | "
+             "estimated fraction | shape covered | location covered |",
+             "|---|---|---|---|---|---|"]
+    for hold in sorted({r["hold"] for r in ok}, reverse=True):
+        for lo, hi in zip(STRADDLE_BINS[:-1], STRADDLE_BINS[1:], strict=True):
+            rs = [r for r in ok if r["hold"] == hold
+                  and lo <= 1.0 - math.exp(-r["T"] / r["hold"]) < hi]
+            if not rs:
+                continue
+            shape = [r["cover"]["n" if r["law"] != "lognormal" else "s"] for r in rs]
+            loc = [r["cover"]["beta0" if r["law"] != "lognormal" else "mu"] for r in rs]
+            est = np.mean([2 * r["weight"] / (1 + r["weight"]) for r in rs])
+            lines.append(f"| {hold} | [{lo:.2f}, {hi:.2f}) | {len(rs)} | {est:.2f} | "
+                         f"{sum(shape)}/{len(rs)} ({sum(shape) / len(rs):.2f}) | "
+                         f"{sum(loc)}/{len(rs)} ({sum(loc) / len(rs):.2f}) |")
+    return lines
+
+
 def class_study(args, argv):
     """Confusion table and coverage per class (module docstring)."""
     t0 = time.perf_counter()
@@ -335,23 +375,129 @@ def class_study(args, argv):
         lines.append(f"Wrong verdicts: {wrong_total} of {n_all} analyses ({named_total} named "
                      f"a class); upper 95% bound on the rate of wrong verdicts {ub:.3f}. "
                      f"The LOO weight alone: {wrong_w_total} wrong.")
+    lines += _straddle_rows(out)
     if done < 20:
         lines.insert(0, f"**Reduced study: {done} replicas per case (the full study has 20).**")
     load = os.getloadavg()[0]
     if note is None:
         note = f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average " \
                f"{load:.1f} at the end"
-    sys.path.insert(0, HERE)
-    from _blocks import write_generated
+    _publish(args, argv, "classes", lines, note, raw_path=args.class_json,
+             rebuilt=bool(args.from_json),
+             payload=lambda: {"wall_min": wall / 60, "load": load, "results": out})
+    print("\n".join(lines))
+    return out
 
-    if not args.no_write:
-        write_generated(args.out, "classes", "calibration_timeseries.py", argv, note, lines, "")
-        if not args.from_json:
-            cmd = "python benchmarks/calibration_timeseries.py " + " ".join(
-                sys.argv[1:] if argv is None else argv)
-            with open(args.class_json, "w") as fh:
-                json.dump({"command": cmd.strip(), "wall_min": wall / 60, "load": load,
-                           "results": out}, fh, indent=1)
+
+STRADDLE_CASES = [("chi2", 10.0), ("inv_chi2", 10.0), ("lognormal", 0.5)]
+
+
+def _cover(res, law, truth):
+    """Does each 95% HDI of the true class cover its parameter (beta in units of 1/rms^2)?"""
+    r2 = res.rms ** 2
+    scaled = dict(truth)
+    if "beta0" in scaled:
+        scaled["beta0"] = truth["beta0"] * r2
+    else:
+        scaled["mu"] = truth["mu"] + math.log(r2)
+    return {k: bool(res.params[law][k]["hdi95"][0] <= v <= res.params[law][k]["hdi95"][1])
+            for k, v in scaled.items()}
+
+
+def _straddle_job(job):
+    _setup()
+    from superstat.inference import analyze_series
+    from superstat.inference.timeseries import straddle_fraction
+
+    law, a, hold, rep, size, seed = job
+    rng = np.random.default_rng([seed, rep, int(a * 100), hold, len(law)])
+    u, truth = beta_series(rng, law, a, BETA0, size, hold)
+    cls = ("chi2",) if law == "chi2" else ("chi2", law)
+    t0 = time.perf_counter()
+    res = analyze_series(u, seed=rep, classes=cls)
+    frac, h_est = straddle_fraction(res.window, res.weight["tau_int"])
+    t2 = max(4, int(math.floor(0.1 * h_est)))
+    short = analyze_series(u, T=t2, seed=rep, classes=cls)
+    return {"law": law, "a": a, "hold": hold, "rep": rep, "size": size, "T": res.window,
+            "tau": res.weight["tau_int"], "frac_est": frac, "hold_est": h_est,
+            "noted": any("beta changes inside" in n for n in res.notes),
+            "cover": _cover(res, law, truth), "T_short": short.window,
+            "cover_short": _cover(short, law, truth),
+            "noted_short": any("beta changes inside" in n for n in short.notes),
+            "seconds": time.perf_counter() - t0}
+
+
+def straddle_study(args, argv):
+    """Holding times comparable to the window: coverage with the kurtosis window and with
+    the shorter window the note of analyze_series advises (a tenth of the holding time
+    estimated from the windows per independent beta)."""
+    t0 = time.perf_counter()
+    hold = args.class_holds[-1]
+    source = None
+    if args.from_json:
+        with open(args.from_json[0]) as fh:
+            rec = json.load(fh)
+        out = rec["results"]
+        source = (f"table from the raw results of `{rec['command']}` ({rec['wall_min']:.1f} "
+                  f"min wall, load average {rec['load']:.1f} at the end)")
+        hold = out[0]["hold"]
+    else:
+        jobs = [(law, a, hold, r, args.class_size, args.seed)
+                for r in range(args.rep_start, args.rep_start + args.replicas)
+                for law, a in STRADDLE_CASES]
+        out = []
+        pool = mp.get_context("spawn").Pool(args.workers)
+        try:
+            for r in pool.imap(_straddle_job, jobs):
+                out.append(r)
+                print(r["law"], r["a"], r["rep"], r["T"], r["T_short"], r["cover"],
+                      r["cover_short"], f"{r['seconds']:.0f} s", flush=True)
+                if time.perf_counter() - t0 > 60 * args.max_minutes:
+                    break
+        finally:
+            pool.terminate()
+        # whole rounds only (every case the same number of replicas)
+        out = out[: len(out) // len(STRADDLE_CASES) * len(STRADDLE_CASES)]
+    wall = time.perf_counter() - t0
+    size = out[0]["size"]
+    lines = [f"Series of {size} samples, beta renewed after geometric holding times of mean "
+             f"{hold} samples (as in the block `classes`); each analysed twice with its own "
+             "class and the chi-square class: with the kurtosis window, and with the window "
+             "that the note of `analyze_series` advises, a tenth of the holding time "
+             "estimated from the windows per independent beta "
+             "(`superstat.inference.timeseries.straddle_fraction`). Coverage: 95% HDI of the "
+             "true class's parameters.", "",
+             "| true class | shape | replicas | kurtosis T (mean) | fraction holding a change "
+             "(true / estimated) | noted | shape covered | location covered | advised T "
+             "(mean) | fraction holding a change (true) | shape covered | location covered |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for law, a in STRADDLE_CASES:
+        rs = [r for r in out if r["law"] == law and r["a"] == a]
+        if not rs:
+            continue
+        sk, lk = ("n", "beta0") if law != "lognormal" else ("s", "mu")
+        R = len(rs)
+        f_true = np.mean([1 - math.exp(-r["T"] / hold) for r in rs])
+        f_short = np.mean([1 - math.exp(-r["T_short"] / hold) for r in rs])
+        lines.append(
+            f"| {law} | {'n' if law != 'lognormal' else 's'} = {a:g} | {R} | "
+            f"{np.mean([r['T'] for r in rs]):.0f} | {f_true:.2f} / "
+            f"{np.mean([r['frac_est'] for r in rs]):.2f} | {sum(r['noted'] for r in rs)} | "
+            f"{sum(r['cover'][sk] for r in rs)} | {sum(r['cover'][lk] for r in rs)} | "
+            f"{np.mean([r['T_short'] for r in rs]):.0f} | {f_short:.2f} | "
+            f"{sum(r['cover_short'][sk] for r in rs)} | "
+            f"{sum(r['cover_short'][lk] for r in rs)} |")
+    R = min(len([r for r in out if r["law"] == law]) for law, _ in STRADDLE_CASES)
+    lines += ["", f"With exact intervals the count of {R} covering is Binomial({R}, 0.95), "
+              f"99% band [{_band(R)[0]}, {_band(R)[1]}]. `noted`: analyses whose notes say "
+              "that beta changes inside many windows."]
+    load = os.getloadavg()[0]
+    note = source or (f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average "
+                      f"{load:.1f} at the end")
+    _publish(args, argv, "straddle", lines, note,
+             raw_path=os.path.join(HERE, "calibration_timeseries_straddle.json"),
+             rebuilt=bool(args.from_json),
+             payload=lambda: {"wall_min": wall / 60, "load": load, "results": out})
     print("\n".join(lines))
     return out
 
@@ -363,10 +509,12 @@ def _width_job(job):
     seed, rep, u, T = job
     res = analyze_series(u, T=T, seed=rep, classes="chi2")
     w = res.weight
+    log_n = np.log(res.fits["chi2"].draws["n"]).ravel()
     return {"seed": seed, "rep": rep, "T": res.window, "mean": res.n["mean"], "sd": res.n["sd"],
             "lo": res.n["hdi95"][0], "hi": res.n["hdi95"][1], "fixed": T is not None,
             "weight": w["weight"], "tau_int": w["tau_int"], "n_mle": w["n_mle"],
-            "sd_log_n": w["sd_log_n"], "n_windows": int(res.sums.size)}
+            "sd_log_n": w["sd_log_n"], "nu": w["nu"], "post_mean_log_n": float(log_n.mean()),
+            "post_sd_log_n": float(log_n.std(ddof=1)), "n_windows": int(res.sums.size)}
 
 
 def _width_row(label, rs, n_true=3.0):
@@ -380,14 +528,23 @@ def _width_row(label, rs, n_true=3.0):
     cov = sum(r["lo"] <= n_true <= r["hi"] for r in rs)
     z = np.array([(math.log(r["n_mle"]) - math.log(n_true)) / r["sd_log_n"] for r in rs])
     lo_q, hi_q = stats.chi2.ppf([0.005, 0.995], R - 1)
-    far = int(np.sum(np.abs(z) > 2.6))
+    post = all("post_sd_log_n" in r for r in rs)
+    if post:  # the posterior's own standardisation (the weight's noise integrated out)
+        zp = np.array([(r["post_mean_log_n"] - math.log(n_true)) / r["post_sd_log_n"]
+                       for r in rs])
+        far = int(np.sum(np.abs(zp) > 2.6))
+    else:
+        far = int(np.sum(np.abs(z) > 2.6))
     w = np.array([r["weight"] for r in rs])
     wfar = f"{np.median(w[np.abs(z) > 2.0]):.3f}" if np.any(np.abs(z) > 2.0) else "-"
     clo, chi = _band(R)
     return (f"| {label} | {R} | {np.mean([r['T'] for r in rs]):.0f} | {cov} [{clo}, {chi}] | "
             f"{m.mean():.3f} | {m.std(ddof=1) / sd:.2f} | {z.std(ddof=1):.2f} | "
-            f"[{math.sqrt(lo_q / (R - 1)):.2f}, {math.sqrt(hi_q / (R - 1)):.2f}] | {far} | "
-            f"{np.median(w):.3f} | {w.std(ddof=1) / w.mean():.2f} | {wfar} |")
+            + (f"{zp.std(ddof=1):.2f} | {zp.mean():+.2f} +- {zp.std(ddof=1) / math.sqrt(R):.2f} "
+               "| " if post else "")
+            + f"[{math.sqrt(lo_q / (R - 1)):.2f}, {math.sqrt(hi_q / (R - 1)):.2f}] | {far} | "
+            f"{np.median(w):.3f} | {w.std(ddof=1) / w.mean():.2f} | {wfar} |"
+            + (f" {np.median([r['nu'] for r in rs]):.1f} |" if post else ""))
 
 
 def width_study(args, argv):
@@ -416,14 +573,17 @@ def width_study(args, argv):
             out = list(pool.imap_unordered(_width_job, jobs))
     wall = time.perf_counter() - t0
     R = args.replicas
+    post = all("post_sd_log_n" in r for r in out)
     lines = [f"Langevin series, n = 3, {R} replicas of {args.blocks * args.hold} samples per "
              f"seed (mean holding time {args.hold} samples, gamma = {GAMMA:g}, dt = {DT:g}); "
              "chi-square class, grid route.", "",
              "| seed, T | replicas | mean T | covered [99% band] | mean n | ratio: sd of "
-             "posterior means / RMS posterior sd | sd of z | 99% band of either ratio "
-             "(exact posteriors) | abs(z) > 2.6 | median weight | relative sd of the weight "
-             "| median weight where abs(z) > 2 |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "posterior means / RMS posterior sd | sd of z"
+             + (" (sandwich sd) | sd of z_post | mean of z_post" if post else "")
+             + " | 99% band of either ratio (exact posteriors) | abs("
+             + ("z_post" if post else "z") + ") > 2.6 | median weight | relative sd of the "
+             "weight | median weight where abs(z) > 2 |" + (" median nu |" if post else ""),
+             "|---|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|---|" if post else "")]
     for T in Ts:
         tl = "kurtosis T" if T is None else f"T = {T}"
         for sd_ in seeds:
@@ -444,27 +604,47 @@ def width_study(args, argv):
               "against the sandwich sd of log n that sets the interval (docs/theory.md §7.4); "
               "for calibrated intervals its sd over replicas is 1 and abs(z) > 2.6 happens in "
               "1% of replicas."]
+    if post:
+        lines += ["", "z_post = (posterior mean of log n - log 3) / posterior sd of log n: the "
+                  "posterior integrated over the noise of the composite weight (nu degrees of "
+                  "freedom, column `median nu`; analyze_series' default weight_noise=True). "
+                  "z has the sd of Student's t with nu degrees of freedom, sqrt(nu / (nu - "
+                  "2)), when the weight's noise is the excess; z_post has sd 1 when the "
+                  "integrated posterior is calibrated, and mean 0 when n is unbiased (windows "
+                  "that straddle a change of beta bias n high by a fraction of order T/H, H "
+                  "the mean holding time: docs/theory.md §7.3)."]
     load = os.getloadavg()[0]
     note = source or (f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average "
                       f"{load:.1f} at the end")
-    sys.path.insert(0, HERE)
-    from _blocks import write_generated
-
-    if not args.no_write:
-        write_generated(args.out, "width", "calibration_timeseries.py", argv, note, lines, "")
-        if not args.width_from_json:
-            cmd = "python benchmarks/calibration_timeseries.py " + " ".join(
-                sys.argv[1:] if argv is None else argv)
-            with open(os.path.join(HERE, "calibration_timeseries_width.json"), "w") as fh:
-                json.dump({"command": cmd.strip(), "wall_min": wall / 60, "load": load,
-                           "results": out}, fh, indent=1)
+    _publish(args, argv, "width", lines, note,
+             raw_path=os.path.join(HERE, "calibration_timeseries_width.json"),
+             rebuilt=bool(args.width_from_json),
+             payload=lambda: {"wall_min": wall / 60, "load": load, "results": out})
     print("\n".join(lines))
     return out
 
 
+
+def _publish(args, argv, block, lines, note, *, raw_path, rebuilt, payload):
+    """Write ``block`` of ``args.out`` (unless ``--no-write``) and, for a fresh run (not
+    ``rebuilt`` from a json), the raw results beside it: the command and ``payload()`` (called
+    only then: the wall time, load and results of the run)."""
+    sys.path.insert(0, HERE)
+    from _blocks import write_generated
+
+    if args.no_write:
+        return
+    write_generated(args.out, block, "calibration_timeseries.py", argv, note, lines, "")
+    if not rebuilt:
+        cmd = "python benchmarks/calibration_timeseries.py " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        with open(raw_path, "w") as fh:
+            json.dump({"command": cmd.strip(), **payload()}, fh, indent=1)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--study", default="n", choices=["n", "classes", "width"],
+    ap.add_argument("--study", default="n", choices=["n", "classes", "width", "straddle"],
                     help="n: coverage of n (block timeseries); classes: model choice; "
                          "width: Langevin interval width")
     ap.add_argument("--class-size", type=int, default=100_000)
@@ -477,12 +657,14 @@ def main(argv=None):
     ap.add_argument("--from-json", nargs="+", default=None,
                     help="--study classes: write the table from these raw results instead")
     ap.add_argument("--max-minutes", type=float, default=1e9,
-                    help="--study classes: stop after this many minutes and keep the whole "
-                         "rounds of replicas done")
+                    help="--study classes, straddle: stop after this many minutes and keep "
+                         "the whole rounds of replicas done")
     ap.add_argument("--width-T", type=int, nargs="+", default=[50],
                     help="fixed windows for --study width besides the kurtosis T (0: none)")
     ap.add_argument("--width-seeds", type=int, nargs="+", default=None,
                     help="seeds of the replica sets of --study width (default: --seed)")
+    ap.add_argument("--n-from-json", default=None,
+                    help="default study: write the block timeseries from these raw results")
     ap.add_argument("--width-from-json", default=None,
                     help="--study width: write the table from these raw results instead")
     ap.add_argument("--n", type=float, nargs="+", default=[1.5, 3.0, 10.0])
@@ -508,46 +690,102 @@ def main(argv=None):
         return class_study(args, argv)
     if args.study == "width":
         return width_study(args, argv)
-    t_start = time.perf_counter()
-    fit_kw = {"num_warmup": args.num_warmup, "num_samples": args.num_samples,
-              "method": args.method}
-    jobs, truth, lang = [], {}, {}
-    for source in args.sources:
-        for n in args.n:
-            case = f"{source} n={n:g}"
-            truth[case] = n
-            ser = _series(source, n, args.replicas, args.blocks, args.hold, args.seed)
-            if source == "langevin" and n == 3.0:
-                lang = {"n": n, "series": ser[: min(8, len(ser))]}
-            jobs += [(case, i, u, n, fit_kw, args.method != "nuts" and i < args.nuts_check)
-                     for i, u in enumerate(ser)]
-    print(f"{len(jobs)} analyses; series ready after {time.perf_counter() - t_start:.0f} s",
-          flush=True)
-    if args.workers > 1:
-        with mp.get_context("spawn").Pool(args.workers) as pool:
-            out = []
-            for r in pool.imap_unordered(_analyse, jobs):
-                out.append(r)
-                print(f"{r['case']:>16} #{r['rep']:<2} n = {r['mean']:.3f} "
-                      f"[{r['lo']:.3f}, {r['hi']:.3f}] {'covers' if r['covers'] else 'MISSES'} "
-                      f"({r['seconds']:.0f} s)", flush=True)
-    else:
-        out = [_analyse(j) for j in jobs]
-    corr = _correlation_table(lang["series"], lang["n"], (10, 25, 50)) if lang else []
-    wall = time.perf_counter() - t_start
+    if args.study == "straddle":
+        return straddle_study(args, argv)
+    return n_study(args, argv)
 
+
+def n_study(args, argv):
+    """Coverage of n over replicas (block ``timeseries``; module docstring)."""
+    t_start = time.perf_counter()
+    source_note = None
+    if args.n_from_json:
+        with open(args.n_from_json) as fh:
+            rec = json.load(fh)
+        out, truth, corr, st = rec["results"], rec["truth"], rec["correlation"], rec["settings"]
+        corr = [(T, e) for T, e in corr]
+        source_note = (f"table from the raw results of `{rec['command']}` "
+                       f"({rec['wall_min']:.1f} min wall, {st['workers']} worker(s), load "
+                       f"average {rec['load']:.1f} at the end)")
+        wall, load = None, None
+    else:
+        fit_kw = {"num_warmup": args.num_warmup, "num_samples": args.num_samples,
+                  "method": args.method}
+        jobs, truth, lang = [], {}, {}
+        for source in args.sources:
+            for n in args.n:
+                case = f"{source} n={n:g}"
+                truth[case] = n
+                ser = _series(source, n, args.replicas, args.blocks, args.hold, args.seed)
+                if source == "langevin" and n == 3.0:
+                    lang = {"n": n, "series": ser[: min(8, len(ser))]}
+                jobs += [(case, i, u, n, fit_kw, args.method != "nuts" and i < args.nuts_check)
+                         for i, u in enumerate(ser)]
+        print(f"{len(jobs)} analyses; series ready after {time.perf_counter() - t_start:.0f} s",
+              flush=True)
+        if args.workers > 1:
+            with mp.get_context("spawn").Pool(args.workers) as pool:
+                out = []
+                for r in pool.imap_unordered(_analyse, jobs):
+                    out.append(r)
+                    print(f"{r['case']:>16} #{r['rep']:<2} n = {r['mean']:.3f} "
+                          f"[{r['lo']:.3f}, {r['hi']:.3f}] "
+                          f"{'covers' if r['covers'] else 'MISSES'} ({r['seconds']:.0f} s)",
+                          flush=True)
+        else:
+            out = [_analyse(j) for j in jobs]
+        corr = _correlation_table(lang["series"], lang["n"], (10, 25, 50)) if lang else []
+        wall = time.perf_counter() - t_start
+        load = os.getloadavg()[0]
+        st = {k: getattr(args, k) for k in ("blocks", "hold", "num_warmup", "num_samples",
+                                            "method", "nuts_check", "workers")}
+    lines = _n_lines(out, truth, corr, st)
+    print("\n".join(lines))
+    note = source_note or (f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average "
+                           f"{load:.1f} at the end")
+    _publish(args, argv, "timeseries", lines, note,
+             raw_path=os.path.join(HERE, "calibration_timeseries_n.json"),
+             rebuilt=bool(args.n_from_json),
+             payload=lambda: {"wall_min": wall / 60, "load": load, "settings": st, "truth": truth,
+                      "correlation": corr, "results": out})
+    return out
+
+
+def _n_z_lines(out, truth):
+    """Pooled spread of the standardised posterior means per source (bias removed)."""
+    from scipy.stats import chi2 as chi2_law
+
+    lines = ["", "Standardised posterior means `z = (posterior mean - n) / posterior sd`, "
+             "pooled over the values of n of each source, each case centred on its own mean "
+             "(so the bias of n is left out): sd of z with the 99% band of exact "
+             "posteriors.", "",
+             "| source | replicas | sd of z | 99% band |", "|---|---|---|---|"]
+    for src in sorted({c.split()[0] for c in truth}):
+        zs, dof = [], 0
+        for case, n in truth.items():
+            if case.split()[0] != src:
+                continue
+            z = np.array([(r["mean"] - n) / r["sd"] for r in out if r["case"] == case])
+            zs.append(z - z.mean())
+            dof += z.size - 1
+        z = np.concatenate(zs)
+        lo, hi = np.sqrt(chi2_law.ppf([0.005, 0.995], dof) / dof)
+        lines.append(f"| {src} | {z.size} | {math.sqrt(float(np.sum(z * z)) / dof):.2f} | "
+                     f"[{lo:.2f}, {hi:.2f}] |")
+    return lines
+
+
+def _n_lines(out, truth, corr, st):
+    """The lines of block ``timeseries`` from the raw results."""
     lines = []
-    cmd = "python benchmarks/calibration_timeseries.py" + (
-        " " + " ".join(argv) if argv else (" " + " ".join(sys.argv[1:]) if sys.argv[1:] else ""))
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    lines.append(f"Command: `{cmd.strip()}` ({wall / 60:.1f} min wall on this machine, "
-                 f"{args.workers} worker(s), load average {load:.1f} at the end).")
-    lines.append("")
-    lines.append(f"Series: {args.blocks} mean holding times of {args.hold} samples each "
-                 f"({args.blocks * args.hold} samples), beta0 = {BETA0:g}; Langevin: gamma = "
-                 f"{GAMMA:g}, dt = {DT:g}. NUTS {args.num_warmup} warm-up + {args.num_samples} "
-                 "draws x 2 chains per NUTS fit; replicas fitted with method = "
-                 f"{args.method}. Interval: 95% HDI of n.")
+    lines.append(f"Series: {st['blocks']} mean holding times of {st['hold']} samples each "
+                 f"({st['blocks'] * st['hold']} samples), beta0 = {BETA0:g}; Langevin: gamma = "
+                 f"{GAMMA:g}, dt = {DT:g}. Replicas fitted with method = {st['method']} "
+                 "(analyze_series' default: the posterior integrated over the noise of the "
+                 "composite weight)"
+                 + (f"; NUTS {st['num_warmup']} warm-up + {st['num_samples']} draws x 2 chains "
+                    "per NUTS check" if st["nuts_check"] else "; no NUTS check "
+                    "(`--nuts-check 0`)") + ". Interval: 95% HDI of n.")
     lines.append("")
     lines.append("| case | replicas | covered | coverage | 99% band (exact intervals) | in band "
                  "| mean n (post.) | bias / sd | mean post. sd | sd of post. means | "
@@ -568,6 +806,7 @@ def main(argv=None):
             f"{np.mean([r['T'] for r in rs]):.0f} | {np.mean([r['k'] / r['T'] for r in rs]):.2f} | "
             f"{np.mean([r['weight'] for r in rs]):.3f} | {sum(not r['ok'] for r in rs)} |"
         )
+    lines += _n_z_lines(out, truth)
     lines.append("")
     lines.append("`k/T`: effective chi-square degrees of freedom per sample of a window "
                  "(1 - 1/T for independent samples with the window mean removed). `weight`: "
@@ -578,8 +817,8 @@ def main(argv=None):
     checks = [r for r in out if "nuts_mean" in r]
     if checks:
         lines.append("")
-        lines.append(f"The same series refitted with NUTS ({args.nuts_check} replica(s) per case): "
-                     f"posterior of n by {args.method} against NUTS.")
+        lines.append(f"The same series refitted with NUTS ({st['nuts_check']} replica(s) per "
+                     f"case): posterior of n by {st['method']} against NUTS.")
         lines.append("")
         lines.append("| case | replica | mean (NUTS) | mean | (mean - NUTS) / sd | sd (NUTS) | sd "
                      "| sd / sd (NUTS) | NUTS diagnostics |")
@@ -591,33 +830,15 @@ def main(argv=None):
                          f"{'ok' if r['nuts_ok'] else 'FAILED'} |")
     if corr:
         lines.append("")
-        lines.append(f"Correlated samples (Langevin, n = {lang['n']:g}, "
-                     f"{len(lang['series'])} series, maximum-likelihood n, mean +- standard "
-                     "error), fixed short windows:")
+        lines.append("Correlated samples (Langevin, n = 3, 8 series, maximum-likelihood n, "
+                     "mean +- standard error), fixed short windows:")
         lines.append("")
         lines.append("| T | none (k = T - 1) | thin (every m-th sample) | acf (effective k, c) |")
         lines.append("|---|---|---|---|")
         for T, e in corr:
             lines.append(f"| {T} | " + " | ".join(
                 f"{e[k][0]:.3f} +- {e[k][1]:.3f}" for k in ("none", "thin", "acf")) + " |")
-    table = "\n".join(lines)
-    print(table)
-    if not args.no_write:
-        _write(args.out, table)
-    return out
-
-
-def _write(path, table):
-    head = ("# Calibration of time-series superstatistics\n\n"
-            "Written by `benchmarks/calibration_timeseries.py`; theory in docs/theory.md "
-            "§7.2-§7.4.\n\n")
-    text = open(path).read() if os.path.exists(path) else head + f"{BEGIN}\n{END}\n"
-    if BEGIN not in text:
-        text += f"\n{BEGIN}\n{END}\n"
-    pre, rest = text.split(BEGIN, 1)
-    _, post = rest.split(END, 1)
-    with open(path, "w") as fh:
-        fh.write(pre + BEGIN + "\n" + table + "\n" + END + post)
+    return lines
 
 
 if __name__ == "__main__":

@@ -209,12 +209,16 @@ def species_report_lines(res, plan, *, tail_q: float) -> list:
             f"(theory {meas['theta_theory']:.4f}); exceedance ratio above "
             f"{meas['exceedance_ratio_x0']:g}"
             f" fluid rms: {meas['exceedance_ratio']:.3f} +- {meas['exceedance_ratio_se']:.3f} "
-            f"(mean-field law {meas['exceedance_ratio_theory']:.3f}; c^-4 amplitude as x -> inf: "
-            f"{meas['tail_amplitude_theory']:.3f})")
-    if "log_T1_over_T2" in meas:
-        se = meas["log_T1_over_T2_se"] or float("nan")
-        say(f"log(T1/T2): {meas['log_T1_over_T2']:.4f} +- {se:.4f}"
-            f" (theory {meas['log_T1_over_T2_theory']:.4f})")
+            f"(mean-field law {meas['exceedance_ratio_theory']:.3f}"
+            + (f"; c^-4 amplitude as x -> inf: {meas['tail_amplitude_theory']:.3f})"
+               if "tail_amplitude_theory" in meas else ")"))
+    for key in meas:  # log_T{a}_over_T{b} of every pair the analysis measured
+        if not (key.startswith("log_T") and key.endswith("_theory")):
+            continue
+        base = key[: -len("_theory")]
+        a, b = base[len("log_T"):].split("_over_T", 1)
+        se = meas.get(base + "_se") or float("nan")
+        say(f"log(T{a}/T{b}): {meas[base]:.4f} +- {se:.4f} (theory {meas[key]:.4f})")
     for note in res["notes"]:
         shout("!! NOTE: " + note)
     if not plan.ok:

@@ -117,8 +117,12 @@ class SceneModel:
     default none), ``theory()`` (closed forms,
     ``{species: superstat.theory.mixture.SpeciesTheory}``; default: the tail
     exponent and temperatures from the channels,
-    :func:`superstat.theory.mixture.channel_theory`) and
-    ``check_mean_field()`` (refuse parameters without a scaling state).
+    :func:`superstat.theory.mixture.channel_theory`),
+    ``check_mean_field()`` (refuse parameters without a scaling state to test,
+    naming them: the impurity's ``|Q| >= Q_c``, an elastic gas) and
+    ``check_sizes(n_particles, n_impurities)`` (refuse sizes that leave a
+    species fewer than 2 particles, naming the scene's parameter; default: the
+    planner's own message).
 
     Derived here: :meth:`channels` (the weights ``w_ab`` and gains as plain
     floats: partners are picked uniformly among the colliding particles, so
@@ -262,10 +266,14 @@ class Mixture(SceneModel):
 
     @property
     def gains(self):
-        """``((g11, g12), (g21, g22))``, ``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` (Eq. (1), (5))."""
-        m = self.m1 + self.m2
-        return (((1.0 + self.r11) / 2.0, (1.0 + self.r12) * self.m2 / m),
-                ((1.0 + self.r12) * self.m1 / m, (1.0 + self.r22) / 2.0))
+        """``((g11, g12), (g21, g22))``, ``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` (Eq. (1), (5)).
+
+        Written so for every pair, the like ones too (``(1 + r11) m1 / (m1 + m1)``, equal
+        to ``(1 + r11)/2`` to rounding): the collision rule, its compiled tables and the
+        Langevin pools all read these, and seeded runs depend on the last bit."""
+        m, r = (self.m1, self.m2), ((self.r11, self.r12), (self.r12, self.r22))
+        return tuple(tuple((1.0 + r[a][b]) * m[b] / (m[a] + m[b]) for b in range(2))
+                     for a in range(2))
 
     @property
     def masses(self):
@@ -282,6 +290,28 @@ class Mixture(SceneModel):
         from superstat.theory.mixture import mixture_species_theory
 
         return mixture_species_theory(self)
+
+    def check_mean_field(self) -> None:
+        """Refuse ``r11 = r22 = r12 = 1``: an elastic mixture does not cool, its scaled law
+        stays the Gaussian start (n and sigma infinite, no Beck test; docs/theory.md §3.2)."""
+        r = np.broadcast_arrays(*(np.asarray(getattr(self, k), dtype=np.float64)
+                                  for k in ("r11", "r22", "r12")))
+        if np.any((r[0] == 1.0) & (r[1] == 1.0) & (r[2] == 1.0)):
+            raise ValueError(
+                "r11 = r22 = r12 = 1 (elastic mixture): no cooling, the Gaussian start is the "
+                "equilibrium (Maxwell) law at every time, so n and sigma are infinite and there "
+                "is no Beck test to plan; give some restitution r < 1")
+
+    def check_sizes(self, n_particles: int, n_impurities: int = 0) -> None:
+        """Refuse a ``p`` that leaves a species fewer than 2 of ``n_particles`` particles."""
+        counts = self.sizes(n_particles, n_impurities)
+        if min(counts.values()) < 2:
+            n1 = counts["1"]
+            raise ValueError(
+                f"p must leave each species at least 2 particles: p in "
+                f"[{1.5 / n_particles:.3g}, {1.0 - 1.5 / n_particles:.3g}] for n_particles = "
+                f"{n_particles}, got p = {float(self.p):g} ({n1} and {n_particles - n1} "
+                "particles)")
 
     def channels(self) -> Channels:
         """Partners regardless of species: ``w_ab = x_b`` (``x_1 = p``), gains :attr:`gains`."""
@@ -369,18 +399,26 @@ class Impurity(SceneModel):
         return impurity_species_theory(self)
 
     def check_mean_field(self) -> None:
-        """Refuse ``|Q| >= Q_c``: no scaled law of the impurity exists (docs/theory.md §4.4)."""
+        """Refuse ``r = 1`` (an elastic fluid stays Gaussian: n and sigma infinite, no Beck
+        test) and ``|Q| >= Q_c`` (no scaled law of the impurity exists, docs/theory.md §4.4),
+        naming the allowed ``mass_ratio`` range (:func:`impurity_mass_range`)."""
         import math
 
         from superstat._validation import check_range
 
         check_range("mass_ratio", float(self.mass_ratio), 0.0, None, lo_open=True)
         r, r0, mu = float(self.r), float(self.r0), float(self.mass_ratio)
+        if r == 1.0:
+            raise ValueError(
+                "r must be < 1 for an Impurity plan: an elastic fluid (r = 1) stays Gaussian, "
+                "so n and sigma are infinite and there is no Beck test to plan")
         Q, qc = (mu - r0) / (mu + 1.0), math.sqrt((1.0 + r * r) / 2.0)
         if not abs(Q) < qc:
+            lo, hi = impurity_mass_range(r, r0)
             raise ValueError(
-                f"mass_ratio must give |Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g}, got Q = "
-                f"(mass_ratio - r0)/(mass_ratio + 1) = {Q:.6g}: the impurity's temperature "
+                f"mass_ratio must be in ({lo:.6g}, {hi:.6g}) at r = {r:g}, r0 = {r0:g}, giving "
+                f"|Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g}; got {mu:g} (Q = "
+                f"(mass_ratio - r0)/(mass_ratio + 1) = {Q:.6g}): the impurity's temperature "
                 "relative to the fluid's grows without bound, no scaled law exists "
                 "(docs/theory.md §4.4)")
 

@@ -14,8 +14,12 @@ collides exactly once per step and a Gaussian stays Gaussian for ever
 (docs/theory.md §2.5); each ``f`` has its own stationary shape. The
 measured bias against the exact scheme is in benchmarks/collisions.md.
 
-Impurities (Impurity scene) collide with probability ``2K/N`` per step each,
-with a uniformly chosen fluid particle (after the fluid's step).
+The rows of a passive species (the impurities of an Impurity scene, or a
+passive species of a scene of one's own: the ``n_impurities`` rows after the
+``N`` colliding ones) collide with probability ``2K/N`` per step each, with a
+uniformly chosen colliding particle (after the fluid's step), with the gain
+``g_ab`` of the scene's ``gains`` by the partner's species and no effect on the
+partner.
 """
 
 from __future__ import annotations
@@ -111,8 +115,9 @@ def batch_step_members(keys, states: BatchState, scene, cfg, scene_axis=None):
         hit, j = jax.vmap(draws)(ki)
         w = x[:, n:]
         v = jnp.take_along_axis(x, j[:, :, None], axis=1)
-        g = sc.gain  # 1 - Q of the impurity
-        nw, _ = collide(w, v, jnp.asarray(g, dtype), jnp.zeros((), dtype), cfg.track_S)
+        rows_p = (n + jnp.arange(m, dtype=jnp.int32))[None, :]
+        g, _ = pair_coefficients(sc, cfg, rows_p, j, dtype)  # the passive row's gain; g_ba unused
+        nw, _ = collide(w, v, g, jnp.zeros((), dtype), cfg.track_S)
         x = x.at[:, n:].set(jnp.where(hit[:, :, None], nw, w))
         if cfg.track_counts:
             counts = counts.at[:, n:].add(hit.astype(jnp.int32))

@@ -94,7 +94,7 @@ def make_config(
     pair per step) for small N. Raises ``ValueError`` naming the parameter
     for: fewer than 2 particles, ``fraction`` outside (0, 1] or too small to
     pair anyone, an unknown method, dtype or observable, impurities in a scene
-    without them.
+    without a passive species, none in a scene with one.
     """
     rules = rules_for(scene)
     kind = rules.kind

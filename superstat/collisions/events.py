@@ -1,8 +1,9 @@
 """The event stream of the exact scheme, and its conflict table's empty value.
 
 The exact N-particle process is a stream of i.i.d. events: a fluid pair
-``(i, j)``, ``i != j`` uniform, or (Impurity scene) an impurity event
-``(N + k, j)`` (impurity k, fluid partner j) with probability
+``(i, j)``, ``i != j`` uniform, or (a scene with a passive species: the
+Impurity's impurities) an impurity event ``(N + k, j)`` (passive row k, fluid
+partner j) with probability
 ``n_imp / (N/2 + n_imp)``; time advances by ``1 / (N/2 + n_imp)`` per event
 (:mod:`superstat.collisions.exact`). Kept apart so that both the state's
 initialisation (:mod:`superstat.collisions.state`, which draws the first

@@ -1,8 +1,9 @@
 """The exact continuous-time scheme, vectorised over runs of disjoint events.
 
 The exact N-particle process is a stream of i.i.d. events applied one at a
-time: a fluid pair ``(i, j)``, ``i != j`` uniform, or (Impurity scene) an
-impurity event ``(N + k, j)`` (impurity k, fluid partner j); time advances by
+time: a fluid pair ``(i, j)``, ``i != j`` uniform, or (Impurity scene, or a
+passive species of a scene of one's own) an impurity event ``(N + k, j)``
+(passive row k, fluid partner j, which it does not change); time advances by
 ``1 / (N/2 + n_imp)`` per event, so every particle collides at rate 1.
 
 Disjoint events commute, so a run of consecutive pairwise-disjoint events can

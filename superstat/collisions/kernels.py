@@ -10,7 +10,9 @@ with ``b`` is
 with ``g_ab = (1 + r_ab) m_b / (m_a + m_b)``. For the pure gas
 ``g = eps = (1 + r)/2`` for both (so ``S' = p^2 S_i + q^2 S_j``, ``p = 1 - eps``);
 an impurity event (impurity ``a``, fluid ``b``) has ``g_ab = 1 - Q``,
-``g_ba = 0`` (the fluid is unaffected). Momentum ``m_a c_a + m_b c_b`` is
+``g_ba = 0`` (the fluid is unaffected), and so does any passive species of a
+scene of one's own, with ``g_ab`` by the partner's species. Every gain is the
+scene's (``gains``). Momentum ``m_a c_a + m_b c_b`` is
 conserved because ``m_a g_ab = m_b g_ba``.
 
 The pure gas uses scalar coefficients and touches no species data. What is

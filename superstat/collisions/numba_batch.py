@@ -3,10 +3,12 @@
 ``simulate(..., method="batch", backend="numba")`` runs this module instead of
 the JAX step of :mod:`superstat.collisions.batch`. It is the same scheme: at
 every step ``K = floor(f N / 2)`` disjoint uniformly random pairs, then
-(Impurity scene) every impurity collides with probability ``2K/N`` with a
-uniform fluid partner; a step lasts ``dt = 2K/N`` units of t (t counts
-collisions per particle). The pairs are drawn differently: step ``s`` takes
-the first ``2K`` *distinct* values of its candidate stream (i.i.d. uniform
+(Impurity scene, or a passive species of a scene of one's own) every
+passive row collides with probability ``2K/N`` with a uniform fluid partner,
+its gain by the partner's code from the tables, the partner unchanged; a
+step lasts ``dt = 2K/N`` units of t (t counts collisions per particle). The
+pairs are drawn differently: step ``s`` takes the first ``2K`` *distinct*
+values of its candidate stream (i.i.d. uniform
 on ``[0, N)``; a repeat, probability below ``2K/N = f``, is skipped) and
 pairs them in order, ``(p_0, p_1), (p_2, p_3), ...``. Sequential sampling
 without replacement, so the pairs are exactly uniform, where the JAX route's

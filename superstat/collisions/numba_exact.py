@@ -20,7 +20,9 @@ rejected half (probability ``< n / 2^32``) is redrawn from
 alone has at ``w = 0`` (a zero half, probability ``2^-32`` per event, would
 otherwise be redrawn forever). Impurity scene: a second word ``mix(h_u ^ c)``
 chooses an impurity event with probability ``n_imp / (N/2 + n_imp)`` (53-bit
-uniform) and its impurity ``k`` and fluid partner ``w``. Because event ``u`` is a function of
+uniform) and its impurity ``k`` and fluid partner ``w`` (the impurities, or
+the passive species of a scene of one's own: the gains of both are read from
+the tables by the rows' codes). Because event ``u`` is a function of
 ``(seed, u)`` alone, a run stopped and resumed (checkpoints) gives
 bit-identical results, and :func:`events` reproduces the stream for tests.
 
@@ -136,7 +138,9 @@ class Tables(NamedTuple):
 def coefficient_tables(scene, cfg, n_members):
     """Per member: species code of each row and ``g_ab``, ``g_ba`` by code pair.
 
-    Codes: 0 species 1 (or the pure gas), 1 species 2, 2 impurity. Returns
+    Codes: 0 species 1 (or the pure gas), 1 species 2, 2 impurity; for a scene
+    of one's own, the species' index (a passive species' rows included, with
+    ``g_ba = 0``). Returns
     :class:`Tables` ``(codes (members, rows) int8, gab (members, 3, 3), gba
     (members, 3, 3), mass (members, 3), kind)`` in float64, from seed Eq. (1) as in
     :func:`superstat.collisions.kernels.pair_coefficients`; each scene's rules

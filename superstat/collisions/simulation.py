@@ -56,11 +56,15 @@ class GasRun:
     log_v0: (n_ensembles, n_times).
     log_temperature, temperature: (n_ensembles, n_times) for the pure gas,
         (n_ensembles, n_times, 2) per species for a mixture (species 1, 2) and
-        for the impurity scene (fluid, impurities); in units of ``T0``.
+        for the impurity scene (fluid, impurities), (n_ensembles, n_times, S)
+        for a scene of one's own (its species in order, a passive one
+        included); in units of ``T0``.
         ``temperature`` may underflow to 0 in long runs; ``log_temperature``
         does not.
-    species: (N,) int8 (1 or 2) for a mixture, else None.
-    impurity_velocities, impurity_S: (n_ensembles, n_times, n_impurities).
+    species: (N,) int8 (1 or 2) for a mixture, ``1 .. S`` (species order) for a scene
+        of one's own, else None.
+    impurity_velocities, impurity_S: (n_ensembles, n_times, n_impurities): the
+        impurities, or the passive species of a scene of one's own.
     collision_counts: (n_ensembles, n_times, N + n_impurities) collisions per
         particle so far.
     ecf: (n_ensembles, n_times, n_k) ``mean_i cos(k c_i)`` at ``ecf_k``.
@@ -301,8 +305,10 @@ def simulate(
         t <= 20). Not to the last bit: XLA (on CPU it always allows fused
         multiply-adds) may contract ``a*b + c`` differently for another batch
         shape, which changes the last bit of some conditional variances S.
-      scene: :class:`~superstat.scenes.PureGas`, ``Mixture`` or ``Impurity``;
-        fields may be 1-D arrays of length ``n_ensembles`` (a parameter sweep).
+      scene: :class:`~superstat.scenes.PureGas`, ``Mixture`` or ``Impurity``, or a
+        scene of one's own (a :class:`~superstat.scenes.SceneModel`,
+        docs/scenes.md); fields may be 1-D arrays of length ``n_ensembles`` (a
+        parameter sweep).
         A ``Mixture`` must leave both species non-empty, ``1 <= round(p N) <=
         N - 1`` (else ``ValueError``: an empty species has no temperature).
       times: sorted non-negative times (t = collisions per particle) at which
@@ -316,7 +322,8 @@ def simulate(
       fraction: ``f`` in (0, 1] for the batch scheme; ``None`` means
         ``DEFAULT_FRACTION`` (0.02; at least one pair per step), whose bias is
         below the noise of a 2.6e5-particle run (benchmarks/collisions.md).
-      n_impurities: test particles of an ``Impurity`` scene (>= 1 there).
+      n_impurities: test particles of an ``Impurity`` scene, or of the passive
+        species of a scene of one's own (>= 1 there; 0 for any other scene).
       dtype: ``"float64"`` (needs JAX 64-bit mode) or ``"float32"``.
       observe: any of ``"velocities"``, ``"S"``, ``"temperature"``, ``"counts"``,
         ``"ecf"`` (needs ``ecf_k``), ``"histogram"`` (needs ``hist_edges``).
@@ -368,6 +375,10 @@ def simulate(
     )
     axis = scene_axis(scene, n_e)
     rules_for(scene).check(scene, cfg)
+    if backend == "numba":  # what the compiled loops cannot take (a scene of > 3 species)
+        from superstat.collisions.numba_exact import coefficient_tables
+
+        coefficient_tables(scene, cfg, n_e)
     check_choice("processes", processes, ("auto", "local"))
     if processes == "auto" and jax.process_count() > 1:
         from superstat.collisions.multiprocess import simulate_across_processes

@@ -32,6 +32,20 @@ PSIS-LOO estimates from draws (and with the same unweighted pointwise terms
 that :func:`superstat.inference.fit` stores for arviz); here it is summed over
 the nodes of the grid (every other node per axis: the trapezoid rule on a
 smooth integrand, spacing 0.35 Laplace sd) instead of being estimated.
+
+The noise of the weight (``weight_dof``): the composite weight is the ratio of the
+model-based variance to a long-run variance estimated from the series with about ``nu``
+degrees of freedom (:func:`superstat.inference.timeseries.long_run_tau`), so the true
+weight is ``w_hat g`` with ``g ~ chi-square(nu)/nu`` (the estimate's law, read as the law of
+the unknown ratio, as for a variance estimated from ``nu`` blocks). The posterior is then
+the mixture over ``g`` of the posteriors of weight ``w_hat g``, each normalised: in the
+Gaussian limit a bivariate Student t with ``nu`` degrees of freedom (docs/series.md,
+"Langevin series"). All of them are computed on the same nodes (the log likelihood is the
+log joint minus the log prior, divided by the weight), on a grid widened by the ratio of
+the t's radius to the Gaussian's at tail mass :data:`WEIGHT_TAIL` (more nodes: the same
+spacing for the chi-square class, a spacing larger by the square root of that ratio for
+the two quadrature classes). The LOO densities stay those of the weight ``w_hat`` (the
+lead tests carry the weight's noise themselves).
 """
 
 from __future__ import annotations
@@ -43,7 +57,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["CLASS_SITES", "GridFit", "grid_fit", "log_prior", "pointwise_loglik"]
+__all__ = ["CLASS_SITES", "GridFit", "grid_fit", "log_prior", "pointwise_loglik",
+           "weight_nodes", "weight_stretch"]
 
 CLASS_SITES = {"chi2": ("n", "beta0"), "inv_chi2": ("n", "beta0"), "lognormal": ("mu", "s")}
 POINTS = {"chi2": 81, "inv_chi2": 41, "lognormal": 41}
@@ -52,6 +67,14 @@ the draws' variance exceeds the exact one by ``h^2/12``, 0.26% per axis. The two
 classes (their 64-node quadrature costs 64 times more per window): 0.35 sd, 1.0%."""
 SPAN = 7.0
 FACE_DROP = 20.0
+WEIGHT_NODES = 64
+"""Nodes of the law of the composite weight's relative error (quantile midpoints of
+chi-square(nu)/nu) when the posterior is integrated over it (:func:`grid_fit`'s
+``weight_dof``); the 97.5% point of the mixture is within 0.3% of Student's t for nu >= 3."""
+WEIGHT_TAIL = 1e-4
+"""The grid of a weight-integrated posterior is widened so that the radius holding all but
+this mass of the Gaussian posterior, scaled to the Student-t mixture's, fits in it."""
+MAX_STRETCH = 4.0
 LOO_STRIDE = {"chi2": 2, "inv_chi2": 1, "lognormal": 1}
 """LOO uses every other node per axis of the chi-square grid, every node of the others
 (0.35 sd spacing: the trapezoid rule on a smooth integrand)."""
@@ -324,12 +347,65 @@ def _start(cls, Q, k, c, g, n_mle):
     return np.array([float(np.mean(lb)), 0.5 * math.log(s2)]), np.array([0.05, 0.05])
 
 
+def weight_stretch(nu) -> float:
+    """Factor by which the grid is widened for a weight of ``nu`` degrees of freedom.
+
+    The radius holding all but :data:`WEIGHT_TAIL` of a bivariate Student t with ``nu``
+    degrees of freedom, ``sqrt(nu (p^(-2/nu) - 1))``, over the Gaussian's,
+    ``sqrt(-2 log p)``; 1 for ``nu = inf``, at most :data:`MAX_STRETCH`.
+    """
+    if nu is None or not math.isfinite(nu):
+        return 1.0
+    p = WEIGHT_TAIL
+    r_t = math.sqrt(nu * math.expm1(-2.0 * math.log(p) / nu))
+    return float(min(MAX_STRETCH, max(1.0, r_t / math.sqrt(-2.0 * math.log(p)))))
+
+
+def weight_nodes(nu) -> np.ndarray:
+    """Relative weights ``g``: the :data:`WEIGHT_NODES` quantile midpoints of
+    chi-square(nu)/nu (equal probabilities)."""
+    from scipy.stats import chi2
+
+    q = (np.arange(WEIGHT_NODES) + 0.5) / WEIGHT_NODES
+    return chi2.ppf(q, float(nu)) / float(nu)
+
+
+def _mixture_log_density(cls, nodes_model, lj, weight, nu, g):
+    """Log density (unnormalised) at the nodes of the posterior integrated over the noise of
+    the weight: ``log mean_j p_j``, ``p_j`` the normalised posterior of weight ``weight g_j``."""
+    pr = log_prior(cls, nodes_model, g)
+    ok = np.isfinite(lj)
+    wl = np.where(ok, lj - pr, 0.0)
+    gj = weight_nodes(nu)
+    lc = pr[None, :] + gj[:, None] * wl[None, :]
+    lc = np.where(ok[None, :], lc, -np.inf)
+    mx = lc.max(axis=1, keepdims=True)
+    log_z = mx + np.log(np.sum(np.exp(lc - mx), axis=1, keepdims=True))
+    t = lc - log_z
+    m2 = t.max(axis=0)
+    return np.where(ok, m2 + np.log(np.mean(np.exp(t - m2), axis=0)), -np.inf)
+
+
 def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples=1000,
-             points=None, span=SPAN, loo=True) -> GridFit:
+             points=None, span=SPAN, loo=True, weight_dof=None) -> GridFit:
     """The posterior of class ``cls`` given window sums ``Q`` by grid quadrature (module
-    docstring); ``num_samples`` draws per chain, 2 chains (i.i.d. draws, split in two)."""
+    docstring); ``num_samples`` draws per chain, 2 chains (i.i.d. draws, split in two).
+
+    ``weight_dof``: degrees of freedom ``nu`` of the estimate of ``weight``; when given
+    (finite), the posterior is integrated over the weight's noise (module docstring) on a
+    grid widened by :func:`weight_stretch`, with more nodes.
+    """
     Q = np.asarray(Q, np.float64)
+    stretch = weight_stretch(weight_dof)
     points = int(points or POINTS[cls])
+    if stretch > 1.0:
+        # the same spacing for the chi-square class; for the two quadrature classes (64
+        # times dearer per node) a spacing larger by sqrt(stretch), at most 0.7 Laplace sd:
+        # the trapezoid rule of the normalisers and of LOO stays exact to far below 1e-6 on
+        # a smooth integrand of unit sd, and the draws' jitter adds h^2/12 to the variance
+        more = stretch if cls == "chi2" else math.sqrt(stretch)
+        points = 2 * int(math.ceil(0.5 * (points - 1) * more)) + 1
+        span = span * stretch
     ev = _Evaluator(cls, Q, k, c, weight, float(beta_guess))
     z0, h0 = _start(cls, Q, k, c, beta_guess, n_mle)
     z_star, A = _mode(ev, z0, h0)
@@ -377,7 +453,9 @@ def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples
     lj, acc = ev.joint(nodes, loo_rows)
     top = float(lj.max())
     h = 2.0 * sp / (points - 1)
-    p = np.exp(lj - top)
+    lp = lj if stretch == 1.0 else _mixture_log_density(
+        cls, to_model(cls, nodes), lj, float(weight), float(weight_dof), float(beta_guess))
+    p = np.exp(lp - float(lp.max()))
     total = float(p.sum())
     rng = np.random.default_rng([int(seed), 7])
     n_draws = 2 * num_samples
@@ -399,6 +477,8 @@ def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples
         log_norm = mz + math.log(float(np.sum(np.exp(lz - mz))))
         loo_i = -(acc - log_norm)
     info = {"mode": [float(v) for v in z_star], "span": sp, "points": points,
+            "weight_dof": None if stretch == 1.0 else float(weight_dof), "stretch": stretch,
             "evaluations": int(lj.size), "cell_sd": h, "log_evidence_grid":
-            top + math.log(total) + 2 * math.log(h) - float(np.sum(np.log(np.diag(L))))}
+            top + math.log(float(np.sum(np.exp(lj - top)))) + 2 * math.log(h)
+            - float(np.sum(np.log(np.diag(L))))}
     return GridFit(cls, draws, loo_i, info)

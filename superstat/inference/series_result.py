@@ -53,7 +53,8 @@ class SeriesAnalysis:
     chi-square(k)``), ``rho`` (autocorrelation at fixed beta); ``windows``,
     ``kappa`` (the local-kurtosis scan); ``sums`` (the window sums of squares ``Q_w``)
     and ``betas`` (plug-in ``k c / Q``, for the figures only); ``weight`` (composite weight
-    dict, docs/theory.md §7.4); ``method``; ``classes``; ``params`` (class ->
+    dict, docs/theory.md §7.4, with ``integrated``: whether the posteriors are integrated
+    over the weight's noise); ``method``; ``classes``; ``params`` (class ->
     site -> summary dict with mean, sd, hdi95, r_hat, ess); ``n`` (the summary
     of n, chi-square class); ``elpd`` (class -> summed LOO log predictive
     density), ``elpd_se`` (class -> its standard error), ``dse`` (class -> standard
@@ -118,7 +119,8 @@ class SeriesAnalysis:
             lines.append(f"composite weight {self.weight['weight']:.4f} (windows per independent "
                          f"beta about {self.weight['tau_int']:.1f}"
                          + (f", estimated with about {nu:.0f} degrees of freedom" if nu else "")
-                         + ")")
+                         + ")" + ("; posterior integrated over the weight's noise"
+                                  if self.weight.get("integrated") else ""))
         s = self.n
         lines.append(f"n (chi-square class) = {s['mean']:.3f}, 95% HDI [{s['hdi95'][0]:.3f}, "
                      f"{s['hdi95'][1]:.3f}], r_hat {s['r_hat']:.3f}, ESS {s['ess']:.0f}  "

@@ -1,4 +1,4 @@
-r"""The Beck test species by species: a Mixture or an Impurity run against theory.
+r"""The Beck test species by species: a run of a scene of two or more species against theory.
 
 :func:`species_arrays` splits a :class:`~superstat.collisions.GasRun` into
 per-species ``(c, beta)`` arrays of shape ``(E, N_a)`` (one snapshot per
@@ -16,8 +16,10 @@ for a species whose ensembles differ more than their sampling error
 (docs/theory.md §10.3).
 
 Measured species quantities that the theory also predicts exactly are
-reported beside: the mixture's ``log(T1/T2)`` (docs/theory.md §3.2), the
-impurity's ``theta = <w^2>/<v^2>`` (§4.4) and its ``c^-4`` tail amplitude
+reported beside, derived from the scene protocol (the species, their masses
+and which are passive): the log temperature ratios of the colliding species
+(the mixture's ``log(T1/T2)``, docs/theory.md §3.2), and for a passive species
+(an impurity) ``theta = <w^2>/<v^2>`` (§4.4) and its ``c^-4`` tail amplitude
 relative to the fluid's (§4.5, :func:`tail_amplitude_ratio`).
 """
 
@@ -37,6 +39,7 @@ __all__ = [
     "check_species_inputs",
     "tail_amplitude_ratio",
     "exceedance_ratio_theory",
+    "temperature_ratio_theory",
     "KEYS",
     "X0",
 ]
@@ -50,8 +53,8 @@ limit the pseudo-true values are (docs/theory.md §10.3)."""
 
 
 def species_arrays(run) -> dict:
-    """``{name: (c, beta)}`` at the last time, one entry per species of the scene (``"1", "2"``
-    for a Mixture, ``"fluid", "impurity"`` for an Impurity)."""
+    """``{name: (c, beta)}`` at the last time, one entry per species of the scene, in its
+    order (``"1", "2"`` for a Mixture, ``"fluid", "impurity"`` for an Impurity)."""
     if run.velocities is None or run.S is None:
         raise ValueError("the run must observe ('velocities', 'S')")
     c = np.asarray(run.velocities)[:, -1, :]
@@ -94,18 +97,23 @@ X0 = 4.0
 """Fluid rms velocities above which exceedances are counted for the tail amplitude."""
 
 
-def exceedance_ratio_theory(scene, t, *, x0: float = X0, method="exact", fraction=0.02) -> float:
+def exceedance_ratio_theory(scene, t, *, x0: float = X0, method="exact", fraction=0.02,
+                            species=(0, 1)) -> float:
     """``P(|w| > x0)/P(|v| > x0)`` (fluid rms units) under the mean-field laws at time ``t``.
 
-    From :func:`superstat.planning.species_cf` (any sign of ``Q``); as
-    ``x0 -> inf`` it tends to :func:`superstat.theory.impurity_tail_amplitude`.
+    ``species = (f, i)``: the rows of the fluid ``v`` and of the impurity ``w`` in the
+    scene's species order (an :class:`~superstat.Impurity`: 0 and 1). From
+    :func:`superstat.planning.species_cf` (any sign of ``Q``); as ``x0 -> inf`` it
+    tends to :func:`superstat.theory.impurity_tail_amplitude`.
     """
     from superstat.planning import estimands as es
     from superstat.planning.species_cf import species_cf
 
+    f, i = species
     k, G, var = species_cf(scene, t, method=method, fraction=fraction)
-    pf = float(np.sum(es._tail_moments(k, G[0], x0)[1]))
-    pi = float(np.sum(es._tail_moments(k, G[1], x0 / np.sqrt(var[1]))[1]))
+    rel = var[i] if f == 0 else var[i] / var[f]  # var: relative to the first species'
+    pf = float(np.sum(es._tail_moments(k, G[f], x0)[1]))
+    pi = float(np.sum(es._tail_moments(k, G[i], x0 / np.sqrt(rel))[1]))
     return pi / pf
 
 
@@ -127,8 +135,8 @@ def check_species_inputs(run, plan, *, q=None, method="auto", prior="gamma", num
                          num_samples=1000, num_chains=2, seed=0) -> tuple[dict, dict]:
     """Check :func:`species_beck`'s arguments before any fit: ``(arrays, options)``.
 
-    Refused with a ValueError naming the argument: an impurity without a
-    scaling state (:func:`superstat.scenes.check_scaling_state`), a ``plan`` that is not a
+    Refused with a ValueError naming the argument: what the scene's own
+    ``check_mean_field()`` refuses (an impurity without a scaling state), a ``plan`` that is not a
     species plan, a plan for another scene than the run's (another kind, or
     other masses, fractions or restitutions), a plan without the run's
     species, ``q`` other than the plan's, every option
@@ -148,10 +156,10 @@ def check_species_inputs(run, plan, *, q=None, method="auto", prior="gamma", num
             "plan must be a species plan (superstat.planning.plan_species_run for the run's "
             f"scene), got {type(plan).__name__}"
         )
-    from superstat.scenes import check_scaling_state
-
     scene = getattr(run, "scene", None)
-    check_scaling_state(scene)
+    check = getattr(scene, "check_mean_field", None)
+    if check is not None:  # the scene's own refusals (an impurity without a scaling state)
+        check()
     if not _same_scene(scene, plan.scene):
         raise ValueError(
             f"plan is for another scene ({plan.scene!r}) than the run ({scene!r}): its theory "
@@ -314,37 +322,86 @@ def _analysis(c, beta, *, q, method, prior, num_warmup, num_samples, num_chains,
 
 
 def _measured(run, arrays, plan) -> dict:
-    """Temperature ratio (mixture) or theta and tail exceedances (impurity), with theory beside."""
-    from superstat.scenes import Impurity, Mixture
+    """Measured species quantities with the theory's value beside, from the scene protocol.
 
+    Between the species that collide with one another (not passive), ``T_a/T_b`` of the
+    first against each other, ``T = m <c^2>`` per ensemble (the masses of the scene), as
+    ``log_T{a}_over_T{b}`` with its standard error over the ensembles and the theory's late
+    ratio (:func:`temperature_ratio_theory`; docs/theory.md §3.2). For a passive species
+    (an impurity) against the first colliding one (the fluid): ``theta = <w^2>/<v^2>``
+    (§4.4) and the exceedance ratio above ``X0`` fluid rms velocities
+    (:func:`tail_amplitude_ratio`, its mean-field value :func:`exceedance_ratio_theory`
+    beside, and the ``c^-4`` amplitude where the theory gives one, §4.5). The keys of a
+    passive species carry ``_{name}`` when the scene has more than one.
+    """
     scene = run.scene
-    if isinstance(scene, Mixture):
-        (c1, _), (c2, _) = arrays["1"], arrays["2"]
-        m1, m2 = float(scene.m1), float(scene.m2)
-        per = np.log(m1 * np.mean(c1**2, axis=1)) - np.log(m2 * np.mean(c2**2, axis=1))
-        R = plan.species["1"]["extra"]["temperature_ratio_T1_over_T2"]
-        return {
-            "log_T1_over_T2": float(np.mean(per)),
-            "log_T1_over_T2_se": float(np.std(per, ddof=1) / np.sqrt(per.size))
-            if per.size > 1
-            else None,
-            "log_T1_over_T2_theory": float(np.log(R)),
-        }
-    if isinstance(scene, Impurity):
-        (cf, _), (ci, _) = arrays["fluid"], arrays["impurity"]
-        per = np.mean(ci**2, axis=1) / np.mean(cf**2, axis=1)
-        ex = plan.species["impurity"]["extra"]
-        amp, se = tail_amplitude_ratio(ci, cf, x0=X0)
-        return {
+    names = list(arrays)
+    passive = scene.is_passive() if hasattr(scene, "is_passive") else (False,) * len(names)
+    masses = [float(m) for m in scene.masses]
+    active = [i for i, pas in enumerate(passive) if not pas]
+    out = {}
+    if not active:
+        return out
+    a = active[0]
+    ca = arrays[names[a]][0]
+    for b in active[1:]:
+        cb = arrays[names[b]][0]
+        per = np.log(masses[a] * np.mean(ca**2, axis=1)) - np.log(masses[b] * np.mean(cb**2,
+                                                                                    axis=1))
+        key = f"log_T{names[a]}_over_T{names[b]}"
+        out[key] = float(np.mean(per))
+        out[key + "_se"] = float(np.std(per, ddof=1) / np.sqrt(per.size)) if per.size > 1 \
+            else None
+        out[key + "_theory"] = float(np.log(temperature_ratio_theory(plan, names[a], names[b])))
+    several = sum(passive) > 1
+    for i in (j for j, pas in enumerate(passive) if pas):
+        name = names[i]
+        suffix = f"_{name}" if several else ""
+        ci = arrays[name][0]
+        per = np.mean(ci**2, axis=1) / np.mean(ca**2, axis=1)
+        ex = plan.species[name]["extra"]
+        amp, se = tail_amplitude_ratio(ci, ca, x0=X0)
+        theta = ex.get("theta")
+        if theta is None:  # T_i/T_a of the channels' late state, over the masses
+            theta = temperature_ratio_theory(plan, name, names[a]) * masses[a] / masses[i]
+        vals = {
             "theta": float(np.mean(per)),
             "theta_se": float(np.std(per, ddof=1) / np.sqrt(per.size)) if per.size > 1 else None,
-            "theta_theory": ex["theta"],
+            "theta_theory": theta,
             "exceedance_ratio_x0": X0,
             "exceedance_ratio": amp,
             "exceedance_ratio_se": se,
             "exceedance_ratio_theory": exceedance_ratio_theory(
-                scene, plan.t, x0=X0, method=plan.method, fraction=plan.fraction or 0.02
-            ),
-            "tail_amplitude_theory": ex["tail_amplitude"],
+                scene, plan.t, x0=X0, method=plan.method, fraction=plan.fraction or 0.02,
+                species=(a, i)),
         }
-    return {}
+        if "tail_amplitude" in ex:
+            vals["tail_amplitude_theory"] = ex["tail_amplitude"]
+        out.update({k + suffix: v for k, v in vals.items()})
+    return out
+
+
+def temperature_ratio_theory(plan, a, b) -> float:
+    """The late-time ``T_a/T_b`` of the plan's scene, from its theory.
+
+    The scene's own theory where it gives the ratio (``extra`` of species ``a``:
+    ``temperature_ratios`` ``{name: T_name/T_ref}`` as
+    :func:`superstat.theory.mixture.channel_theory` writes it, or
+    ``temperature_ratio_T{a}_over_T{b}`` as the Mixture's closed form, docs/theory.md
+    §3.2); else the channels' (:func:`~superstat.theory.mixture.channel_theory`).
+    """
+    for extra in (plan.species[a]["extra"], plan.species[b]["extra"]):
+        ratios = extra.get("temperature_ratios", {})
+        if a in ratios and b in ratios:
+            return float(ratios[a]) / float(ratios[b])
+    key = f"temperature_ratio_T{a}_over_T{b}"
+    if key in plan.species[a]["extra"]:
+        return float(plan.species[a]["extra"][key])
+    from superstat.theory.mixture import channel_theory
+
+    th = channel_theory(plan.scene)
+    for d in (th[a], th[b]):
+        ratios = d.extra["temperature_ratios"]
+        if a in ratios and b in ratios:
+            return float(ratios[a]) / float(ratios[b])
+    raise ValueError(f"no theory of T_{a}/T_{b}: species {a} and {b} do not meet")

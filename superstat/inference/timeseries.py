@@ -40,8 +40,11 @@ Steps, for a series u(t) sampled at equal steps (t counts samples):
 
 Window choice (docs/theory.md §7.3): windows much shorter than the holding
 time of beta; a window that straddles a change of beta mixes two betas and
-narrows the apparent beta law (n biased high by a fraction of order T/tau).
-Measured coverage: ``benchmarks/calibration_timeseries.md``.
+narrows the apparent beta law (n biased high by a fraction of order T/tau);
+:func:`straddle_note` adds a note to the result when beta is estimated to change
+inside more than a quarter of the windows. The posteriors are integrated over the
+noise of the composite weight (``weight_noise``). Measured coverage:
+``benchmarks/calibration_timeseries.md``.
 
 Peers that do steps 1-2 without uncertainty (and read ``T/Q`` as an exact
 beta): the ``Superstatistics`` repositories of LRydin and of schaefer-benjamin
@@ -71,6 +74,8 @@ __all__ = [
     "loo_weights",
     "lead_tests",
     "long_run_tau",
+    "straddle_fraction",
+    "straddle_note",
     "chi2_beta_series",
 ]
 
@@ -330,6 +335,55 @@ def composite_weight(sums, k: float, scale: float = 1.0, *, beta_guess: float | 
     }
 
 
+STRADDLE_NOTE = 0.25
+"""A note warns when more than this fraction of the windows is estimated to hold a change
+of beta (:func:`straddle_note`)."""
+
+
+def straddle_fraction(T: int, tau: float) -> tuple[float, float]:
+    """``(fraction of windows holding a change of beta, mean holding time in samples)``
+    estimated from ``tau`` windows per independent beta (:func:`straddle_note`); ``(1, T)``
+    for ``tau <= 1``."""
+    tau = float(tau)
+    if tau <= 1.0:
+        return 1.0, float(T)
+    return 2.0 / (tau + 1.0), T / math.log((tau + 1.0) / (tau - 1.0))
+
+
+def straddle_note(T: int, tau: float) -> str | None:
+    """A note when beta changes inside many windows (holding time comparable to the window).
+
+    ``tau``: windows per independent beta (the composite weight's ``tau_int``). For beta
+    renewed after exponential holding times of mean ``H`` samples, the beta of windows
+    ``l`` apart is the same with probability ``rho^l``, ``rho = exp(-T/H)``, so
+    ``tau = (1 + rho)/(1 - rho)``; inverted, the fraction of windows that hold a change of
+    beta is ``1 - rho = 2/(tau + 1)`` and ``H = T / log((tau + 1)/(tau - 1))``. Such a
+    window mixes two betas, so the fitted law of beta is narrower than the true one and the
+    intervals of its shape (n, s) cover less than 95% (docs/series.md, "Holding times
+    comparable to the window"). Returns None when the fraction is at most
+    :data:`STRADDLE_NOTE`.
+    """
+    tau = float(tau)
+    frac, hold = straddle_fraction(T, tau)
+    if tau <= 1.0:
+        return (f"the windows of {T} samples look independent (about {tau:.1f} windows per "
+                "independent beta): beta changes faster than a window, so the window sums "
+                "do not resolve it and the fitted law of beta is narrower than the true "
+                "one; the holding time of beta is shorter than a window (give a shorter T, "
+                "or the superstatistical description does not apply at this sampling)")
+    if frac <= STRADDLE_NOTE:
+        return None
+    t_new = int(math.floor(0.1 * hold))
+    advice = (f"for the shape, give a shorter window, T = {t_new} or less (a tenth of the "
+              "holding time), if the series is long enough" if t_new >= 4 else
+              "the holding time is too short for windows of 4 samples or more: the "
+              "superstatistical description does not apply at this sampling")
+    return (f"beta changes inside about {100 * frac:.0f}% of the windows (about {tau:.1f} "
+            f"windows per independent beta: a holding time of about {hold:.0f} samples "
+            f"against windows of {T}): the fitted law of beta is narrower than the true one "
+            "and the intervals of its shape (n, s) cover less than 95%; " + advice)
+
+
 def _check_T(T):
     """``T`` as an int >= 2 (a one-element list or array is read as its element), or None."""
     if T is None:
@@ -516,6 +570,7 @@ def analyze_series(
     demean: bool = True,
     correlation: str = "acf",
     adjust: bool = True,
+    weight_noise: bool = True,
     classes=CLASSES,
     method="grid",
     num_samples: int = 1000,
@@ -542,6 +597,13 @@ def analyze_series(
         adjust: weight the composite likelihood by :func:`composite_weight`
             (False: windows treated as independent; intervals then too narrow
             when beta is held over several windows).
+        weight_noise: integrate the posterior over the noise of the composite weight
+            (estimated from the series with ``nu`` degrees of freedom,
+            :func:`long_run_tau`): the mixture over ``g ~ chi-square(nu)/nu`` of the
+            posteriors of weight ``g`` times the estimate, a Student t of ``nu`` degrees of
+            freedom in the Gaussian limit (:mod:`superstat.inference.series_grid`; grid
+            route only, a note says when it is not applied). False: the posterior at the
+            estimated weight. Not applied when the weight is capped at 1.
         classes: names among ``"chi2"``, ``"inv_chi2"``, ``"lognormal"`` (a single
             name may be given as a string); ``"chi2"`` required (n comes from it).
         method: ``"grid"`` (default: quadrature on a grid for each class, LOO by
@@ -552,7 +614,9 @@ def analyze_series(
         fit_kwargs: passed to :func:`superstat.inference.fit` (non-grid methods).
 
     Returns a :class:`~superstat.inference.series_result.SeriesAnalysis`
-    (``.table()``, ``.to_dict()``, ``.plot(outdir)``). The series is divided by
+    (``.table()``, ``.to_dict()``, ``.plot(outdir)``); its ``notes`` say, among other
+    things, when beta is estimated to change inside many windows (:func:`straddle_note`:
+    the shape's intervals then cover less than 95%). The series is divided by
     its rms first, so ``beta0`` is in units of ``1/rms^2``. Switches JAX's 64-bit
     mode on if it is off (as :func:`superstat.enable_x64`).
     """
@@ -567,8 +631,9 @@ def analyze_series(
     classes = _check_classes(classes)
     check_int("seed", seed, 0, None)
     check_int("num_samples", num_samples, 10, None)
-    if not isinstance(demean, (bool, np.bool_)) or not isinstance(adjust, (bool, np.bool_)):
-        raise ValueError(f"demean and adjust must be True or False, got {demean!r}, {adjust!r}")
+    for name_, flag in (("demean", demean), ("adjust", adjust), ("weight_noise", weight_noise)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"{name_} must be True or False, got {flag!r}")
     grid = isinstance(method, str) and method == "grid"
     if grid and fit_kwargs:
         raise ValueError(f"option(s) {sorted(fit_kwargs)} are for fit(); method='grid' takes "
@@ -620,6 +685,20 @@ def analyze_series(
     wdict = composite_weight(Q, k, c, beta_guess=guess) if adjust else None
     factor = wdict["weight"] if adjust else 1.0
     n_start = wdict["n_mle"] if adjust else composite_weight(Q, k, c, beta_guess=guess)["n_mle"]
+    if adjust:
+        note = straddle_note(Ti, wdict["tau_int"])
+        if note:
+            notes.append(note)
+    weight_dof = None
+    if adjust and weight_noise and factor < 1.0:
+        weight_dof = float(wdict["nu"])
+        if not grid:
+            weight_dof = None
+            notes.append("the posterior is at the estimated composite weight, not integrated "
+                         f"over its noise (about {wdict['nu']:.0f} degrees of freedom; "
+                         "method='grid' integrates it): intervals somewhat too narrow")
+    if adjust:
+        wdict = dict(wdict, integrated=weight_dof is not None)
     out_small = np.sum(betas > 1e3 * np.median(betas)) + np.sum(betas < 1e-3 * np.median(betas))
     if out_small:
         notes.append(f"{int(out_small)} window(s) with a beta over 1000 times from the median "
@@ -641,7 +720,7 @@ def analyze_series(
             try:
                 g = grid_fit(name, Q, k=k, c=c, weight=factor, beta_guess=guess,
                              n_mle=n_start, seed=seed, num_samples=num_samples,
-                             loo=len(classes) > 1)
+                             loo=len(classes) > 1, weight_dof=weight_dof)
             except RuntimeError as exc:
                 if name == "chi2":
                     raise

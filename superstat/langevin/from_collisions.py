@@ -12,7 +12,13 @@ from the gas, Eq. (5)-(8):
   impurities, :math:`v_j` from the fluid, :math:`f = (1 + r_0)/(1 + M/m)`;
 - mixture (``Mixture(m1, m2, p, r11, r22, r12)``): :math:`v_i` from the chosen
   species, partners from all particles (partners are chosen regardless of
-  species), :math:`f_{ab} = (1 + r_{ab}) m_b/(m_a + m_b)` per partner, Eq. (1).
+  species), :math:`f_{ab} = (1 + r_{ab}) m_b/(m_a + m_b)` per partner, Eq. (1);
+- a scene of one's own (docs/scenes.md): :math:`v_i` from the chosen species
+  (a passive one: its rows, ``run.impurity_velocities``), partners from all
+  colliding particles, :math:`f_{ab} = g_{ab}` per partner.
+
+Every :math:`f` is read off the scene's ``gains`` (the scene is the one source
+of its collision channels).
 
 What it is not: the gas is not stepped in lock-step with the Langevin path;
 the snapshots stand for the gas's scaling state (stationary in scaled units).
@@ -37,12 +43,12 @@ __all__ = ["FromCollisions", "from_collision_run"]
 def _rules(scene):
     """The scene's rules (:mod:`superstat.collisions.rules`): which velocities it pools.
 
-    Found by the scene's class, or its class name (any object with the fields
-    of a scene will do).
+    Found by the scene's class (a built-in scene), else read off the scene
+    protocol (a scene of one's own, docs/scenes.md).
     """
     from superstat.collisions.rules import rules_for
 
-    return rules_for(scene, article="", by_name=True)
+    return rules_for(scene, article="")
 
 
 def from_collision_run(run, scene, *, tau, species=None, keep=None, scale=None, gamma=None):

@@ -50,7 +50,8 @@ from superstat.planning import _memo, cf_ode
 from superstat.planning import estimands as es
 from superstat.planning import stationary as st
 
-__all__ = ["BeckPlan", "plan_beck_run", "expected_bias", "truth", "NOMINAL_RATE", "QUANTITIES"]
+__all__ = ["BeckPlan", "plan_beck_run", "pure_gas_of", "expected_bias", "truth", "NOMINAL_RATE",
+           "QUANTITIES"]
 
 NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7, "batch-numba": 1.5e7}
 """Pair collisions per second of ``simulate`` at ``N ~ 5000 - 40000``, ``E = 8 - 16``
@@ -323,6 +324,65 @@ def _t_needed(r, n_total, *, method, fraction, q, rho, tv, t_max=math.inf):
         else:
             lo = mid
     return float(grid[hi])
+
+
+def pure_gas_of(scene):
+    """The :class:`~superstat.PureGas` whose mean-field law is that of a one-species scene.
+
+    A scene of one species (the scene protocol, docs/scenes.md) collides with
+    one gain ``g = g_11``: ``v' = v - g (v - v_partner)`` for both particles
+    of a pair (Eq. (5); for particles of mass ``m`` and restitution ``r``,
+    ``g = (1 + r) m/(m + m) = (1 + r)/2``: the mass cancels). The velocities
+    start Gaussian with ``<v^2> = 1/m`` and every collision is linear in
+    them, so the run is the pure gas's of restitution ``r = 2 g - 1``
+    (seed Eq. (1)) scaled by ``m^(-1/2)``, and its scaled law, the
+    pseudo-true values and the finite-N law are the pure gas's. Returns
+    ``PureGas(r = 2 g - 1)``; a :class:`~superstat.PureGas` is returned as it is.
+
+    Refused (``ValueError``, before any work): not one species, a passive
+    species, fractions other than ``(1,)``, a gain outside ``[1/2, 1)``
+    (``r = 2 g - 1`` in ``[0, 1)``: ``g = 1`` is elastic, no cooling and no
+    Beck test; ``g < 1/2`` is a restitution below 0, not planned), a sweep
+    (a gain of more than one value), and whatever the scene's own
+    ``check_mean_field()`` refuses.
+
+    Example::
+
+        >>> from superstat import PureGas
+        >>> pure_gas_of(PureGas(r=0.5)).r
+        0.5
+    """
+    from superstat.scenes import PureGas
+
+    if isinstance(scene, PureGas):
+        return scene
+    name = type(scene).__name__
+    species = tuple(getattr(scene, "species", ()))
+    if len(species) != 1:
+        raise ValueError(f"the scene must have one species to be planned as a pure gas, got "
+                         f"{len(species)} ({species}) for a {name}")
+    passive = getattr(scene, "is_passive", None)
+    if passive is not None and any(passive()):
+        raise ValueError(f"the one species of a {name} must not be passive (passive = "
+                         f"{tuple(passive())}): a passive species needs a fluid to meet")
+    x = np.asarray(scene.fractions, dtype=np.float64).ravel()
+    if x.size != 1 or float(x[0]) != 1.0:
+        raise ValueError(f"fractions of a one-species scene must be (1,), got {tuple(x)} "
+                         f"for a {name}")
+    g = np.asarray(scene.gains, dtype=np.float64).ravel()
+    if g.size != 1:
+        raise ValueError(f"gains[0][0] of a {name} must be one number to plan (a sweep is "
+                         f"planned point by point), got {g.size} values")
+    g = float(g[0])
+    if not (math.isfinite(g) and 0.5 <= g < 1.0):
+        raise ValueError(
+            f"gains[0][0] (the gain g of {name}'s one species) must be in [0.5, 1), got {g!r}: "
+            "the pure gas of restitution r = 2 g - 1 in [0, 1) (g = 1 is elastic, with no "
+            "cooling and no Beck test; g < 1/2 is a restitution below 0)")
+    check = getattr(scene, "check_mean_field", None)
+    if check is not None:
+        check()
+    return PureGas(r=2.0 * g - 1.0)
 
 
 def plan_beck_run(

@@ -122,17 +122,19 @@ def _path(ch: Channels, h: float, steps: int, var0: tuple, num: int = NUM):
 
 
 @functools.lru_cache(maxsize=256)
-def _species_cf_cached(ch: Channels, t: float, var0: tuple, method: str, fraction: float):
+def _species_cf_cached(ch: Channels, t: float, var0: tuple, method: str, fraction: float,
+                       step: float):
     k = np.linspace(0.0, K_MAX, NUM)
     if cf_ode.uses_discrete_map(method):
         e, v = _path(ch, fraction, max(1, int(round(t / fraction))), var0)
         G = np.exp(-0.5 * k * k)[None, :] + (k * k)[None, :] * e
         return k, G, v / v[0]
-    G, v = cf_ode.law(ch.weight, ch.g, var0, t)
+    G, v = cf_ode.law(ch.weight, ch.g, var0, t, step=step)
     return k, G, v
 
 
-def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02):
+def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02,
+               step: float = cf_ode.STEP):
     """Mean-field cf of each species' unit-variance velocity at time ``t``, Gaussian start.
 
     ``method="exact"``: the continuous-time law (:mod:`superstat.planning.cf_ode`);
@@ -145,7 +147,9 @@ def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02
     species'. The initial variances are ``1/m_a`` (``T0 = 1``), as in
     :func:`superstat.collisions.simulate`. Cached; exact scheme: one
     integration per scene serves every time; batch scheme: a later time
-    continues from the latest earlier one computed.
+    continues from the latest earlier one computed. ``step``: the exact
+    scheme's solver grid, every ``step``-th node of the planner's grid
+    (:func:`superstat.planning.cf_ode.solve`; ignored by the batch map).
 
     Example::
 
@@ -169,4 +173,5 @@ def species_cf(scene, t: float, *, method: str = "exact", fraction: float = 0.02
         tuple(v / m for v in var0),
         method,
         float(fraction) if is_discrete(method) else 0.0,
+        float(step) if not is_discrete(method) else 0.0,
     )

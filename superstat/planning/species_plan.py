@@ -90,26 +90,34 @@ FINITE_N_MEASURED = {
     ("Mixture", (1.0, 1000.0, 0.5, 0.95, 0.95, 0.95)): {
         "reference_particles": 5000,
         "species": {
-            "1": {"bias": {"n_velocities": 0.307, "n_beta": 0.25, "sigma_tail": 0.089},
-                  "sd_one_ensemble": {"n_velocities": 3.646, "n_beta": 1.158, "sigma_tail": 1.934},
-                  "exponent": {"n_velocities": 0.5, "n_beta": 0.0, "sigma_tail": 0.5}},
-            "2": {"bias": {"n_velocities": 0.009, "n_beta": -0.005, "sigma_tail": 0.011},
-                  "sd_one_ensemble": {"n_velocities": 0.146, "n_beta": 0.046, "sigma_tail": 0.174},
-                  "exponent": {"n_velocities": 0.0, "n_beta": 0.0, "sigma_tail": 0.0}},
+            "1": {"bias": {"n_velocities": 0.387, "n_beta": 0.195, "sigma_tail": 0.129},
+                  "bias_se": {"n_velocities": 0.118, "n_beta": 0.080, "sigma_tail": 0.067},
+                  "sd_one_ensemble": {"n_velocities": 3.586, "n_beta": 1.182, "sigma_tail": 1.973},
+                  "exponent": {"n_velocities": 1.0, "n_beta": 0.0, "sigma_tail": 1.0}},
+            "2": {"bias": {"n_velocities": -0.006, "n_beta": -0.002, "sigma_tail": 0.010},
+                  "bias_se": {"n_velocities": 0.004, "n_beta": 0.002, "sigma_tail": 0.008},
+                  "sd_one_ensemble": {"n_velocities": 0.146, "n_beta": 0.047, "sigma_tail": 0.171},
+                  "exponent": {"n_velocities": 1.0, "n_beta": 0.0, "sigma_tail": 1.0}},
         },
         "source": "benchmarks/species_finite_n_light.md",
     },
 }
 """Measured finite-N shifts of the joint fit (one shape for the law pooled over the
 ensembles, :func:`superstat.inference.ensemble_fit.joint_mle`) against the mean-field
-pseudo-true value, per scene (type name, field values) and species: ``bias`` at
-``reference_particles`` particles of the species per ensemble, scaling as
-``(reference / N_a)^exponent`` (per quantity: 0, a constant shift, or 1/2, whichever fits
-the measured sizes better); ``sd_one_ensemble``: the jackknife standard error of the joint
-value times ``sqrt(E)`` at the reference size (the sd of an ``E``-ensemble interval is it over
-``sqrt(E)``, scaling as ``(reference / N_a)^(1/2)``). Written from
-``python benchmarks/species_finite_n_light.py`` (its table "Finite-N law"): runs of 64 x 2500,
-2 x 64 x 10^4 and 16 x 4 x 10^4 particles at the planner's t."""
+pseudo-true value solved on a converged grid (the benchmark's table "Pseudo-true values
+against the mean-field grid"; at the planner's own grid the light species' n from beta is
+0.068 lower, every other value within 0.05), per scene (type name, field values) and
+species: ``bias`` at ``reference_particles`` particles of the species per ensemble, scaling
+as ``(reference / N_a)^exponent`` (per quantity: 0, a constant shift, 1/2 or 1, whichever
+fits the measured sizes best), ``bias_se`` its standard error (scaled up by
+``sqrt(chi2/dof)`` where the sizes scatter more than their errors); ``sd_one_ensemble``: the
+jackknife standard error of the joint value times ``sqrt(E)`` at the reference size (the sd
+of an ``E``-ensemble interval is it over ``sqrt(E)``, scaling as
+``(reference / N_a)^(1/2)``). Written from ``python benchmarks/species_finite_n_light.py``
+(its table "Finite-N law"): seven runs at the planner's t, 2500 particles (64 and 192
+ensembles), 10^4 (2 x 64), 2 x 10^4 (32) and 4 x 10^4 (2 x 16). The light species' n from
+beta is not a smooth function of N over them (docs/theory.md §10.3): its constant is a
+measured excess, not a derived law."""
 _T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 94))  # 10 .. 1.0e8
 
 
@@ -122,9 +130,9 @@ def scene_theory(scene) -> dict:
 
 
 @functools.lru_cache(maxsize=1024)
-def _pt(scene_key, t, method, fraction, q):
+def _pt(scene_key, t, method, fraction, q, step=cf_ode.STEP):
     scene = scene_key[0](*scene_key[1])
-    k, G, _ = species_cf(scene, t, method=method, fraction=fraction)
+    k, G, _ = species_cf(scene, t, method=method, fraction=fraction, step=step)
     out = []
     for row in G:
         n_v, _ = es.pseudo_true_student_t(k, row)
@@ -140,8 +148,23 @@ def _key(scene):
     return (type(scene), tuple(float(getattr(scene, f.name)) for f in dataclasses.fields(scene)))
 
 
-def pseudo_true_species(scene, t, *, method="exact", fraction=0.02, q=0.1) -> dict:
+def pseudo_true_species(scene, t, *, method="exact", fraction=0.02, q=0.1,
+                        refine=False) -> dict:
     """``{species: {n_velocities, n_beta, sigma_tail}}``: pseudo-true values at time ``t``.
+
+    ``refine=True`` (exact scheme only; the batch map has no grid in time): the
+    mean-field law is solved again on a grid of half the step
+    (:data:`superstat.planning.cf_ode.STEP` / 2) and the values are taken from
+    it, n from beta extrapolated to a zero step as ``2 v(h/2) - v(h)``. A
+    species whose tail exponent ``s`` is small has a ``|kappa|^(s - 2)`` kink at
+    0 in its excess over the Gaussian, so the solver's error is first order in
+    its step, and n from beta, a function of ``log E[beta] - E[log beta]`` with
+    ``dn/dD ~ -n^2``, magnifies it: for the light species of the Appendix B
+    mixture (n about 13.5) the value at the planner's step is 0.068 low, the
+    extrapolated one within 0.001 of the grid-converged value
+    (benchmarks/species_finite_n_light.md, table "Pseudo-true values against
+    the mean-field grid"). The other two quantities converge non-monotonically
+    there, so they take the finer grid's value without extrapolation.
 
     Example::
 
@@ -151,8 +174,14 @@ def pseudo_true_species(scene, t, *, method="exact", fraction=0.02, q=0.1) -> di
         3.0
     """
     names = list(scene_theory(scene))
-    vals = _pt(_key(scene), float(t), method, float(fraction), float(q))
-    return dict(zip(names, [dict(v) for v in vals], strict=True))
+    key = (_key(scene), float(t), method, float(fraction), float(q))
+    vals = [dict(v) for v in _pt(*key)]
+    if refine and not cf_ode.uses_discrete_map(method):
+        fine = _pt(*key, cf_ode.STEP / 2.0)
+        for v, f in zip(vals, fine, strict=True):
+            v["n_beta"] = 2.0 * f["n_beta"] - v["n_beta"]
+            v["n_velocities"], v["sigma_tail"] = f["n_velocities"], f["sigma_tail"]
+    return dict(zip(names, vals, strict=True))
 
 
 def stationary_values(
@@ -244,19 +273,14 @@ class SpeciesPlan(NamedTuple):
 
 def _counts(scene, N, n_imp):
     """Particles per species (:meth:`superstat.scenes.SceneModel.sizes`); every species that
-    acts back on its partners needs at least 2."""
-    from superstat.scenes import Mixture
-
+    acts back on its partners needs at least 2. A scene's own ``check_sizes(N, n_imp)``
+    refuses first, naming its parameter (the Mixture's ``p``)."""
+    check = getattr(scene, "check_sizes", None)
+    if check is not None:
+        check(N, n_imp)
     counts = scene.sizes(N, n_imp)
     short = [a for a, pas in zip(counts, scene.is_passive(), strict=True)
              if not pas and counts[a] < 2]
-    if short and isinstance(scene, Mixture):
-        p = float(scene.p)
-        n1 = counts["1"]
-        raise ValueError(
-            f"p must leave each species at least 2 particles: p in "
-            f"[{1.5 / N:.3g}, {1.0 - 1.5 / N:.3g}] for n_particles = {N}, got p = {p:g} "
-            f"({n1} and {N - n1} particles)")
     if short:
         raise ValueError(
             f"n_particles = {N} leaves species {', '.join(short)} fewer than 2 particles "
@@ -265,48 +289,26 @@ def _counts(scene, N, n_imp):
 
 
 def _check_scene(scene, n_impurities):
-    """Refuse, before any work, scenes without a Beck test to plan."""
-    from superstat.scenes import Impurity, Mixture
-    from superstat.theory import impurity as th
+    """Refuse, before any work, scenes without a Beck test to plan, from the scene protocol.
 
-    if not isinstance(scene, (Mixture, Impurity)):  # a scene of one's own
-        if n_impurities is not None:
-            raise ValueError(
-                f"n_impurities is an Impurity-scene setting; got n_impurities={n_impurities!r} "
-                f"for a {type(scene).__name__} (leave it None)")
-        lam = min(float(d.extra.get("cooling_rate", 1.0)) for d in scene_theory(scene).values())
-        if not lam > 0:
-            raise ValueError(
-                f"the scene's cooling rate must be > 0 for a Beck test (got {lam:g}): without "
-                "cooling the Gaussian start stays the law, n and sigma are infinite")
-        return
-    if isinstance(scene, Mixture):
-        if n_impurities is not None:
-            raise ValueError(
-                f"n_impurities is an Impurity-scene setting; got n_impurities={n_impurities!r} "
-                "for a Mixture (leave it None)")
-        if float(scene.r11) == float(scene.r22) == float(scene.r12) == 1.0:
-            raise ValueError(
-                "r11 = r22 = r12 = 1 (elastic mixture): no cooling, the Gaussian start is the "
-                "equilibrium (Maxwell) law at every time, so n and sigma are infinite and there "
-                "is no Beck test to plan; give some restitution r < 1")
-        return
-    r, r0, mu = float(scene.r), float(scene.r0), float(scene.mass_ratio)
-    if r == 1.0:
+    ``n_impurities`` needs a passive species; the scene's own ``check_mean_field()``
+    refuses its parameters without a scaling state (the impurity's ``|Q| >= Q_c``,
+    an elastic mixture or fluid) naming them; then every species must cool (the
+    cooling rate of its theory, from the channels where the scene gives none,
+    ``> 0``): without cooling the Gaussian start stays the law.
+    """
+    if n_impurities is not None and not any(scene.is_passive()):
         raise ValueError(
-            "r must be < 1 for an Impurity plan: an elastic fluid (r = 1) stays Gaussian, so "
-            "n and sigma are infinite and there is no Beck test to plan")
-    P, Q = (float(x) for x in th.impurity_PQ(r, r0, mu))
-    qc = math.sqrt(1.0 - 2.0 * P * (1.0 - P))
-    if not abs(Q) < qc:
-        # Q = (mu - r0)/(mu + 1) is increasing in mu: |Q| < Q_c for mu in (lo, hi)
-        lo = max(0.0, (r0 - qc) / (1.0 + qc))
-        hi = (r0 + qc) / (1.0 - qc) if qc < 1 else math.inf
+            f"n_impurities is an Impurity-scene setting (a passive species); got "
+            f"n_impurities={n_impurities!r} for a {type(scene).__name__} (leave it None)")
+    check = getattr(scene, "check_mean_field", None)
+    if check is not None:
+        check()
+    lam = min(float(d.extra.get("cooling_rate", 1.0)) for d in scene_theory(scene).values())
+    if not lam > 0:
         raise ValueError(
-            f"mass_ratio must give |Q| < Q_c = sqrt((1 + r^2)/2) = {qc:.6g} (Q = "
-            f"(mass_ratio - r0)/(mass_ratio + 1) = {Q:.6g}): mass_ratio in ({lo:.6g}, {hi:.6g}) "
-            f"at r = {r:g}, r0 = {r0:g}; beyond it the impurity has no scaling state with a "
-            "finite temperature ratio (docs/theory.md §4.4)")
+            f"the scene's cooling rate must be > 0 for a Beck test (got {lam:g}): without "
+            "cooling the Gaussian start stays the law, n and sigma are infinite")
 
 
 def plan_species_run(
@@ -345,7 +347,9 @@ def plan_species_run(
     if not follows_protocol(scene) or len(scene.species) < 2:
         raise TypeError(
             "plan_species_run needs a scene of two or more species (a Mixture, an Impurity or "
-            f"a scene of one's own, docs/scenes.md), got {type(scene).__name__}"
+            f"a scene of one's own, docs/scenes.md), got {type(scene).__name__}; superstat.plan "
+            "plans one species as the pure gas of its gain (superstat.planning.beck_plan."
+            "pure_gas_of)"
         )
     check_choice("method", method, ("exact", "batch"))
     if cf_ode.uses_discrete_map(method):
@@ -421,7 +425,11 @@ def plan_species_run(
                 else:
                     lo = mid
             t = grid[hi]
-    expected, bias_t = bias_at(t)
+    # the chosen t and the late-time values on a refined solver grid (pseudo_true_species:
+    # refine), the values the intervals are compared with
+    expected = pseudo_true_species(scene, t, refine=True, **kw)
+    truth = pseudo_true_species(scene, t_stat, refine=True, **kw)
+    bias_t = {a: {k: expected[a][k] - truth[a][k] for k in KEYS} for a in theory}
     problems = [
         f"species {a}, {k}: expected finite-time bias {bias_t[a][k]:+.4f} is "
         f"{abs(bias_t[a][k]) / sd[a][k]:.2f} posterior sd (rule: <= {rho})"

@@ -12,7 +12,8 @@ Eq. (10)-(12)) explain the velocities of a simulated inelastic Maxwell gas?
    velocities (Student-t marginal, Eq. (12)), the tail exponent sigma above
    the threshold leaving the fraction ``q`` of the speeds (truncated
    generalised Lorentzian, Eq. (14)) and n from beta = 1/S (chi-square,
-   Eq. (10)), per species for a mixture or an impurity scene;
+   Eq. (10)), per species for a mixture or an impurity scene (a scene of
+   one species, built in or of one's own, is analysed as the pure gas);
 4. returns a :class:`~superstat.study.result.BeckResult` with the verdicts
    (n = 3 and Eq. (18), ``n = 2 sigma - 1``) against what the plan expects.
 
@@ -66,8 +67,9 @@ def beck_test(
 
     Args:
       scene: :class:`~superstat.PureGas`, :class:`~superstat.Mixture`,
-        :class:`~superstat.Impurity` or a scene of one's own of two species named
-        ``"1"``, ``"2"`` (docs/scenes.md).
+        :class:`~superstat.Impurity` or a scene of one's own (docs/scenes.md):
+        one species is planned as the pure gas of its gain and simulated as
+        itself; two or more are analysed species by species.
       seed: the seed of the simulation (``jax.random.PRNGKey(seed)``) and of
         the posterior sampling; an int >= 0.
       plan: a plan from :func:`superstat.plan` for this scene; then
@@ -165,12 +167,25 @@ def _check_given_plan(plan, scene, given):
 
 @functools.singledispatch
 def _analyse(scene, run, plan, opts):
-    """A scene of one's own: the species analysis (its species labelled as in ``run.species``)."""
+    """Every scene from its protocol: one species, the pure gas's analysis; more, the species
+    analysis (its species labelled as in ``run.species``; a type may register its own)."""
     from superstat.collisions.rules.generic import follows_protocol
 
     if not follows_protocol(scene):
         raise TypeError(f"no Beck-test analysis for a {type(scene).__name__} scene")
+    if len(scene.species) == 1:
+        return _pure_report(run, plan, opts)
     return _species_report(run, plan, opts)
+
+
+def _pure_report(run, plan, opts):
+    """One species: its velocities and ``beta = 1/S`` at the last time, the pure gas's fits."""
+    from superstat.inference.pure_gas import beck_analysis
+
+    c = np.asarray(run.velocities)[:, -1, :]
+    beta = 1.0 / np.asarray(run.S)[:, -1, :]
+    res = beck_analysis(c, beta, q=plan.q, **opts)
+    return PureGasReport(analysis=res, c=c, name=plan.species[0]), int(c.size)
 
 
 def _species_report(run, plan, opts):
@@ -180,25 +195,3 @@ def _species_report(run, plan, opts):
     arrays = species_arrays(run)
     return SpeciesReport(analysis=res, arrays=arrays), int(
         sum(c.size for c, _ in arrays.values()))
-
-
-def _register():
-    from superstat.scenes import Impurity, Mixture, PureGas
-
-    def pure(scene, run, plan, opts):
-        from superstat.inference.pure_gas import beck_analysis
-
-        c = np.asarray(run.velocities)[:, -1, :]
-        beta = 1.0 / np.asarray(run.S)[:, -1, :]
-        res = beck_analysis(c, beta, q=plan.q, **opts)
-        return PureGasReport(analysis=res, c=c), int(c.size)
-
-    def species(scene, run, plan, opts):
-        return _species_report(run, plan, opts)
-
-    _analyse.register(PureGas, pure)
-    _analyse.register(Mixture, species)
-    _analyse.register(Impurity, species)
-
-
-_register()

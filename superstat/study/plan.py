@@ -10,10 +10,14 @@ mixtures and impurities), and states what the settings are expected to
 give: the values the intervals should cover, the expected bias by cause
 (finite time, finite N) and the cost.
 
-The pure gas has its own planner (found by the scene's type); every scene of
-two or more species, built in or of one's own (the scene protocol,
-docs/scenes.md), is planned from its channels by
-:func:`superstat.planning.species_plan.plan_species_run`.
+The pure gas has its own planner (:func:`superstat.planning.plan_beck_run`),
+which also plans a one-species scene of one's own (the scene protocol,
+docs/scenes.md): one species collides with one gain ``g = g_11`` whatever
+its mass, so its mean-field law is the pure gas's of restitution
+``r = 2 g - 1`` (:func:`superstat.planning.beck_plan.pure_gas_of`); the plan
+is that pure gas's, for the scene itself, and says so (``planned_as``).
+Every scene of two or more species, built in or of one's own, is planned
+from its channels by :func:`superstat.planning.species_plan.plan_species_run`.
 
 Example::
 
@@ -68,6 +72,9 @@ class Plan:
       detail: the planner's full record (:class:`~superstat.planning.BeckPlan`
         or :class:`~superstat.planning.species_plan.SpeciesPlan`).
       seconds: how long the planning took.
+      planned_as: for a one-species scene of one's own, the
+        :class:`~superstat.PureGas` of the same gain whose theory the plan
+        uses (``PureGas(r = 2 g - 1)``); ``None`` otherwise.
     """
 
     scene: object
@@ -93,6 +100,7 @@ class Plan:
     counts: dict
     detail: object = dataclasses.field(repr=False, compare=False)
     seconds: float = dataclasses.field(default=0.0, repr=False, compare=False)
+    planned_as: object = None
 
     @property
     def species(self) -> tuple:
@@ -113,8 +121,8 @@ class Plan:
         return kw
 
     def to_dict(self) -> dict:
-        """The plan as JSON-ready data."""
-        return {
+        """The plan as JSON-ready data (``planned_as`` only where the plan has one)."""
+        out = {
             "scene": _scene_dict(self.scene),
             "scheme": {"name": self.scheme.name, "fraction": self.scheme.fraction},
             "n_particles": self.n_particles,
@@ -137,6 +145,9 @@ class Plan:
             "within_budget": self.within_budget,
             "counts": self.counts,
         }
+        if self.planned_as is not None:
+            out["planned_as"] = _scene_dict(self.planned_as)
+        return out
 
     def table(self) -> str:
         """The plan as text: settings, then one row per species and quantity."""
@@ -149,6 +160,8 @@ class Plan:
             f"{'species':<10}{'quantity':<14}{'truth':>9}{'at t':>9}{'bias':>10}"
             f"{'(time)':>10}{'(N)':>10}{'sd':>9}",
         ]
+        if self.planned_as is not None:
+            lines.insert(1, planned_as_line(self))
         for a in self.species:
             for k in QUANTITIES:
                 lines.append(
@@ -173,6 +186,13 @@ def _scene_label(scene) -> str:
     return f"{kind}({', '.join(f'{k}={v:g}' for k, v in d.items())})"
 
 
+def planned_as_line(p: Plan) -> str:
+    """The line saying which pure gas a one-species scene was planned as."""
+    g = (1.0 + float(p.planned_as.r)) / 2.0
+    return (f"planned as {_scene_label(p.planned_as)}: one species of gain g = {g:.6g} "
+            "(the mass cancels), whose mean-field law is the pure gas's of r = 2 g - 1")
+
+
 def plan(
     scene,
     scheme=None,
@@ -191,8 +211,10 @@ def plan(
 
     Args:
       scene: :class:`~superstat.PureGas`, :class:`~superstat.Mixture`,
-        :class:`~superstat.Impurity`, or a scene of one's own with at least two
-        species (a :class:`~superstat.scenes.SceneModel`, docs/scenes.md).
+        :class:`~superstat.Impurity`, or a scene of one's own (a
+        :class:`~superstat.scenes.SceneModel`, docs/scenes.md). One species:
+        planned as the pure gas of its gain ``g`` (``r = 2 g - 1``, ``g`` in
+        ``[1/2, 1)``; :func:`superstat.planning.beck_plan.pure_gas_of`).
       scheme: :class:`~superstat.Exact` (default) or :class:`~superstat.Batch`;
         a short name ``"exact"`` / ``"batch"`` is accepted.
       n_particles, n_ensembles, t: fixed if given, chosen otherwise (``E = 8``;
@@ -227,10 +249,8 @@ def plan(
 
 def _species(scene, scheme, *, n_impurities, budget_s, backend, **kw) -> Plan:
     from superstat.planning.species_plan import plan_species_run
-    from superstat.scenes import check_scaling_state
 
-    check_scaling_state(scene)  # an impurity needs |Q| < Q_c: no theory without it
-
+    # the scene's own check_mean_field() (an impurity's |Q| < Q_c) refuses there, before work
     d = plan_species_run(scene, **scheme.kwargs(), n_particles=kw["n_particles"],
                          n_impurities=n_impurities, n_ensembles=kw["n_ensembles"],
                          t=kw["t"], q=kw["q"], rho=kw["rho"],
@@ -241,7 +261,8 @@ def _species(scene, scheme, *, n_impurities, budget_s, backend, **kw) -> Plan:
 
 @functools.singledispatch
 def _planner(scene, scheme, **kw) -> Plan:
-    """A scene of one's own: planned from its protocol by the species planner."""
+    """Every scene, built in or of one's own, planned from its protocol: one species as the
+    pure gas of its gain, more by the species planner (a type may register its own)."""
     from superstat.collisions.rules.generic import follows_protocol
 
     if not follows_protocol(scene):
@@ -249,7 +270,40 @@ def _planner(scene, scheme, **kw) -> Plan:
             f"no Beck-test planner for a {type(scene).__name__} scene: a scene provides the "
             "scene protocol (superstat.scenes.SceneModel, docs/scenes.md)"
         )
+    if len(scene.species) == 1:
+        return _pure(scene, scheme, **kw)
     return _species(scene, scheme, **kw)
+
+
+def _pure(scene, scheme, *, n_impurities, **kw) -> Plan:
+    """The plan of a one-species scene: the pure gas's (:func:`plan_beck_run` at its ``r``),
+    for ``scene`` itself, with its species' name (``"gas"`` for a
+    :class:`~superstat.PureGas`)."""
+    from superstat.planning.beck_plan import plan_beck_run, pure_gas_of
+
+    if n_impurities is not None:
+        raise ValueError(f"n_impurities applies only to an Impurity scene, not a "
+                         f"{type(scene).__name__}")
+    gas = pure_gas_of(scene)  # refuses a gain outside [1/2, 1) before any work
+    d = plan_beck_run(gas.r, **scheme.kwargs(), n_particles=kw["n_particles"],
+                      n_ensembles=kw["n_ensembles"], t=kw["t"], q=kw["q"],
+                      rho=kw["rho"], budget_s=kw["budget_s"],
+                      target_points=kw["target_points"], backend=kw["backend"])
+    name = scene.species[0]
+
+    def one(v):
+        return {name: {k: v[k] for k in QUANTITIES}}
+
+    return Plan(
+        scene=scene, scheme=scheme, n_particles=d.n_particles, n_ensembles=d.n_ensembles,
+        n_impurities=0, t=d.t, q=d.q, backend=kw["backend"], chosen=tuple(d.chosen),
+        truth=one(d.truth), expected=one(d.expected), bias=one(d.bias),
+        bias_time=one(d.bias_time), bias_finite_n=one(d.bias_finite_n), sd=one(d.sd),
+        ok=bool(d.ok), problems=tuple(d.problems), notes=tuple(d.finite_n_notes),
+        predicted_seconds=float(d.predicted_seconds),
+        within_budget=bool(d.within_budget), counts={name: int(d.n_particles)}, detail=d,
+        planned_as=None if gas is scene else gas,
+    )
 
 
 def _from_species_plan(scene, scheme, d, backend) -> Plan:
@@ -278,43 +332,3 @@ def _from_species_plan(scene, scheme, d, backend) -> Plan:
         counts={a: int(n) for a, n in scene.sizes(d.n_particles, d.n_impurities).items()},
         detail=d,
     )
-
-
-def _register():
-    from superstat.scenes import Impurity, Mixture, PureGas
-
-    def pure(scene, scheme, *, n_impurities, **kw) -> Plan:
-        from superstat.planning.beck_plan import plan_beck_run
-
-        if n_impurities is not None:
-            raise ValueError("n_impurities applies only to an Impurity scene, not a PureGas")
-        d = plan_beck_run(scene.r, **scheme.kwargs(), n_particles=kw["n_particles"],
-                          n_ensembles=kw["n_ensembles"], t=kw["t"], q=kw["q"],
-                          rho=kw["rho"], budget_s=kw["budget_s"],
-                          target_points=kw["target_points"], backend=kw["backend"])
-        one = {k: d.truth[k] for k in QUANTITIES}
-
-        def gas(v):
-            return {"gas": {k: v[k] for k in QUANTITIES}}
-
-        return Plan(
-            scene=scene, scheme=scheme, n_particles=d.n_particles, n_ensembles=d.n_ensembles,
-            n_impurities=0, t=d.t, q=d.q, backend=kw["backend"], chosen=tuple(d.chosen),
-            truth={"gas": one}, expected=gas(d.expected), bias=gas(d.bias),
-            bias_time=gas(d.bias_time), bias_finite_n=gas(d.bias_finite_n), sd=gas(d.sd),
-            ok=bool(d.ok), problems=tuple(d.problems), notes=tuple(d.finite_n_notes),
-            predicted_seconds=float(d.predicted_seconds),
-            within_budget=bool(d.within_budget), counts={"gas": int(d.n_particles)}, detail=d,
-        )
-
-    def mixture(scene, scheme, *, n_impurities, **kw) -> Plan:
-        if n_impurities is not None:
-            raise ValueError("n_impurities applies only to an Impurity scene, not a Mixture")
-        return _species(scene, scheme, n_impurities=None, **kw)
-
-    _planner.register(PureGas, pure)
-    _planner.register(Mixture, mixture)
-    _planner.register(Impurity, _species)
-
-
-_register()

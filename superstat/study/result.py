@@ -21,7 +21,7 @@ import os
 import numpy as np
 
 from superstat.reporting import covers, entry, species_report_lines
-from superstat.study.plan import QUANTITIES, Plan, _scene_dict, _scene_label
+from superstat.study.plan import QUANTITIES, Plan, _scene_dict, _scene_label, planned_as_line
 
 __all__ = ["BeckResult"]
 
@@ -127,13 +127,18 @@ def _scene_line(result: BeckResult, extra: str) -> str:
 # ------------------------------------------------------------------ one species
 @dataclasses.dataclass(frozen=True)
 class PureGasReport:
-    """The Beck test of a one-species gas: a Student-t law of the velocities exists."""
+    """The Beck test of a one-species gas: a Student-t law of the velocities exists.
+
+    ``name``: the species (``"gas"`` for a :class:`~superstat.PureGas`; a
+    one-species scene of one's own keeps its own).
+    """
 
     analysis: object  # superstat.inference.BeckAnalysis
     c: np.ndarray = dataclasses.field(repr=False)
+    name: str = "gas"
 
     def summary(self) -> dict:
-        return {"gas": {k: entry(self.analysis.summary(k)) for k in QUANTITIES}}
+        return {self.name: {k: entry(self.analysis.summary(k)) for k in QUANTITIES}}
 
     def lines(self, result: BeckResult) -> list:
         res, p = self.analysis, result.plan
@@ -144,6 +149,8 @@ class PureGasReport:
         chosen = ", ".join(p.chosen) or "none"
         out = [(False, _scene_line(result, "").replace(
             "; plan", f", t = {p.t:.4g}; {self.c.size} velocities (planned: {chosen}); plan"))]
+        if p.planned_as is not None:
+            out.append((False, planned_as_line(p)))
         rows = [
             ("n (velocities, Eq. 12)", "n_velocities", fv.summary["n"], fv.ok),
             (f"sigma (tail, q={p.q:g})", "sigma_tail", ft.summary["sigma"], ft.ok),
@@ -210,7 +217,9 @@ class PureGasReport:
         }
         out["notes"] = res.notes
         out["runtime_s"] = result.info.runtime_s
-        out["scene"] = {"kind": "PureGas", "r": float(result.plan.scene.r), "t": result.plan.t}
+        out["scene"] = {**_scene_dict(result.plan.scene), "t": result.plan.t}
+        if result.plan.planned_as is not None:
+            out["scene"]["planned_as"] = _scene_dict(result.plan.planned_as)
         info = _inference_settings(result)
         out["settings"] = {
             **_settings(result),

@@ -77,3 +77,37 @@ def test_ensemble_members_are_their_own_keys():
     one = init_ensemble(keys[1:2], PureGas(r=0.5), cfg, 1)
     np.testing.assert_array_equal(whole.states.x[1], one.states.x[0])
     assert whole.scene_axis is None
+
+
+@pytest.mark.parametrize("cls", list(SCENES))
+def test_builtin_rules_hold_the_scenes_gains_and_masses(cls):
+    """The compiled tables and the JAX rule of a built-in scene hold its ``gains`` and
+    ``masses`` bit for bit (the scene is the one source of its channels): for every pair
+    of rows ``(i, j)`` with ``j`` a colliding row, ``g_ij = gains[s_i][s_j]``, ``g_ji =
+    gains[s_j][s_i]`` (0 where ``i`` is a passive row) and ``m_i = masses[s_i]``, ``s``
+    the species of a row in species order.
+
+    Kind: bit-identity
+    """
+    scene, n_imp = SCENES[cls]
+    cfg = make_config(scene, n_particles=8, n_impurities=n_imp, method="exact")
+    rules = rules_for(scene)
+    sizes = scene.sizes(cfg.n_particles, n_imp)
+    s = np.repeat(np.arange(len(sizes)), list(sizes.values()))
+    passive = np.array(scene.is_passive())
+    g = np.array(scene.gains, dtype=np.float64)
+    m = np.array(scene.masses, dtype=np.float64)
+    i, j = (x.ravel() for x in np.meshgrid(np.arange(cfg.n_rows), np.arange(cfg.n_particles)))
+    want_ab = g[s[i], s[j]]
+    want_ba = np.where(passive[s[i]], 0.0, g[s[j], s[i]])
+    codes, gab, gba, mass = (x[0] for x in rules.compiled_tables(scene, cfg, 1))
+    np.testing.assert_array_equal(gab[codes[i], codes[j]], want_ab)
+    np.testing.assert_array_equal(gba[codes[i], codes[j]], want_ba)
+    np.testing.assert_array_equal(mass[codes[np.arange(cfg.n_rows)]], m[s])
+    a, b = jnp.asarray(i, jnp.int32), jnp.asarray(j, jnp.int32)
+    got_ab, got_ba = (np.broadcast_to(np.asarray(x), a.shape)
+                      for x in rules.pair_coefficients(scene, cfg, a, b, jnp.float64))
+    np.testing.assert_array_equal(got_ab, want_ab)
+    np.testing.assert_array_equal(got_ba, want_ba)
+    got_m = np.broadcast_to(np.asarray(rules.masses(scene, cfg, jnp.float64)), (cfg.n_rows,))
+    np.testing.assert_array_equal(got_m[: len(s)], m[s])

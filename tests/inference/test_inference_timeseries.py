@@ -333,10 +333,12 @@ def test_coverage_of_n_over_replicas():
 
     Coverage: if the 95% intervals were exact the number covering n = 3 is
     Binomial(20, 0.95); P(X <= 12) = 2.9e-6, so ``covered >= 13`` fails by
-    chance with probability 2.9e-6. Width: the RMS posterior sd against the
-    sd of the 20 posterior means; for exact posteriors their squared ratio is
-    19 / chi-square(19), and its two-sided 5e-5 quantiles give the bounds
-    (false-alarm rate 5e-5). Diagnostics: the grid's 2000 draws are i.i.d.;
+    chance with probability 2.9e-6. Width: each posterior mean standardised by
+    its own posterior sd (the posterior is integrated over the noise of the
+    composite weight, a t-like law, so its sd is not the sd of the point
+    estimate); for calibrated posteriors the sum of squares of these z about
+    their mean is chi-square(19), and its two-sided 5e-5 quantiles give the
+    bounds (false-alarm rate 5e-5). Diagnostics: the grid's 2000 draws are i.i.d.;
     their ESS is below 400 only if the ESS estimator errs by a factor of 5, far
     beyond its sd of a few per cent, probability below 1e-6. Total false-alarm
     rate below 6e-5.
@@ -352,7 +354,8 @@ def test_coverage_of_n_over_replicas():
         sds.append(res.n["sd"])
         failed += res.n["ess"] < 400
     assert covered >= 13, covered
-    ratio = math.sqrt(np.mean(np.square(sds))) / np.std(means, ddof=1)
+    z = (np.array(means) - 3.0) / np.array(sds)
+    ss = float(np.sum((z - z.mean()) ** 2))
     lo_q, hi_q = st.chi2.ppf([2.5e-5, 1 - 2.5e-5], 19)
-    assert math.sqrt(19 / hi_q) < ratio < math.sqrt(19 / lo_q), (ratio, means, sds)
+    assert lo_q < ss < hi_q, (ss, means, sds)
     assert failed == 0, failed

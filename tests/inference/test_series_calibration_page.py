@@ -1,5 +1,5 @@
-"""benchmarks/calibration_timeseries.md: its model-choice and width blocks are what the
-script writes from the raw results stored beside the page (no measurement rerun)."""
+"""benchmarks/calibration_timeseries.md: each of its blocks is what the script writes from
+the raw results stored beside the page (no measurement rerun)."""
 
 import os
 import sys
@@ -24,6 +24,9 @@ def _body(path, name):
                  "calibration_timeseries_classes_a.json",
                  "calibration_timeseries_classes_b.json"]),
     ("width", ["--study", "width", "--width-from-json", "calibration_timeseries_width.json"]),
+    ("timeseries", ["--n-from-json", "calibration_timeseries_n.json"]),
+    ("straddle", ["--study", "straddle", "--from-json",
+                  "calibration_timeseries_straddle.json"]),
 ])
 def test_block_is_rebuilt_from_its_raw_results(capsys, name, args):
     """Rebuilt from the stored json by the script's own code (printed, not written), the
@@ -36,3 +39,12 @@ def test_block_is_rebuilt_from_its_raw_results(capsys, name, args):
     calibration_timeseries.main(args + ["--no-write"])
     printed = capsys.readouterr().out.rstrip("\n").split("\n")
     assert printed == _body(PAGE, name)
+
+
+def test_every_block_of_the_page_is_rebuilt():
+    """No block of the page escapes the rebuild above."""
+    import re
+
+    with open(PAGE) as fh:
+        names = set(re.findall(r"<!-- BEGIN (.+?) -->", fh.read()))
+    assert names == {"classes", "width", "timeseries", "straddle"}

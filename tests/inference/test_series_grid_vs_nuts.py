@@ -3,7 +3,9 @@
 One chi-square(3) series (20000 samples, beta held 200 samples on average,
 T = 20 given: 1000 windows, composite weight well below 1). Both routes fit
 the same model functions (superstat.models.window_sums) with the same
-options; the grid's draws are i.i.d. (2000), NUTS's are correlated (ESS from
+options, at the estimated composite weight (``weight_noise=False``: NUTS samples
+at one weight; the grid's integration over the weight's noise is tested in
+test_series_weight_noise.py); the grid's draws are i.i.d. (2000), NUTS's are correlated (ESS from
 its own estimate). False-alarm rates are stated per check.
 """
 
@@ -22,7 +24,7 @@ def both():
     u, _ = chi2_beta_series(np.random.default_rng(31), n=3.0, beta0=2.0, n_windows=100,
                             window=200)
     classes = ("chi2", "lognormal")
-    g = analyze_series(u, T=20, seed=1, classes=classes, num_samples=1000)
+    g = analyze_series(u, T=20, seed=1, classes=classes, num_samples=1000, weight_noise=False)
     n = analyze_series(u, T=20, seed=1, classes=classes, method="nuts", num_samples=2000,
                        num_warmup=800, on_fail="ignore")
     return g, n

@@ -160,12 +160,13 @@ def test_from_collision_run_builds_the_right_pools():
     vel = np.arange(2 * 3 * 4, dtype=float).reshape(2, 3, 4)
     run = SimpleNamespace(velocities=vel, impurity_velocities=vel[..., :2] + 100,
                           species=np.array([0, 0, 1, 1]))
-    pure = from_collision_run(run, type("PureGas", (), {"r": 0.5})(), tau=1.0, keep=[-1])
+    from superstat.scenes import Impurity, Mixture, PureGas
+
+    pure = from_collision_run(run, PureGas(r=0.5), tau=1.0, keep=[-1])
     assert pure.f_ab == 0.75 and np.asarray(pure.velocities).size == 8
-    imp = from_collision_run(run, type("Impurity", (), {"r0": 0.8, "mass_ratio": 2.0})(),
-                             tau=1.0)
+    imp = from_collision_run(run, Impurity(r=0.5, r0=0.8, mass_ratio=2.0), tau=1.0)
     assert np.isclose(imp.f_ab, 1.8 / 3.0) and np.asarray(imp.velocities).min() >= 100
-    mix_scene = type("Mixture", (), dict(m1=2.0, m2=1.0, p=0.5, r11=0.9, r22=0.8, r12=0.7))()
+    mix_scene = Mixture(m1=2.0, m2=1.0, p=0.5, r11=0.9, r22=0.8, r12=0.7)
     mix = from_collision_run(run, mix_scene, tau=1.0, species=0)
     f = np.asarray(mix.partner_f).reshape(2, 3, 4)
     assert np.allclose(f[..., :2], 1.9 * 2 / 4) and np.allclose(f[..., 2:], 1.7 * 1 / 3)

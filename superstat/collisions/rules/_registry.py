@@ -5,14 +5,32 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["register", "registered", "rules_for", "OneSpeciesRules", "empty_tables", "member_field"]
+__all__ = ["register", "registered", "rules_for", "OneSpeciesRules", "empty_tables",
+           "member_value", "host_scene", "typed_scene"]
 
 _RULES: dict = {}
 
 
-def member_field(scene, name, n_members):
-    """The scene field ``name`` as float64, one value per member (a sweep or a broadcast scalar)."""
-    return np.broadcast_to(np.asarray(getattr(scene, name), np.float64), (n_members,))
+def member_value(value, n_members):
+    """``value`` (a scene's gain or mass) as float64, one per member (a sweep or a broadcast
+    scalar)."""
+    return np.broadcast_to(np.asarray(value, np.float64), (n_members,))
+
+
+def host_scene(scene):
+    """``scene`` with its fields as float64 NumPy arrays: what the compiled tables and the
+    Langevin pools compute its ``gains`` and ``masses`` from (the arithmetic in float64)."""
+    import jax
+
+    return jax.tree_util.tree_map(lambda v: np.asarray(v, np.float64), scene)
+
+
+def typed_scene(scene, dtype):
+    """``scene`` with its fields as JAX arrays of ``dtype``: the collision rule computes the
+    scene's ``gains`` in the run's dtype (``simulate`` passes such a scene already)."""
+    import jax
+
+    return jax.tree_util.tree_map(lambda v: jnp.asarray(v, dtype), scene)
 
 
 def empty_tables(cfg, n_members):
@@ -79,23 +97,17 @@ def _names(article="a "):
     return article + (", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else names[0])
 
 
-def rules_for(scene, *, article="a ", by_name=False, fallback=None):
+def rules_for(scene, *, article="a ", fallback=None):
     """The rules of ``scene``, or ``ValueError`` naming the known scenes.
 
     A built-in scene has its own module (found by its type); ``fallback(scene)``
     gives the rules of any other (``None`` when it has none):
     :func:`superstat.collisions.rules.rules_for` passes the scene protocol's
-    (:class:`superstat.collisions.rules.generic.SceneRules`). ``by_name=True``
-    also accepts any object whose class has the name of a built-in scene class
-    (duck-typed scenes, as the Langevin bridge takes).
+    (:class:`superstat.collisions.rules.generic.SceneRules`).
     """
     for cls in type(scene).__mro__:
         if cls in _RULES:
             return _RULES[cls]
-    if by_name:
-        for cls, rules in _RULES.items():
-            if cls.__name__ == type(scene).__name__:
-                return rules
     rules = fallback(scene) if fallback is not None else None
     if rules is not None:
         return rules

@@ -1,8 +1,9 @@
 """The binary mixture (:class:`~superstat.scenes.Mixture`), seed Eq. (1).
 
 Rows ``0 .. round(p N) - 1`` are species 1 (mass ``m1``), the rest species 2
-(``m2``); a pair of species ``(a, b)`` has restitution ``r_ab`` and
-``g_ab = (1 + r_ab) m_b / (m_a + m_b)``. The fluid temperature is
+(``m2``); a pair of species ``(a, b)`` collides with the scene's gains
+``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` (``Mixture.gains``), the masses are the
+scene's ``masses``. The fluid temperature is
 ``(1/N) sum_i m_i (c_i - u)^2`` over both species; species temperatures are
 ``T_a = m_a <c_a^2>`` (docs/theory.md §3.1). Both species must be non-empty.
 """
@@ -12,7 +13,13 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from superstat.collisions.rules._registry import empty_tables, member_field, register
+from superstat.collisions.rules._registry import (
+    empty_tables,
+    host_scene,
+    member_value,
+    register,
+    typed_scene,
+)
 from superstat.scenes import Mixture
 
 __all__ = ["MixtureRules", "n_species1"]
@@ -31,44 +38,40 @@ class MixtureRules:
 
     @staticmethod
     def compiled_tables(scene, cfg, n_members):
-        """Species-2 rows code 1; ``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` by species pair."""
+        """Species-2 rows code 1; ``g_ab``, ``g_ba`` by species pair and the masses, from the
+        scene's gains and masses (in float64)."""
         codes, gab, gba, mass = empty_tables(cfg, n_members)
-        f = lambda name: member_field(scene, name, n_members)  # noqa: E731
+        h = host_scene(scene)
         n = cfg.n_particles
-        n1 = np.round(f("p").astype(cfg.dtype) * np.asarray(n, cfg.dtype)).astype(np.int64)
+        p = member_value(h.fractions[0], n_members)  # p
+        n1 = np.round(p.astype(cfg.dtype) * np.asarray(n, cfg.dtype)).astype(np.int64)
         codes[np.arange(cfg.n_rows)[None, :] >= n1[:, None]] = 1
-        m = np.stack([f("m1"), f("m2")], 1)
-        mass[:, :2] = m
-        r = np.stack([np.stack([f("r11"), f("r12")], 1), np.stack([f("r12"), f("r22")], 1)], 1)
+        g = h.gains
         for a in range(2):
+            mass[:, a] = member_value(h.masses[a], n_members)
             for b in range(2):
-                tot = m[:, a] + m[:, b]
-                gab[:, a, b] = (1 + r[:, a, b]) * m[:, b] / tot
-                gba[:, a, b] = (1 + r[:, a, b]) * m[:, a] / tot
+                gab[:, a, b] = member_value(g[a][b], n_members)
+                gba[:, a, b] = member_value(g[b][a], n_members)
         return codes, gab, gba, mass
 
     @staticmethod
     def pair_coefficients(scene, cfg, a, b, dtype):
-        """``(g_ab, g_ba)`` by the species of rows ``a`` and ``b``."""
+        """``(g_ab, g_ba)`` by the species of rows ``a`` and ``b``, from the scene's gains."""
         n1 = n_species1(scene, cfg.n_particles)
-        m1 = jnp.asarray(scene.m1, dtype)
-        m2 = jnp.asarray(scene.m2, dtype)
+        (g11, g12), (g21, g22) = typed_scene(scene, dtype).gains
         one_a = a < n1
         one_b = b < n1
-        r = jnp.where(one_a & one_b, scene.r11, jnp.where(one_a | one_b, scene.r12, scene.r22))
-        r = r.astype(dtype)
-        ma = jnp.where(one_a, m1, m2)
-        mb = jnp.where(one_b, m1, m2)
-        gab = (1.0 + r) * mb / (ma + mb)
-        gba = (1.0 + r) * ma / (ma + mb)
-        return gab, gba
+        gab = jnp.where(one_a, jnp.where(one_b, g11, g12), jnp.where(one_b, g21, g22))
+        gba = jnp.where(one_a, jnp.where(one_b, g11, g21), jnp.where(one_b, g12, g22))
+        return gab.astype(dtype), gba.astype(dtype)
 
     @staticmethod
     def masses(scene, cfg, dtype):
-        """``m1`` for species-1 rows, ``m2`` for the rest."""
+        """The scene's mass of species 1 for species-1 rows, of species 2 for the rest."""
         n = cfg.n_particles
         idx = jnp.arange(n, dtype=jnp.int32)
-        return jnp.where(idx < n_species1(scene, n), scene.m1, scene.m2).astype(dtype)
+        m1, m2 = scene.masses
+        return jnp.where(idx < n_species1(scene, n), m1, m2).astype(dtype)
 
     @staticmethod
     def fluid_moments(c, scene, cfg):
@@ -128,7 +131,8 @@ class MixtureRules:
 
     @staticmethod
     def pools(run, scene, keep, species):
-        """``v_i`` from ``species``, partners from all particles, ``f_ab`` per partner.
+        """``v_i`` from ``species``, partners from all particles, ``f_ab = g_ab`` per partner
+        (the scene's gains).
 
         Labels (as in ``run.species``) sorted ascending are species 1, 2.
         """
@@ -136,19 +140,13 @@ class MixtureRules:
         uniq = np.unique(labels)
         if species is None or species not in uniq:
             raise ValueError(f"species must be one of the labels {uniq.tolist()}, got {species!r}")
-        mass = {uniq[0]: float(scene.m1), uniq[-1]: float(scene.m2)}
-        r = {
-            (uniq[0], uniq[0]): float(scene.r11),
-            (uniq[-1], uniq[-1]): float(scene.r22),
-            (uniq[0], uniq[-1]): float(scene.r12),
-            (uniq[-1], uniq[0]): float(scene.r12),
-        }
+        g = host_scene(scene).gains
         vel = np.asarray(run.velocities)[:, keep]  # (E, K, N)
         own = vel[..., labels == species].reshape(-1)
         partners = vel.reshape(-1)
         lab = np.broadcast_to(labels, vel.shape).reshape(-1)
-        ma = mass[species]
-        f = np.array([(1 + r[(species, b)]) * mass[b] / (ma + mass[b]) for b in uniq])
+        a = int(np.searchsorted(uniq, species))
+        f = np.array([float(g[a][b]) for b in range(uniq.size)])
         f_per = f[np.searchsorted(uniq, lab)]
         return dict(samples=own, partner_velocities=partners, partner_f=f_per)
 
