@@ -168,8 +168,10 @@ def main(argv=None):
                      f"{se_q:.2f} | {sum(r['peer_covers'] for r in rows)}/{R} |")
     if missing:
         lines += ["", f"Accuracy not run at {', '.join(missing)} samples in this run."]
-    note = (f"{wall / 60:.1f} min wall, load average {load:.1f} at the end (the machine "
-            "was shared: wall times are upper bounds, CPU times are the process's own)")
+    ncpu = os.cpu_count() or 1
+    note = (f"{wall / 60:.1f} min wall, load average {load:.1f} at the end on {ncpu} cores"
+            + (" (the machine was shared: wall times are upper bounds, CPU times are the "
+               "process's own)" if load > ncpu else ""))
     if not args.no_write:
         sys.path.insert(0, HERE)
         from _blocks import write_generated

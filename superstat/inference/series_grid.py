@@ -364,10 +364,11 @@ def weight_stretch(nu) -> float:
 def weight_nodes(nu) -> np.ndarray:
     """Relative weights ``g``: the :data:`WEIGHT_NODES` quantile midpoints of
     chi-square(nu)/nu (equal probabilities)."""
-    from scipy.stats import chi2
+    from scipy.special import gammaincinv  # chi2.ppf(q, nu) = 2 P^-1(nu/2, q), without the
+    # second-long import of scipy.stats on a first call
 
     q = (np.arange(WEIGHT_NODES) + 0.5) / WEIGHT_NODES
-    return chi2.ppf(q, float(nu)) / float(nu)
+    return 2.0 * gammaincinv(0.5 * float(nu), q) / float(nu)
 
 
 def _mixture_log_density(cls, nodes_model, lj, weight, nu, g):

@@ -534,8 +534,9 @@ def lead_tests(loo_i: dict, best: str, weight: float, alpha: float | None = None
 
     Returns rival -> dict(lead, se, tau, nu, z, z_needed, w_lo, significant).
     """
-    from scipy.stats import chi2 as chi2_law
-    from scipy.stats import t as student_t
+    # scipy.special, not scipy.stats (whose import takes about a second on a first call):
+    # the t quantile is stdtrit, the chi-square quantile 2 P^-1(nu/2, alpha)
+    from scipy.special import gammaincinv, stdtrit
 
     from superstat.inference.series_result import CHOICE_ALPHA, DECIDE_WEIGHT
 
@@ -554,8 +555,8 @@ def lead_tests(loo_i: dict, best: str, weight: float, alpha: float | None = None
         lead = float(np.sum(d))
         se = math.sqrt(M * float(np.var(d)) * tau)
         z = lead / se if se > 0 else (math.inf if lead > 0 else 0.0)
-        need = float(student_t.isf(alpha, nu))
-        w_lo = float(chi2_law.ppf(alpha, nu)) / nu / tau
+        need = float(stdtrit(nu, 1.0 - alpha))
+        w_lo = 2.0 * float(gammaincinv(0.5 * nu, alpha)) / nu / tau
         out[r] = {"lead": lead, "se": se, "tau": tau, "nu": nu, "z": z, "z_needed": need,
                   "w_lo": w_lo, "significant": bool(z >= need and w_lo * lead >= need_lr)}
     return out

@@ -105,8 +105,8 @@ FINITE_N_MEASURED = {
 """Measured finite-N shifts of the joint fit (one shape for the law pooled over the
 ensembles, :func:`superstat.inference.ensemble_fit.joint_mle`) against the mean-field
 pseudo-true value solved on a converged grid (the benchmark's table "Pseudo-true values
-against the mean-field grid"; at the planner's own grid the light species' n from beta is
-0.068 lower, every other value within 0.05), per scene (type name, field values) and
+against the mean-field grid", which the planner's refined values follow, see
+:func:`pseudo_true_species`), per scene (type name, field values) and
 species: ``bias`` at ``reference_particles`` particles of the species per ensemble, scaling
 as ``(reference / N_a)^exponent`` (per quantity: 0, a constant shift, 1/2 or 1, whichever
 fits the measured sizes best), ``bias_se`` its standard error (scaled up by
@@ -164,7 +164,12 @@ def pseudo_true_species(scene, t, *, method="exact", fraction=0.02, q=0.1,
     extrapolated one within 0.001 of the grid-converged value
     (benchmarks/species_finite_n_light.md, table "Pseudo-true values against
     the mean-field grid"). The other two quantities converge non-monotonically
-    there, so they take the finer grid's value without extrapolation.
+    there, so they take the finer grid's value without extrapolation. The
+    first-order error holds once the tail (and its kink) has formed: earlier,
+    where the error falls faster with the step, the extrapolation can overshoot
+    by up to ``|v(h/2) - v(h)|`` (the same scene at t = 2000: steps 2, 1, 1/2
+    give 17.767, 17.756, 17.755, the extrapolation 17.744). The planner uses it
+    at the chosen t and in the late-time state.
 
     Example::
 
