@@ -5,7 +5,10 @@ machine, the scheme, ``N``, ``E`` and ``f`` (per-step overhead matters at
 small ``f N``), so it is measured, not assumed: :func:`measure_throughput`
 compiles the setting once, then times two runs of different length and fits
 ``wall = fixed + per_collision * collisions``; a run of ``E`` ensembles of
-``N`` particles to time ``t`` has ``E N t / 2`` pair collisions.
+``N`` particles to time ``t`` has ``E N t / 2`` pair collisions. Where the
+two timings do not resolve the slope (another job on the cores made the short
+run the slower), the long run's wall time over its collisions is taken, an
+upper bound on the marginal cost.
 
 The backend is part of the setting: ``backend="numba"`` (or ``"auto"`` on a
 CPU with numba, for the exact scheme) measures the compiled loops of
@@ -66,8 +69,13 @@ def _measure(r, n_particles, n_ensembles, method, fraction, dtype, t_probe, back
     w_short = min(wall(short, 1), wall(short, 2))
     w_long = min(wall(long_, 3), wall(long_, 4))
     coll = lambda t: n_ensembles * n_particles * t / 2.0  # noqa: E731
-    per = max((w_long - w_short) / (coll(long_) - coll(short)), 0.0)
-    fixed = max(w_short - per * coll(short), 0.0)
+    per = (w_long - w_short) / (coll(long_) - coll(short))
+    if per > 0.0:
+        fixed = max(w_short - per * coll(short), 0.0)
+    else:
+        # timing noise (another job on the cores) hid the slope: charge the whole long probe
+        # to its collisions, an upper bound on the marginal cost, and none to a fixed cost
+        per, fixed = w_long / coll(long_), 0.0
     return Throughput(per, fixed, max(first - w_long, 0.0))
 
 

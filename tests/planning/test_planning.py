@@ -191,8 +191,8 @@ def test_cost_model_measures_the_chosen_backend():
     """measure_throughput runs the backend it is given ("auto" resolved to numba, a
     dependency, for the exact scheme), and a proposal for the exact scheme carries its
     backend into simulate's arguments. The JAX probe does 5e4 collisions (about 0.3 s
-    at its 1.5e5-1e6/s): the fitted cost per collision is positive (a failed fit is
-    clipped to 0) and below 1e-4 s."""
+    at its 1.5e5-1e6/s): the fitted cost per collision is positive (where timing noise
+    hides the slope, the long probe's wall time over its collisions) and below 1e-4 s."""
     import math
 
     from superstat.collisions.schemes import choose_backend
@@ -213,3 +213,26 @@ def test_cost_model_measures_the_chosen_backend():
     assert auto is numba
     with pytest.raises(ValueError, match="backend"):
         measure_throughput(0.5, n_particles=256, method="exact", backend="cuda")
+
+
+def test_cost_model_bounds_the_cost_when_noise_hides_the_slope(monkeypatch):
+    """Timings whose long run is the faster (noise) give the long run's wall time over
+    its collisions, not a cost of zero. Exact: the wall times are injected, so the
+    result is ``0.4 s / (E N t / 2)``."""
+    from superstat.planning import cost
+
+    walls = iter([1.0, 0.5, 0.5, 0.4, 0.4])  # first, two short probes, two long probes
+    clock = {"t": 0.0, "start": True}
+
+    def fake_counter():
+        if clock["start"]:
+            clock["start"] = False
+            return clock["t"]
+        clock["t"] += next(walls)
+        clock["start"] = True
+        return clock["t"]
+
+    monkeypatch.setattr(cost.time, "perf_counter", fake_counter)
+    thr = cost._measure.__wrapped__(0.5, 64, 1, "batch", 0.25, "float32", 8.0, "jax")
+    assert thr.seconds_per_collision == pytest.approx(0.4 / (64 * 8.0 / 2.0), rel=1e-12)
+    assert thr.fixed_seconds == 0.0
