@@ -88,6 +88,7 @@ def _roundoff(steps):
     return steps * 64 * np.finfo(np.float64).eps
 
 
+@pytest.mark.slow  # 10-15 s of mean-field solves on two cores
 def test_species_cf_reduces_to_the_pure_gas():
     """One species, an equal-mass mixture and an impurity with Q = P are the pure gas.
 
@@ -114,6 +115,7 @@ def test_species_cf_reduces_to_the_pure_gas():
         assert abs(var[1] - 1.0) <= 1e-12  # variances in closed form (matrix exponential)
 
 
+@pytest.mark.slow  # 10-15 s of mean-field solves on two cores
 def test_species_cf_temperatures_and_theta_are_exact():
     """The variance recursion reproduces T1/T2 (§3.2) and theta (§4.4) of the theory modules."""
     sc = Mixture(1.0, 4.0, 0.5, 0.5, 0.5, 0.5)
