@@ -491,14 +491,9 @@ def straddle_study(args, argv):
     lines += ["", f"With exact intervals the count of {R} covering is Binomial({R}, 0.95), "
               f"99% band [{_band(R)[0]}, {_band(R)[1]}]. `noted`: analyses whose notes say "
               "that beta changes inside many windows."]
-    load = os.getloadavg()[0]
-    note = source or (f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average "
-                      f"{load:.1f} at the end")
-    _publish(args, argv, "straddle", lines, note,
-             raw_path=os.path.join(HERE, "calibration_timeseries_straddle.json"),
-             rebuilt=bool(args.from_json),
-             payload=lambda: {"wall_min": wall / 60, "load": load, "results": out})
-    print("\n".join(lines))
+    _publish_results(args, argv, "straddle", lines, source, wall, out,
+                     raw_path=os.path.join(HERE, "calibration_timeseries_straddle.json"),
+                     rebuilt=bool(args.from_json))
     return out
 
 
@@ -613,14 +608,9 @@ def width_study(args, argv):
                   "integrated posterior is calibrated, and mean 0 when n is unbiased (windows "
                   "that straddle a change of beta bias n high by a fraction of order T/H, H "
                   "the mean holding time: docs/theory.md §7.3)."]
-    load = os.getloadavg()[0]
-    note = source or (f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average "
-                      f"{load:.1f} at the end")
-    _publish(args, argv, "width", lines, note,
-             raw_path=os.path.join(HERE, "calibration_timeseries_width.json"),
-             rebuilt=bool(args.width_from_json),
-             payload=lambda: {"wall_min": wall / 60, "load": load, "results": out})
-    print("\n".join(lines))
+    _publish_results(args, argv, "width", lines, source, wall, out,
+                     raw_path=os.path.join(HERE, "calibration_timeseries_width.json"),
+                     rebuilt=bool(args.width_from_json))
     return out
 
 
@@ -640,6 +630,18 @@ def _publish(args, argv, block, lines, note, *, raw_path, rebuilt, payload):
             sys.argv[1:] if argv is None else argv)
         with open(raw_path, "w") as fh:
             json.dump({"command": cmd.strip(), **payload()}, fh, indent=1)
+
+
+
+def _publish_results(args, argv, block, lines, source, wall, out, *, raw_path, rebuilt):
+    """:func:`_publish` a study's block with the run's note (``source`` when rebuilt from a
+    json) and raw ``out``; print the lines."""
+    load = os.getloadavg()[0]
+    note = source or (f"{wall / 60:.1f} min wall, {args.workers} worker(s), load average "
+                      f"{load:.1f} at the end")
+    _publish(args, argv, block, lines, note, raw_path=raw_path, rebuilt=rebuilt,
+             payload=lambda: {"wall_min": wall / 60, "load": load, "results": out})
+    print("\n".join(lines))
 
 
 def main(argv=None):
