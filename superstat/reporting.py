@@ -191,14 +191,24 @@ def species_report_lines(res, plan, *, tail_q: float) -> list:
             shout(f"!! species {a}: NO STUDENT-T LAW. {d['note']}")
         say(f"  {'quantity':<24}{'mean':>8}{'hdi95_lo':>10}{'hdi95_hi':>10}{'theory':>8}{'cov':>5}"
             f"{'pseudo':>8}{'cov':>5}{'exp.bias':>10}{'(time)':>9}{'r_hat':>7}{'ess':>6}")
+        cal = d.get("calibrated")
         for k in ("n_velocities", "sigma_tail", "n_beta"):
             e = d[k]
             th = d["sigma_theory"] if k == "sigma_tail" else d["n_theory"]
-            say(f"  {names[k]:<24}{e['mean']:8.4f}{e['hdi95'][0]:10.4f}{e['hdi95'][1]:10.4f}"
+            mean, hdi = (cal[k]["estimate"], cal[k]["hdi95"]) if cal else (e["mean"], e["hdi95"])
+            say(f"  {names[k]:<24}{mean:8.4f}{hdi[0]:10.4f}{hdi[1]:10.4f}"
                 f"{th:8.4f}{'yes' if d['covers_theory'][k] else 'NO':>5}"
                 f"{d['pseudo_true'][k]:8.4f}{'yes' if d['covers_pseudo_true'][k] else 'NO':>5}"
                 f"{d['expected_bias'][k]:+10.4f}{d['expected_bias_time'][k]:+9.4f}"
                 f"{e['r_hat']:7.3f}{e['ess']:6.0f}")
+        if cal:
+            c0 = next(iter(cal.values()))
+            say(f"  (calibrated: moved by the finite-N shifts measured over {c0['replicas']} "
+                f"replicas of these settings, {c0['source']}; the fit's own: "
+                + "; ".join(f"{names[k]} {d[k]['mean']:.4f} [{d[k]['hdi95'][0]:.4f}, "
+                            f"{d[k]['hdi95'][1]:.4f}] pseudo "
+                            f"{'yes' if d['covers_pseudo_true_uncalibrated'][k] else 'NO'}"
+                            for k in ("n_velocities", "sigma_tail", "n_beta")) + ")")
     say("exp.bias: pseudo-true value at t minus the theory value; (time): pseudo-true at t "
         "minus late-time pseudo-true. Not predicted: " + "; ".join(plan.not_predicted))
     for note in getattr(plan, "finite_n_notes", ()):

@@ -225,7 +225,11 @@ def species_beck(
     species, the keys of the pure-gas JSON
     (``n_velocities``, ``sigma_tail``, ``n_beta``: mean, hdi95, r_hat, ess),
     ``n_theory``, ``sigma_theory``, ``covers_theory``, ``pseudo_true``,
-    ``covers_pseudo_true``, ``expected_bias`` (against the theory),
+    ``covers_pseudo_true``, ``calibrated`` (where the plan carries a measured finite-N
+    calibration of its very settings, :mod:`superstat.planning.species_calibration`: per
+    quantity the moved estimate and interval, which ``covers_theory`` and
+    ``covers_pseudo_true`` then use; ``None`` elsewhere), ``covers_pseudo_true_uncalibrated``
+    (the fit's own intervals), ``expected_bias`` (against the theory),
     ``expected_bias_time``, ``student_t_law`` and ``note``.
     """
     arrays, opts = check_species_inputs(run, plan, q=q, method=method, prior=prior,
@@ -256,13 +260,18 @@ def species_beck(
         ok_all &= ok
         d = {k: entry(summ[k]) for k in KEYS}
         m = res.beck_velocities.two_sigma_minus_1
+        cal = _calibrated(res, th.get("calibration"), c.shape[0])
+        iv = {k: (cal[k]["hdi95"] if cal else summ[k].hdi95) for k in KEYS}
         d.update(
             n_theory=th["n_theory"],
             sigma_theory=th["sigma_theory"],
             tail_exponent_theory=th["tail_exponent"],
-            covers_theory={k: covers(summ[k].hdi95, ref[k]) for k in KEYS},
+            covers_theory={k: covers(iv[k], ref[k]) for k in KEYS},
             pseudo_true=th["truth"],
-            covers_pseudo_true={k: covers(summ[k].hdi95, th["truth"][k]) for k in KEYS},
+            covers_pseudo_true={k: covers(iv[k], th["truth"][k]) for k in KEYS},
+            calibrated=cal,
+            covers_pseudo_true_uncalibrated={k: covers(summ[k].hdi95, th["truth"][k])
+                                             for k in KEYS},
             expected_bias=th["expected_bias"],
             expected_bias_time=th["bias_time"],
             model_bias=th["bias_model"],
@@ -289,6 +298,31 @@ def species_beck(
         "diagnostics_ok": ok_all,
         "notes": notes,
     }
+
+
+def _calibrated(res, calibration, n_ensembles):
+    """The intervals moved by the plan's measured finite-N shifts
+    (:mod:`superstat.planning.species_calibration`), or ``None`` where the plan has none or
+    the fits are not the joint fits it was measured for: ``{key: {"estimate", "hdi95",
+    "shift_log", "shift_log_se", "replicas", "source"}}``."""
+    from superstat.planning.species_calibration import OFFSET, calibrated_interval
+
+    if not calibration:
+        return None
+    out = {}
+    for k in KEYS:
+        joint = res.fits[k].info.get("joint")
+        if joint is None:  # another method than the joint fit: not what was measured
+            return None
+        off = OFFSET[k]
+        y = math.log(float(joint["estimate"]) - off)
+        b, b_se = calibration["shift_log"][k]
+        lo, hi = calibrated_interval(y, float(joint["se_log"]), n_ensembles - 1, b, b_se)
+        out[k] = {"estimate": math.exp(y - b) + off,
+                  "hdi95": [math.exp(lo) + off, math.exp(hi) + off],
+                  "shift_log": float(b), "shift_log_se": float(b_se),
+                  "replicas": calibration["replicas"], "source": calibration["source"]}
+    return out
 
 
 def _analysis(c, beta, *, q, method, prior, num_warmup, num_samples, num_chains, seed):

@@ -48,7 +48,10 @@ benchmarks/species_finite_n_light.md) the plan reports it per species
 (``bias_finite_n``, at the plan's particle number, from the measured law) and
 lists in ``finite_n_notes`` every quantity whose shift exceeds half the
 interval's expected sd, measured too (the between-ensemble scatter of a light
-species is several times the i.i.d. value, docs/theory.md §10.3). Elsewhere
+species is several times the i.i.d. value, docs/theory.md §10.3). At the very
+settings where replicas of the planned run measured the shifts
+(:mod:`superstat.planning.species_calibration`) the plan carries them as
+``calibration`` and the species analysis moves its intervals by them. Elsewhere
 the finite-N bias of a species is not predicted (the pure-gas law of
 ``beck_plan.FINITE_N_BIAS`` is measured for one species; the impurity's and
 the mixture species' excesses are measured, not modelled, in
@@ -64,6 +67,7 @@ from typing import NamedTuple
 from superstat._validation import check_choice, check_int, check_positive, check_range
 from superstat.planning import cf_ode
 from superstat.planning import estimands as es
+from superstat.planning.species_calibration import calibration_for
 from superstat.planning.species_cf import species_cf
 from superstat.theory.mixture import SpeciesTheory
 
@@ -117,8 +121,24 @@ of an ``E``-ensemble interval is it over ``sqrt(E)``, scaling as
 (its table "Finite-N law"): seven runs at the planner's t, 2500 particles (64 and 192
 ensembles), 10^4 (2 x 64), 2 x 10^4 (32) and 4 x 10^4 (2 x 16). The light species' n from
 beta is not a smooth function of N over them (docs/theory.md §10.3): its constant is a
-measured excess, not a derived law."""
+measured excess, not a derived law. At the planner's own settings of the scene, 121
+replicas of the planned run (benchmarks/species_replicas.md) measure the shifts far more
+precisely, and differently (light n from beta none, n from the velocities and sigma
+larger): there :data:`~superstat.planning.species_calibration.REPLICA_CALIBRATION` is used
+instead, and this law only for other sizes, as a rough guide."""
 _T_GRID = tuple(float(10.0 * 2.0 ** (j / 4.0)) for j in range(0, 94))  # 10 .. 1.0e8
+
+
+class _Settings(NamedTuple):
+    """What :func:`~superstat.planning.species_calibration.plan_key` reads of a plan."""
+
+    scene: object
+    method: str
+    n_particles: int
+    n_impurities: int
+    n_ensembles: int
+    t: float
+    q: float
 
 
 def scene_theory(scene) -> dict:
@@ -251,7 +271,11 @@ class SpeciesPlan(NamedTuple):
     at the species' points; Eq. (2)'s, a lower bound), ``n_points``, and
     ``bias_finite_n`` and ``sd_measured`` (the measured finite-N shift and
     interval sd at the plan's sizes, :func:`finite_n_measured`; ``None`` where
-    the scene has not been measured). ``finite_n_notes``: the quantities whose
+    the scene has not been measured), and ``calibration`` (the shifts of
+    :data:`~superstat.planning.species_calibration.REPLICA_CALIBRATION` measured over
+    replicas of exactly these settings, ``{"shift_log": {key: (shift, se)}, "replicas",
+    "source"}``, which the species analysis moves its intervals by; ``None`` elsewhere).
+    ``finite_n_notes``: the quantities whose
     measured finite-N shift exceeds half the interval's sd, with what it
     would take to bring it below.
     """
@@ -459,11 +483,19 @@ def plan_species_run(
     seconds = pairs / rate
     within = seconds <= budget_s
     fin = finite_n_measured(scene, counts, E)
+    cal = calibration_for(_Settings(scene, method, N, n_imp, E, t, q))
     finite_n_notes = []
     for a in species:
         species[a]["bias_finite_n"] = None if fin is None else fin[0][a]
         species[a]["sd_measured"] = None if fin is None else fin[1][a]
-        if fin is not None:
+        species[a]["calibration"] = None if cal is None else {
+            "shift_log": dict(cal["species"][a]), "replicas": int(cal["replicas"]),
+            "source": cal["source"]}
+        if cal is not None:  # measured at these very settings: the shift in value units
+            off = {"n_velocities": 0.0, "n_beta": 0.0, "sigma_tail": 0.5}
+            species[a]["bias_finite_n"] = {
+                k: (truth[a][k] - off[k]) * math.expm1(cal["species"][a][k][0]) for k in KEYS}
+        elif fin is not None:
             finite_n_notes += _finite_n_notes(scene, a, fin[0][a], fin[1][a], counts[a], E,
                                               seconds, N)
     if not conv:
@@ -476,6 +508,16 @@ def plan_species_run(
             f"state needs t = {t:.4g} (stationary by t = {t_stat:.4g}) with n_particles = {N}, "
             f"n_ensembles = {E} ({pairs:.3g} collisions at {rate:.2g}/s); give budget_s >= "
             f"{seconds:.3g}, fewer points, a larger rho or backend='numba'")
+    if cal is not None:
+        finite_n_notes.append(
+            f"the intervals are moved by the finite-N shifts measured over {cal['replicas']} "
+            f"replicas of these settings ({cal['source']}; bias_finite_n), the measurement's "
+            "error added: they estimate the pseudo-true (N -> inf) values")
+    elif fin is not None:
+        finite_n_notes.append(
+            "no finite-N calibration of the intervals at these settings (measured only at the "
+            "planner's own, benchmarks/species_replicas.md): the intervals are the fit's own and "
+            "are expected to sit by the shifts above from the pseudo-true values")
     not_predicted = [] if fin is not None else [
         "finite-N bias of a species (not predicted; measured for the pure gas in "
         "benchmarks/finite_n.md, for impurities and mixture species in "

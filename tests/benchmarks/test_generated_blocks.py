@@ -42,6 +42,7 @@ FROM_JSON = {
     ("tradeoff.md", "tradeoff"): ("tradeoff", "tradeoff.json"),
     ("species_finite_n_light.md", "species_finite_n_light"):
         ("species_finite_n_light", "species_finite_n_light.json"),
+    ("species_replicas.md", "species_replicas"): ("species_replicas", "species_replicas.json"),
 }
 
 #: (page, block) rebuilt from stored results by a test below

@@ -147,3 +147,21 @@ def test_impurity_negative_Q_planned(tmp_path):
     assert res["theory"]["Q"] < 0 and res["theory"]["series_B3_applies"] is False
     m = res["measured"]
     assert abs(m["theta"] - m["theta_theory"]) < 5 * m["theta_se"]
+
+
+@pytest.mark.slow
+def test_appendix_b_mixture_planned_and_calibrated(tmp_path):
+    """The seed's Appendix B scene as the main job plans it (m2/m1 = 1000, p = 1/2,
+    r = 0.95; 8 gases of 10^4 particles), at a seed outside those the calibration was
+    measured on (benchmarks/species_replicas.md: seeds 1000-1120): the intervals are
+    moved by the measured finite-N shifts, and at least 3 of the 6 cover the late-time
+    pseudo-true values. With calibrated 95% intervals, 4 or more misses out of 6 happen
+    with probability about 1e-4 (independent intervals; 15 * 0.05^4)."""
+    res, out = _run(["--scene", "mixture", "--mass-ratio", "1000", "--r", "0.95", "--p", "0.5",
+                     "--seed", "7", "--no-figures"], tmp_path, timeout=1200)
+    for a in ("1", "2"):
+        cal = res["species"][a]["calibrated"]
+        assert cal is not None and set(cal) == set(KEYS)
+    assert "calibrated: moved by the finite-N shifts" in out
+    n_cov = sum(res["species"][a]["covers_pseudo_true"][k] for a in ("1", "2") for k in KEYS)
+    assert n_cov >= 3
