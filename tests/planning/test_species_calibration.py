@@ -104,13 +104,19 @@ def test_species_analysis_moves_the_joint_intervals():
 
 @pytest.mark.slow
 def test_planner_finds_the_calibration_of_its_own_plan():
-    """The species planner's default plan of the Appendix B scene is the measured one, and
-    says its intervals are moved; a plan of other sizes carries none and says so."""
+    """The species planner's default plan of the Appendix B scene is the measured one: it
+    carries the table's shifts, gives them in value units as ``bias_finite_n`` and says, in
+    its one finite-N note, that the intervals are moved (a plan of other sizes carries none:
+    tests/planning/test_species_finite_n.py)."""
     from superstat.planning.species_plan import plan_species_run
 
     plan = plan_species_run(APPENDIX_B, backend="numba")
-    assert all(plan.species[a]["calibration"] is not None for a in ("1", "2"))
-    assert any("replicas of these settings" in n for n in plan.finite_n_notes)
-    other = plan_species_run(APPENDIX_B, backend="numba", n_particles=12000)
-    assert all(other.species[a]["calibration"] is None for a in ("1", "2"))
-    assert any("no finite-N calibration" in n for n in other.finite_n_notes)
+    entry = sc.calibration_for(plan)
+    for a in ("1", "2"):
+        cal = plan.species[a]["calibration"]
+        assert cal is not None and cal["shift_log"] == entry["species"][a]
+        for k, (b, _) in cal["shift_log"].items():  # the shift in value units
+            want = (plan.species[a]["truth"][k] - sc.OFFSET[k]) * math.expm1(b)
+            assert plan.species[a]["bias_finite_n"][k] == pytest.approx(want, rel=1e-12)
+    assert [n for n in plan.finite_n_notes if "replicas of these settings" in n]
+    assert len(plan.finite_n_notes) == 1

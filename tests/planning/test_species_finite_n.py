@@ -55,15 +55,19 @@ def test_notes_name_the_quantity_and_what_more_particles_do():
 
 @pytest.mark.slow
 def test_plan_of_the_measured_scene_carries_the_law():
-    """plan_species_run on the Appendix B scene reports, per species, the measured law at its
-    own sizes (equal to finite_n_measured's, an identity) and a note for every quantity whose
-    shift exceeds half the measured sd."""
-    p = sp.plan_species_run(APPB, backend="numba")
+    """plan_species_run on the Appendix B scene at sizes other than the planner's own (where
+    no replica calibration applies, superstat.planning.species_calibration) reports, per
+    species, the measured law at its sizes (equal to finite_n_measured's, an identity), a
+    note for every quantity whose shift exceeds half the measured sd, and one saying that
+    the intervals are not calibrated."""
+    p = sp.plan_species_run(APPB, backend="numba", n_particles=12000)
     counts = {"1": p.n_particles // 2, "2": p.n_particles - p.n_particles // 2}
     bias, sd = sp.finite_n_measured(APPB, counts, p.n_ensembles)
     n_over = 0
     for a in ("1", "2"):
+        assert p.species[a]["calibration"] is None
         assert p.species[a]["bias_finite_n"] == bias[a]
         assert p.species[a]["sd_measured"] == sd[a]
         n_over += sum(abs(bias[a][k]) > 0.5 * sd[a][k] for k in sp.KEYS)
-    assert len(p.finite_n_notes) == n_over
+    assert len(p.finite_n_notes) == n_over + 1
+    assert "no finite-N calibration" in p.finite_n_notes[-1]
