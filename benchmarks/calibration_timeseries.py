@@ -214,17 +214,7 @@ def _class_job(job):
     except (ValueError, RuntimeError) as exc:
         return {"law": law, "a": a, "hold": hold, "rep": rep, "size": size,
                 "refused": str(exc)}
-    r2 = res.rms ** 2
-    scaled = dict(truth)
-    if "beta0" in scaled:
-        scaled["beta0"] = truth["beta0"] * r2
-    else:
-        scaled["mu"] = truth["mu"] + math.log(r2)
-    cover = {}
-    if law in res.params:
-        for k, v in scaled.items():
-            lo, hi = res.params[law][k]["hdi95"]
-            cover[k] = bool(lo <= v <= hi)
+    cover = _cover(res, law, truth) if law in res.params else {}
     lw = res.loo_weights
     weight_only = res.best if lw and lw[res.best] >= DECIDE_WEIGHT and len(lw) == 3 \
         else "undecided"

@@ -67,7 +67,7 @@ from typing import NamedTuple
 from superstat._validation import check_choice, check_int, check_positive, check_range
 from superstat.planning import cf_ode
 from superstat.planning import estimands as es
-from superstat.planning.species_calibration import calibration_for
+from superstat.planning.species_calibration import OFFSET, calibration_for
 from superstat.planning.species_cf import species_cf
 from superstat.theory.mixture import SpeciesTheory
 
@@ -492,9 +492,8 @@ def plan_species_run(
             "shift_log": dict(cal["species"][a]), "replicas": int(cal["replicas"]),
             "source": cal["source"]}
         if cal is not None:  # measured at these very settings: the shift in value units
-            off = {"n_velocities": 0.0, "n_beta": 0.0, "sigma_tail": 0.5}
             species[a]["bias_finite_n"] = {
-                k: (truth[a][k] - off[k]) * math.expm1(cal["species"][a][k][0]) for k in KEYS}
+                k: (truth[a][k] - OFFSET[k]) * math.expm1(cal["species"][a][k][0]) for k in KEYS}
         elif fin is not None:
             finite_n_notes += _finite_n_notes(scene, a, fin[0][a], fin[1][a], counts[a], E,
                                               seconds, N)
