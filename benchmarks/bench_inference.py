@@ -32,6 +32,13 @@ fresh folder) and again with the cache filled by the previous row. Raw
 results go to ``benchmarks/inference_1e6.json``. ``--quick`` uses 10^5 velocities.
 
     python benchmarks/bench_inference.py --posterior-1e6
+
+Each run keeps its raw results (``inference_methods.json``, ``inference_1e6.json``: every
+row, with the command and the machine); ``--from-json`` rebuilds the blocks from them
+without measuring:
+
+    python benchmarks/bench_inference.py --from-json benchmarks/inference_methods.json \
+        benchmarks/inference_1e6.json
 """
 
 from __future__ import annotations
@@ -45,7 +52,15 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _blocks import write_generated  # noqa: E402
+from _blocks import (  # noqa: E402
+    command_and_machine,
+    dump_json,
+    generated_body,
+    roundtrip,
+    write_block_text,
+)
+
+NAME, NAME_1E6 = "bench_inference", "bench_inference_1e6"
 
 
 def _time_method(method, v, seed):
@@ -74,6 +89,80 @@ def _time_method(method, v, seed):
 
 HEAD = "# Inference: measured figures\n"
 
+
+def _note_methods(stored) -> str:
+    lb, la = stored["load"]
+    return (f"machine load average (1 min) {lb:.1f} before, {la:.1f} "
+            "after (2 cores shared with other jobs unless both are below 1). Data: Student-t, "
+            "n = 3, unit variance (seed = N). Wall time includes compilation; 2 chains, 500 "
+            "warm-up, draws doubled until ESS(n) >= 400 (every attempt counted); 'method run': "
+            "what fit ran (auto: its choice)")
+
+
+def _lines_methods(stored) -> list:
+    lines = [
+        "| N | method | method run | wall s | ESS(n) | draws/chain | mean n | sd n | bias / sd |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in stored["rows"]:
+        lines.append(
+            f"| {r[0]} | {r[1]} | {r[8]} | {r[2]:.1f} | {r[3]:.0f} | {r[4]} | {r[5]:.4f} | "
+            f"{r[6]:.4f} | {r[7]:+.2f} |"
+        )
+    lines += ["", "| N | peer | wall s | estimate |", "|---|---|---|---|"]
+    for r in stored["peers"]:
+        lines.append(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.4f} |")
+    return lines
+
+
+def _note_1e6(stored) -> str:
+    import statistics
+
+    rows = stored["rows"]
+    ref = statistics.median(r["wall"] for r in rows["scipy stats.t.fit (this process)"])
+    default_w = [r["wall"] for r in rows["fit default (Auto), empty cache"]]
+    verdict = ("at most" if statistics.median(default_w) <= ref else "MORE than")
+    lb, la = stored["load"]
+    return (f"machine load average (1 min) {lb:.1f} before, {la:.1f} "
+            f"after (2 cores shared with other jobs unless both are below 1). Data: "
+            f"{stored['n_data']:.0e} Student-t velocities, n = 3, unit variance (seed = N). Wall "
+            f"s: median [min, max] of {stored['repeats']} interleaved repeats, from the call to "
+            "the posterior, compilation included, each fit in a fresh process (its Python and "
+            "JAX start-up not counted, nor scipy's import); posterior mean, sd, ESS and r_hat of "
+            f"n from the last repeat (scipy: its estimate). The default, with an empty cache, "
+            f"took {verdict} scipy's time (median against median)")
+
+
+def _lines_1e6(stored) -> list:
+    import statistics
+
+    rows = stored["rows"]
+    ref = statistics.median(r["wall"] for r in rows["scipy stats.t.fit (this process)"])
+    lines = [
+        "| route | method run | wall s | vs scipy | mean n | sd n | ESS(n) | r_hat | ok |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, rs in rows.items():
+        w = [r["wall"] for r in rs]
+        last = rs[-1]
+        lines.append(
+            f"| {name} | {last['method']} | {statistics.median(w):.2f} [{min(w):.2f}, "
+            f"{max(w):.2f}] | {statistics.median(w) / ref:.2f}x | {last['mean']:.4f} | "
+            f"{last['sd']:.4f} | {last['ess']:.0f} | {last['r_hat']:.3f} | {last['ok']} |"
+        )
+    return lines
+
+
+def block(stored) -> str:
+    """The block (markers included) that the stored json ``stored`` gives: ``bench_inference``
+    for ``inference_methods.json``, ``bench_inference_1e6`` for ``inference_1e6.json`` (the
+    one with ``n_data``); what ``--from-json`` writes."""
+    if "n_data" in stored:
+        return generated_body(NAME_1E6, stored["command"], _note_1e6(stored), stored["machine"],
+                              _lines_1e6(stored))
+    return generated_body(NAME, stored["command"], _note_methods(stored), stored["machine"],
+                          _lines_methods(stored))
+
 _CHILD = """
 import json, sys, time
 import numpy as np
@@ -99,7 +188,6 @@ print(json.dumps(dict(wall=wall, mean=s.mean, sd=s.sd, ess=s.ess, r_hat=s.r_hat,
 def posterior_1e6(args, argv):
     """The ``--posterior-1e6`` table (see the module docstring)."""
     import json
-    import statistics
     import subprocess
     import tempfile
 
@@ -139,36 +227,13 @@ def posterior_1e6(args, argv):
             rows[name].append(child(cache, warm, draws, method))
         print({k: round(r[-1]["wall"], 2) for k, r in rows.items()}, flush=True)
     load_after = os.getloadavg()
-    ref = statistics.median(r["wall"] for r in rows[scipy_row])
-    default_w = [r["wall"] for r in rows["fit default (Auto), empty cache"]]
-    verdict = ("at most" if statistics.median(default_w) <= ref else "MORE than")
-    note = (f"machine load average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} "
-            f"after (2 cores shared with other jobs unless both are below 1). Data: {n_data:.0e} "
-            "Student-t velocities, n = 3, unit variance (seed = N). Wall s: median [min, max] of "
-            f"{args.repeats} interleaved repeats, from the call to the posterior, compilation "
-            "included, each fit in a fresh process (its Python and JAX start-up not counted, nor "
-            "scipy's import); posterior mean, sd, ESS and r_hat of n from the last repeat (scipy: "
-            f"its estimate). The default, with an empty cache, took {verdict} scipy's time "
-            "(median against median)")
-    lines = [
-        "| route | method run | wall s | vs scipy | mean n | sd n | ESS(n) | r_hat | ok |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, rs in rows.items():
-        w = [r["wall"] for r in rs]
-        last = rs[-1]
-        lines.append(
-            f"| {name} | {last['method']} | {statistics.median(w):.2f} [{min(w):.2f}, "
-            f"{max(w):.2f}] | {statistics.median(w) / ref:.2f}x | {last['mean']:.4f} | "
-            f"{last['sd']:.4f} | {last['ess']:.0f} | {last['r_hat']:.3f} | {last['ok']} |"
-        )
-    with open(os.path.join(os.path.dirname(args.out), "inference_1e6.json"), "w") as fh:
-        json.dump({"n_data": n_data, "repeats": args.repeats, "load": [load_before[0],
-                   load_after[0]], "rows": rows}, fh, indent=1)
-    write_generated(args.out, "bench_inference_1e6", "bench_inference.py", argv, note, lines,
-                    HEAD)
-
-    print("\n".join(lines))
+    cmd, machine = command_and_machine("bench_inference.py", argv)
+    stored = roundtrip({"command": cmd, "machine": machine, "n_data": n_data,
+                        "repeats": args.repeats, "load": [load_before[0], load_after[0]],
+                        "rows": rows})
+    dump_json(os.path.join(os.path.dirname(args.out), "inference_1e6.json"), stored)
+    write_block_text(args.out, NAME_1E6, block(stored), HEAD)
+    print(block(stored))
 
 
 def main(argv=None):
@@ -182,7 +247,17 @@ def main(argv=None):
     p.add_argument("--methods", nargs="+",
                    default=["auto", "nuts", "binned", "grid", "svi", "subsample"])
     p.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "inference.md"))
+    p.add_argument("--from-json", nargs="+", default=None, metavar="PATH",
+                   help="rebuild the blocks from stored results (inference_methods.json, "
+                        "inference_1e6.json); nothing is measured")
     args = p.parse_args(argv)
+    if args.from_json:
+        for path in args.from_json:
+            with open(path) as fh:
+                stored = json.load(fh)
+            write_block_text(args.out, NAME_1E6 if "n_data" in stored else NAME, block(stored),
+                             HEAD)
+        return None
     import superstat
 
     superstat.enable_x64()
@@ -236,27 +311,11 @@ def main(argv=None):
             )
         print(peers[-3:], flush=True)
     load_after = os.getloadavg()
-    note = (f"machine load average (1 min) {load_before[0]:.1f} before, {load_after[0]:.1f} "
-            "after (2 cores shared with other jobs unless both are below 1). Data: Student-t, "
-            "n = 3, unit variance (seed = N). Wall time includes compilation; 2 chains, 500 "
-            "warm-up, draws doubled until ESS(n) >= 400 (every attempt counted); 'method run': "
-            "what fit ran (auto: its choice)")
-    lines = [
-        "| N | method | method run | wall s | ESS(n) | draws/chain | mean n | sd n | bias / sd |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r[0]} | {r[1]} | {r[8]} | {r[2]:.1f} | {r[3]:.0f} | {r[4]} | {r[5]:.4f} | "
-            f"{r[6]:.4f} | {r[7]:+.2f} |"
-        )
-    lines += ["", "| N | peer | wall s | estimate |", "|---|---|---|---|"]
-    for r in peers:
-        lines.append(f"| {r[0]} | {r[1]} | {r[2]:.2f} | {r[3]:.4f} |")
-    with open(os.path.join(os.path.dirname(args.out), "inference_methods.json"), "w") as fh:
-        json.dump({"rows": rows, "peers": peers, "load": [load_before[0], load_after[0]]}, fh,
-                  indent=1)
-    write_generated(args.out, "bench_inference", "bench_inference.py", argv, note, lines, HEAD)
+    cmd, machine = command_and_machine("bench_inference.py", argv)
+    stored = roundtrip({"command": cmd, "machine": machine, "rows": rows, "peers": peers,
+                        "load": [load_before[0], load_after[0]]})
+    dump_json(os.path.join(os.path.dirname(args.out), "inference_methods.json"), stored)
+    write_block_text(args.out, NAME, block(stored), HEAD)
     print("wrote", args.out)
 
 

@@ -22,7 +22,9 @@ and the coverage of the 95% interval (HDI; the peer's Fisher interval).
 Writes the block ``series`` of ``benchmarks/series.md`` and the raw results to
 ``benchmarks/series.json``.
 
-Run: ``python benchmarks/bench_series.py`` (minutes on 2 cores).
+Run: ``python benchmarks/bench_series.py`` (minutes on 2 cores);
+``python benchmarks/bench_series.py --from-json benchmarks/series.json`` rebuilds the block
+from the stored results without measuring.
 """
 
 from __future__ import annotations
@@ -117,7 +119,16 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=11)
     ap.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--from-json", default=None, metavar="PATH",
+                    help="rebuild the block of series.md from stored results (no measurement)")
     args = ap.parse_args(argv)
+    if args.from_json:
+        sys.path.insert(0, HERE)
+        from _blocks import write_block_text
+
+        with open(args.from_json) as fh:
+            write_block_text(os.path.join(HERE, "series.md"), NAME, block(json.load(fh)), HEAD)
+        return None
     if args.child is not None:
         print(json.dumps(_timing_child(args.child, args.n, args.hold, args.seed)))
         return None
@@ -134,21 +145,45 @@ def main(argv=None):
             acc[size] = _accuracy(size, args.n, args.hold, reps, args.seed)
             print(size, acc[size][-1], flush=True)
     wall = time.perf_counter() - t_start
-    load = os.getloadavg()[0]
+    sys.path.insert(0, HERE)
+    from _blocks import command_and_machine, dump_json, roundtrip, write_block_text
+
+    cmd, machine = command_and_machine("bench_series.py", argv)
+    stored = roundtrip({"command": cmd, "machine": machine, "wall_s": wall,
+                        "load_end": os.getloadavg()[0], "cores": os.cpu_count() or 1,
+                        "timing": timing, "accuracy": {str(k): v for k, v in acc.items()},
+                        "args": vars(args)})
+    if not args.no_write:
+        write_block_text(os.path.join(HERE, "series.md"), NAME, block(stored), HEAD)
+        dump_json(os.path.join(HERE, "series.json"), stored)
+    print(block(stored))
+    return timing, acc
+
+
+NAME = "series"
+HEAD = ("# Superstatistics of a series: time and accuracy\n\n"
+        "Written by `benchmarks/bench_series.py` (its docstring says what is "
+        "timed and how); raw results in `benchmarks/series.json`.\n")
+
+
+def render(stored) -> list:
+    """The table lines of the block from the stored results."""
+    args = stored["args"]
     lines = ["| samples | windows | superstat first call (s, wall / CPU) | second call "
              "(s, wall / CPU) | peer recipe (s, wall / CPU) | superstat n [95% HDI] | peer n |",
              "|---|---|---|---|---|---|---|"]
-    for t in timing:
+    for t in stored["timing"]:
         s = t["n"]
         lines.append(f"| {t['size']} | {t['windows']} | {t['wall_first']:.1f} / "
                      f"{t['cpu_first']:.1f} | {t['wall_second']:.1f} / {t['cpu_second']:.1f} | "
                      f"{t['peer_wall']:.2f} / {t.get('peer_cpu', float('nan')):.2f} | "
                      f"{s['mean']:.2f} [{s['hdi95'][0]:.2f}, "
                      f"{s['hdi95'][1]:.2f}] | {t['peer_n']:.2f} |")
-    missing = [str(size) for size in args.sizes if size not in acc]
-    lines += ["", f"Accuracy on series of known n = {args.n:g} (mean holding time {args.hold} "
-              "samples): bias of the point estimate (mean over replicas minus n, +- its "
-              "standard error) and coverage of the 95% interval.", "",
+    acc = stored["accuracy"]
+    missing = [str(size) for size in args["sizes"] if str(size) not in acc]
+    lines += ["", f"Accuracy on series of known n = {args['n']:g} (mean holding time "
+              f"{args['hold']} samples): bias of the point estimate (mean over replicas minus n, "
+              "+- its standard error) and coverage of the 95% interval.", "",
               "| samples | replicas | superstat bias | superstat coverage | peer bias | "
               "peer coverage (Fisher interval) |", "|---|---|---|---|---|---|"]
     for size, all_rows in acc.items():
@@ -163,28 +198,26 @@ def main(argv=None):
         R = len(rows)
         se_m = m.std(ddof=1) / math.sqrt(R) if R > 1 else float("nan")
         se_q = q.std(ddof=1) / math.sqrt(R) if R > 1 else float("nan")
-        lines.append(f"| {size} | {R} | {m.mean() - args.n:+.2f} +- {se_m:.2f} | "
-                     f"{sum(r['covers'] for r in rows)}/{R} | {q.mean() - args.n:+.2f} +- "
+        lines.append(f"| {size} | {R} | {m.mean() - args['n']:+.2f} +- {se_m:.2f} | "
+                     f"{sum(r['covers'] for r in rows)}/{R} | {q.mean() - args['n']:+.2f} +- "
                      f"{se_q:.2f} | {sum(r['peer_covers'] for r in rows)}/{R} |")
     if missing:
         lines += ["", f"Accuracy not run at {', '.join(missing)} samples in this run."]
-    ncpu = os.cpu_count() or 1
-    note = (f"{wall / 60:.1f} min wall, load average {load:.1f} at the end on {ncpu} cores"
+    return lines
+
+
+def block(stored) -> str:
+    """The block ``series`` (markers included) from the stored json: what ``--from-json``
+    writes."""
+    sys.path.insert(0, HERE)
+    from _blocks import generated_body
+
+    load, ncpu = stored["load_end"], stored["cores"]
+    note = (f"{stored['wall_s'] / 60:.1f} min wall, load average {load:.1f} at the end on "
+            f"{ncpu} cores"
             + (" (the machine was shared: wall times are upper bounds, CPU times are the "
                "process's own)" if load > ncpu else ""))
-    if not args.no_write:
-        sys.path.insert(0, HERE)
-        from _blocks import write_generated
-
-        write_generated(os.path.join(HERE, "series.md"), "series", "bench_series.py", argv,
-                        note, lines, "# Superstatistics of a series: time and accuracy\n\n"
-                        "Written by `benchmarks/bench_series.py` (its docstring says what is "
-                        "timed and how); raw results in `benchmarks/series.json`.\n")
-        with open(os.path.join(HERE, "series.json"), "w") as fh:
-            json.dump({"timing": timing, "accuracy": {str(k): v for k, v in acc.items()},
-                       "args": vars(args)}, fh, indent=1)
-    print("\n".join(lines))
-    return timing, acc
+    return generated_body(NAME, stored["command"], note, stored["machine"], render(stored))
 
 
 if __name__ == "__main__":

@@ -596,12 +596,17 @@ def block(data) -> str:
     return stored_block(NAME, rec, load_note(rec) + " (last run)", table(data))
 
 
-def write(data):
+def docs_block(data) -> str:
+    """The block ``species_finite_n_light_summary`` of docs/theory.md (markers included) from
+    the stored json: what this script writes there."""
     rec = data["record"]
-    note = load_note(rec) + " (last run)"
+    return stored_block(DOCS_NAME, rec, load_note(rec) + " (last run)", summary(data))
+
+
+def write(data):
     write_block_text(MD, NAME, block(data), HEAD)
     if os.path.exists(DOCS) and MD == os.path.join(HERE, "species_finite_n_light.md"):
-        write_block_text(DOCS, DOCS_NAME, stored_block(DOCS_NAME, rec, note, summary(data)), "")
+        write_block_text(DOCS, DOCS_NAME, docs_block(data), "")
 
 
 def main(argv=None):

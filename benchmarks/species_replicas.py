@@ -33,7 +33,8 @@ The table "Calibration" (every replica) holds the values of
 ``superstat.planning.species_calibration.REPLICA_CALIBRATION``.
 
 Writes the block ``species_replicas`` of ``benchmarks/species_replicas.md`` and the raw
-results to ``benchmarks/species_replicas.json`` (``--from-json`` rewrites the tables).
+results to ``benchmarks/species_replicas.json`` (``--from-json`` rewrites the tables), and
+its findings to the block ``species_replicas_summary`` of docs/theory.md §10.3.
 ``--cache DIR`` keeps each replica's arrays (``DIR/s<seed>.npz``) and reads them back
 instead of simulating where they are there.
 
@@ -235,6 +236,95 @@ def block(data) -> str:
     return stored_block(NAME, rec, load_note(rec), table(data))
 
 
+DOCS = os.path.join(os.path.dirname(HERE), "docs", "theory.md")
+DOCS_NAME = "species_replicas_summary"
+
+
+def summary(data) -> list:
+    """The findings of docs/theory.md §10.3 ("Replicas of the planned run itself") from the
+    stored replicas: the same shifts, ratios and counts as the tables of the page."""
+    reps = data["replicas"]
+    seeds = sorted(reps, key=int)
+    rows = [reps[s] for s in seeds]
+    c0, c1 = data["calibrate"]
+    cal = [reps[s] for s in seeds if c0 <= int(s) < c1]
+    test = [reps[s] for s in seeds if not c0 <= int(s) < c1]
+    E, pt, R = data["n_ensembles"], data["pseudo_true"], len(rows)
+    big, p1 = GROUPS[-1] * E, scene().p
+    st = {}
+    for a in sorted(pt):
+        for k in KEYS:
+            target = math.log(pt[a][k] - OFFSET[k])
+            y = np.array([r[a][k][0] for r in rows])
+            se = np.array([r[a][k][1] for r in rows])
+            b, bs = shift(rows, a, k, target)
+            cb, cbs = shift(cal, a, k, target)
+            kc = covered(rows, a, k, target, E)
+            st[a, k] = {"b": b, "bs": bs, "ratio": float(np.std(y, ddof=1)
+                                                        / np.sqrt(np.mean(se**2))),
+                        "value": (pt[a][k] - OFFSET[k]) * math.exp(b) + OFFSET[k],
+                        "pt": pt[a][k], "raw": kc, "hi": _clopper(kc, R)[1],
+                        "g": shift(data["groups"][str(GROUPS[-1])], a, k, target),
+                        "test_raw": covered(test, a, k, target, E),
+                        "test_cal": covered(test, a, k, target, E, cb, cbs)}
+    ratios = [v["ratio"] for v in st.values()]
+    nb, nv, sg = st["1", "n_beta"], st["1", "n_velocities"], st["1", "sigma_tail"]
+    zero = abs(nb["b"]) < 2.0 * nb["bs"]
+    below = [v["hi"] < 0.95 for v in (nv, sg)]
+    heavy = max(abs(st["2", k]["b"]) for k in KEYS)
+    light, light_keys = ("1", "2"), ("n_velocities", "n_beta", "sigma_tail")
+
+    def counts(a, m):
+        return ", ".join(str(st[a, k][m]) for k in light_keys[:-1]) + \
+            f" and {st[a, light_keys[-1]][m]}"
+
+    return [
+        f"From {R} replicas of {E} gases of {data['n_particles']} particles "
+        f"({round(data['n_particles'] * p1)} of species 1, "
+        f"{data['n_particles'] - round(data['n_particles'] * p1)} of species 2; "
+        "`benchmarks/species_replicas.json`), "
+        "shifts on the log scale ± their standard errors:",
+        "",
+        f"* The jackknife error over {E} gases is right: the replicas' values scatter by "
+        f"{min(ratios):.2f} to {max(ratios):.2f} times the root-mean-square error they report, "
+        "for every quantity of both species. The light species' between-gas scatter is large, "
+        f"but the {E}-gas interval carries it.",
+        f"* The light species' n from `beta` {'has no shift' if zero else 'has a shift'} at "
+        f"this size: {nb['b']:+.4f} ± {nb['bs']:.4f} on the log scale ({nb['value']:.3f} "
+        f"against {nb['pt']:.3f}), and its raw intervals cover {nb['raw']} of {R} times."
+        + (" The constant shift of the finite-N law above does not hold here." if zero else ""),
+        f"* The light species' n from the velocities and sigma (q = 0.1) have a shift: "
+        f"{nv['b']:+.3f} ± {nv['bs']:.3f} and {sg['b']:+.3f} ± {sg['bs']:.3f} "
+        f"({nv['value']:.2f} against {nv['pt']:.2f}; {sg['value']:.2f} against "
+        f"{sg['pt']:.2f}). Their raw intervals cover {nv['raw']} and {sg['raw']} of {R} "
+        "times" + (", below the 95% band (Clopper-Pearson)" if all(below) else "") + ". "
+        f"Pooled over {big} gases into one fit the shift is {nv['g'][0]:+.3f} ± "
+        f"{nv['g'][1]:.3f} and {sg['g'][0]:+.3f} ± {sg['g'][1]:.3f}: the part that pooling "
+        "removes is a small-sample bias of the fit over few gases, the part that stays a "
+        f"finite-N property of each gas. The heavy species' shifts are at most {heavy:.3f}.",
+        f"* Held-out check: with the shifts measured on the {len(cal)} replicas of seeds {c0} "
+        f"to {c1 - 1} and applied to the other {len(test)}, the calibrated intervals (below) "
+        f"cover {counts(light[0], 'test_cal')} times for the light species (raw: "
+        f"{counts(light[0], 'test_raw')}) and {counts(light[1], 'test_cal')} for the heavy "
+        f"one. The 1e-4 floor of Binomial({len(test)}, 0.95) is {_floor(len(test))}.",
+    ]
+
+
+def docs_block(data) -> str:
+    """The block ``species_replicas_summary`` of docs/theory.md (markers included) from the
+    stored json: what this script writes there."""
+    rec = data["record"]
+    return stored_block(DOCS_NAME, rec, load_note(rec), summary(data))
+
+
+def write(data) -> None:
+    """Write the page's block, and the summary in docs/theory.md when the page is the
+    project's own."""
+    write_block_text(MD, NAME, block(data), HEAD)
+    if os.path.exists(DOCS) and MD == os.path.join(HERE, "species_replicas.md"):
+        write_block_text(DOCS, DOCS_NAME, docs_block(data), "")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, nargs=2, default=(1000, 1121), metavar=("FIRST", "END"))
@@ -250,7 +340,7 @@ def main(argv=None):
     if args.from_json:
         with open(JS) as fh:
             data = json.load(fh)
-        write_block_text(MD, NAME, block(data), HEAD)
+        write(data)
         return data
     import superstat
     from superstat._precision import enable_x64
@@ -286,7 +376,7 @@ def main(argv=None):
     data = roundtrip(data)
     with open(JS, "w") as fh:
         json.dump(data, fh, indent=1)
-    write_block_text(MD, NAME, block(data), HEAD)
+    write(data)
     return data
 
 

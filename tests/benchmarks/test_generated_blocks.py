@@ -23,8 +23,10 @@ sys.path.insert(0, BENCH)
 
 from _blocks import read_blocks  # noqa: E402
 
-#: pages checked elsewhere (the inference and time-series benchmarks)
-OTHERS = {"inference.md", "series.md", "calibration_timeseries.md", "appendix_b.md"}
+#: pages checked by their own tests: calibration_timeseries.md by
+#: tests/inference/test_series_calibration_page.py, appendix_b.md by
+#: tests/benchmarks/test_appendix_b.py
+OTHERS = {"calibration_timeseries.md", "appendix_b.md"}
 
 #: (page, block) -> (script, stored json): rebuilt from the json by ``script.block``
 #: (what ``python benchmarks/<script>.py --from-json <json>`` writes), compared below
@@ -43,6 +45,9 @@ FROM_JSON = {
     ("species_finite_n_light.md", "species_finite_n_light"):
         ("species_finite_n_light", "species_finite_n_light.json"),
     ("species_replicas.md", "species_replicas"): ("species_replicas", "species_replicas.json"),
+    ("inference.md", "bench_inference"): ("bench_inference", "inference_methods.json"),
+    ("inference.md", "bench_inference_1e6"): ("bench_inference", "inference_1e6.json"),
+    ("series.md", "series"): ("bench_series", "series.json"),
 }
 
 #: (page, block) rebuilt from stored results by a test below
@@ -133,6 +138,28 @@ def test_whole_page_is_its_script_output(script, page, stored):
 
     mod = importlib.import_module(script)
     assert _read(os.path.join(BENCH, page)) == mod.HEAD + mod.block(_stored(stored)) + "\n"
+
+
+#: blocks of docs/theory.md -> (script, stored json): rebuilt by ``script.docs_block``
+DOCS_FROM_JSON = {
+    "species_finite_n_light_summary": ("species_finite_n_light", "species_finite_n_light.json"),
+    "species_replicas_summary": ("species_replicas", "species_replicas.json"),
+}
+
+
+def test_theory_blocks_are_rebuilt_from_json():
+    """Each generated block of docs/theory.md is exactly what its benchmark script writes
+    there from its stored json (``--from-json``), and no block of that file is unlisted."""
+    import importlib
+
+    text = _read(os.path.join(ROOT, "docs", "theory.md"))
+    assert set(read_blocks(text)) == set(DOCS_FROM_JSON)
+    for name, (script, stored) in DOCS_FROM_JSON.items():
+        mod = importlib.import_module(script)
+        assert mod.DOCS_NAME == name
+        begin, end = f"<!-- BEGIN {name} -->", f"<!-- END {name} -->"
+        on_file = text[text.index(begin):text.index(end) + len(end)]
+        assert mod.docs_block(_stored(stored)) == on_file, name
 
 
 def test_species_laws_are_the_stored_ones():
