@@ -212,9 +212,22 @@ def summarise(recs, *, truth, t, expected_bias) -> dict:
         z = float((np.mean(means) - tv) / (np.std(means, ddof=1) / np.sqrt(means.size)))
         row[k] = {"covered": int(cov), "sd_ratio": ratio, "mean": float(np.mean(means)),
                   "truth": tv, "z_mean": z, "expected_bias": expected_bias[k]}
-        inside &= lo <= cov <= hi
+        inside &= lo <= cov <= hi and rlo <= ratio <= rhi
     row["inside_band"] = bool(inside)
     return row
+
+
+#: short names of the quantities, in the table's order
+SHORT = {"n_velocities": "vel", "n_beta": "beta", "sigma_tail": "sigma", "difference": "diff"}
+
+
+def outside(row) -> list:
+    """What puts a cell outside its bands: ``"coverage <q>"`` for a count outside the
+    binomial band, ``"sd ratio <q>"`` for a ratio outside its chi-square band."""
+    lo, hi = row["band"]
+    rlo, rhi = row["sd_ratio_band"]
+    return ([f"coverage {SHORT[k]}" for k in QUANT if not lo <= row[k]["covered"] <= hi]
+            + [f"sd ratio {SHORT[k]}" for k in QUANT if not rlo <= row[k]["sd_ratio"] <= rhi])
 
 
 def _resummarise(key, row):
@@ -230,18 +243,20 @@ def _resummarise(key, row):
     return {**row, **new}
 
 
+def _order(key):
+    """The table's order of the cells: r, size, scheme."""
+    r, size, method = key.split("|")
+    return (float(r), _size_rank(size), size_of(size), method)
+
+
 def table(rows: dict) -> str:
     lines = [
         "| r | scheme | backend | velocities | t (planned) | R | n (vel) | n (beta) | sigma "
         "| n - (2 sigma - 1) "
-        "| sd ratio (vel / beta / sigma / diff) | 99% band | inside |",
+        "| sd ratio (vel / beta / sigma / diff) | 99% bands (coverage; sd ratio) | inside |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    def order(key):
-        r, size, method = key.split("|")
-        return (float(r), _size_rank(size), size_of(size), method)
-
-    for key in sorted(rows, key=order):
+    for key in sorted(rows, key=_order):
         row = rows[key]
         r, size, method = key.split("|")
         cov = " | ".join(f"{row[k]['covered']}/{row['R']}" for k in QUANT)
@@ -250,24 +265,66 @@ def table(rows: dict) -> str:
             f"| {r} | {method} | {row.get('backend', 'jax')} | {size} "
             f"| {row['t']:.4g} | {row['R']} "
             f"| {cov} | {ratios} "
-            f"| [{row['band'][0]}, {row['band'][1]}] | {'yes' if row['inside_band'] else 'NO'} |"
+            f"| [{row['band'][0]}, {row['band'][1]}]; [{row['sd_ratio_band'][0]:.3f}, "
+            f"{row['sd_ratio_band'][1]:.3f}] "
+            f"| {'yes' if row['inside_band'] else 'NO: ' + ', '.join(outside(row))} |"
         )
     return "\n".join(lines)
 
 
-def write_markdown(path, rows, command, machine):
+def findings(rows: dict) -> list:
+    """The summary lines under the table: the cells outside their bands, the range of the sd
+    ratios, and the largest mean excess over the truth (in standard errors of the mean)."""
+    def cell(key):
+        r, size, method = key.split("|")
+        return f"r = {r}, {size}, {method}"
+
+    out = [key for key in sorted(rows, key=_order) if not rows[key]["inside_band"]]
+    ratios = {(key, k): rows[key][k]["sd_ratio"] for key in rows for k in QUANT}
+    lo_k, hi_k = min(ratios, key=ratios.get), max(ratios, key=ratios.get)
+    zs = sorted(((rows[key][k]["z_mean"], key, k) for key in rows for k in QUANT),
+                key=lambda x: -abs(x[0]))
+    z3 = sum(abs(z) > 3 for z, _, _ in zs)
+    where = "; ".join(f"{cell(k)} ({', '.join(outside(rows[k]))})" for k in out)
+    cov_in = sum(not any(o.startswith("coverage") for o in outside(rows[k])) for k in rows)
+    lines = [f"Cells whose coverage is inside its binomial band for all four quantities: "
+             f"{cov_in} of {len(rows)}. "
+             f"Cells inside both bands for all four quantities: {len(rows) - len(out)} of "
+             f"{len(rows)}" + (f"; outside: {where}" if out else "") + ".",
+             f"sd ratios from {ratios[lo_k]:.2f} ({cell(lo_k[0])}, {SHORT[lo_k[1]]}) to "
+             f"{ratios[hi_k]:.2f} ({cell(hi_k[0])}, {SHORT[hi_k[1]]}); largest per quantity: "
+             + ", ".join(f"{SHORT[k]} {max(rows[key][k]['sd_ratio'] for key in rows):.2f}"
+                         for k in QUANT) + ".",
+             "Mean excess of the posterior means over the truth, in standard errors of their "
+             f"mean over the replicas (z): |z| > 3 in {z3} of {len(zs)} (cell, quantity) pairs; "
+             "largest: " + "; ".join(
+                 f"{cell(key)}, {SHORT[k]}: {rows[key][k]['mean'] - rows[key][k]['truth']:+.3f}, "
+                 f"z = {z:+.1f}" for z, key, k in zs[:2]) + "."]
+    return lines
+
+
+def block_text(rows, command, machine) -> str:
+    """The block ``calibration`` (markers included): the commands of the cells, ``command``
+    (the run that wrote it), the machine, the table and the findings under it."""
     begin, end = "<!-- BEGIN calibration -->", "<!-- END calibration -->"
     cmds = sorted({v.get("command", "python benchmarks/calibration.py") for v in rows.values()})
     cmd_lines = "  \n".join(f"`{c}`" for c in cmds)
-    body = (
+    return (
         f"{begin}\nCommands (each cell is cached in calibration_results.json with the command that "
         f"ran it; this table was written by `{command}`):  \n{cmd_lines}  \nMachine: {machine}\n\n"
         f"{table(rows)}\n\n"
         "Coverage: replicas whose 95% HDI contains the truth; band: the central 99% band of "
         "Binomial(R, 0.95). sd ratio: mean posterior sd over the standard deviation of the "
-        "posterior means across replicas (1 when calibrated; its 99% band for R replicas is "
-        f"given per row in the JSON).\n{end}"
+        "posterior means across replicas (1 when calibrated; its band: the central 99% band "
+        "of sqrt((R - 1) / chi2(R - 1))). inside: both the coverage and the sd ratio of all "
+        "four quantities inside their bands.\n\n"
+        + "  \n".join(findings(rows)) + f"\n{end}"
     )
+
+
+def write_markdown(path, rows, command, machine):
+    begin, end = "<!-- BEGIN calibration -->", "<!-- END calibration -->"
+    body = block_text(rows, command, machine)
     text = open(path).read() if os.path.exists(path) else ""
     if begin in text and end in text:
         text = text[: text.index(begin)] + body + text[text.index(end) + len(end):]

@@ -183,9 +183,11 @@ def test_finite_n_block_is_that_of_its_r():
 
 @pytest.mark.slow  # recomputes each cell's truth from the planner: about 30 s
 def test_calibration_table_is_rebuilt_from_cache():
-    """benchmarks/calibration.md's table is what calibration.py writes from its cache
+    """benchmarks/calibration.md's block is what calibration.py writes from its cache
     (calibration_results.json: every replica of every cell), each cell re-summarised
-    against the current truth, as the script does."""
+    against the current truth, as the script does: the table, its `inside` verdicts (the
+    coverage and the sd ratio of every quantity inside their bands) and the findings
+    under it."""
     import calibration as cal
 
     import superstat
@@ -194,8 +196,10 @@ def test_calibration_table_is_rebuilt_from_cache():
     with open(os.path.join(BENCH, "calibration_results.json")) as fh:
         cache = json.load(fh)
     rows = {k: cal._resummarise(k, v) for k, v in cache.items()}
-    _cmd, _machine, body = read_blocks(_read(os.path.join(BENCH, "calibration.md")))["calibration"]
-    assert cal.table(rows) in body
+    _cmd, machine, body = read_blocks(_read(os.path.join(BENCH, "calibration.md")))["calibration"]
+    wrote = body.split("this table was written by `", 1)[1].split("`", 1)[0]
+    assert cal.block_text(rows, wrote, machine) == _on_file("calibration.md", "calibration")
+    assert all(row["inside_band"] == (not cal.outside(row)) for row in rows.values())
 
 
 def test_readme_main_job_table_is_rebuilt_from_json():
