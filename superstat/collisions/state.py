@@ -77,8 +77,14 @@ def initial_fields(key, scene, cfg) -> dict:
 def start(state, scene, cfg):
     """A scheme's fresh state made ready: renormalised (zero fluid momentum, unit
     temperature) with ``log_v0 = 0``, so temperatures are in units of this
-    sample's initial temperature ``T0``."""
-    state = renormalise(state, scene, cfg)
+    sample's initial temperature ``T0``.
+
+    The impurities' (passive rows') initial velocities are drawn in the fluid's
+    centre-of-mass frame: they are rescaled but not shifted by the fluid's
+    initial mean velocity ``u ~ N(0, 1/N)`` (the fluid is not affected by them,
+    so its frame is theirs). Shifting them would give a heavy impurity of mass
+    ``M`` the spurious temperature ``M u^2`` (``~ M/N``)."""
+    state = renormalise(state, scene, cfg, shift_passive=False)
     return state._replace(log_v0=jnp.zeros((), state.x.dtype))
 
 
@@ -95,14 +101,15 @@ def fluid_moments(state, scene, cfg):
     return rules_for(scene).fluid_moments(c, scene, cfg)
 
 
-def renormalise(state, scene, cfg):
+def renormalise(state, scene, cfg, *, shift_passive: bool = True):
     """Subtract the fluid's centre-of-mass velocity and rescale to unit temperature.
 
     The centre-of-mass velocity is an unstable mode under rescaling, so it is
     projected out: after this call the fluid's total momentum is zero (to
     round-off). ``c -> (c - u) / sqrt(T)``, ``S -> S / T``,
     ``log_v0 -> log_v0 + log(T) / 2``. Impurities are shifted and rescaled with
-    the fluid (same frame, same units). The table is rewritten in one
+    the fluid (same frame, same units; ``u`` is round-off after the start,
+    whose impurities are only rescaled, ``shift_passive=False``). The table is rewritten in one
     contiguous pass, ``x * [s, s^2] - [u s, 0]`` per row (a strided rebuild
     of the columns cost 2.5x more at N = 2^20).
     """
@@ -117,4 +124,7 @@ def renormalise(state, scene, cfg):
         scale = jnp.reshape(s, (1,)).astype(dtype)
         shift = jnp.reshape(u * s, (1,)).astype(dtype)
     x = state.x * scale - shift
+    if not shift_passive and cfg.n_impurities:
+        n = cfg.n_particles
+        x = x.at[n:].set(state.x[n:] * scale)
     return state._replace(x=x, log_v0=state.log_v0 + 0.5 * jnp.log(t))

@@ -102,6 +102,72 @@ def test_impurity_heavy_limit_barely_moves():
         np.abs(raw[1] - raw[0]) / (hits * g * 2 * v_max))
 
 
+def _impurity_mean_law(t_units, scene, cfg, t_imp0):
+    """``E[T_imp(t) | state at t = 0]`` in units of T0, exact for the N-particle process.
+
+    The fluid (zero momentum, unit mass) loses ``(1 - r^2)/2 d^2`` per pair with
+    ``E d^2 = 2 T N/(N - 1)``, so ``E T_f`` decays at ``lam = (1 - r^2)/2 N/(N - 1)``
+    per unit t. An impurity collision ``w' = Q w + (1 - Q) v`` with a uniform
+    fluid partner (mean velocity 0, mean ``v^2 = T_f``) gives
+    ``E M w'^2 = Q^2 M w^2 + M (1 - Q)^2 T_f``. Exact scheme: rate 1 per impurity,
+    ``I(t) = e^{-a t} I(0) + M (1 - Q)^2 (e^{-lam t} - e^{-a t})/(a - lam)``,
+    ``a = 1 - Q^2``. Batch scheme (``h = 2K/N`` per step, impurities after the
+    fluid's step): ``F_{k+1} = (1 - h lam) F_k``,
+    ``I_{k+1} = (1 - h a) I_k + h M (1 - Q)^2 F_{k+1}``.
+    """
+    mass = float(scene.mass_ratio)
+    q = 1.0 - (1.0 + float(scene.r0)) / (1.0 + mass)
+    n = cfg.n_particles
+    lam = (1.0 - float(scene.r) ** 2) / 2.0 * n / (n - 1.0)
+    a, drive = 1.0 - q * q, mass * (1.0 - q) ** 2
+    if cfg.method == "exact":
+        t = t_units / cfg.units_per_t
+        return np.exp(-a * t) * t_imp0 + drive * (np.exp(-lam * t) - np.exp(-a * t)) / (a - lam)
+    h = 2.0 * cfg.n_pairs / n
+    f, i = 1.0, np.asarray(t_imp0, np.float64)
+    for _ in range(int(t_units)):
+        f *= 1.0 - h * lam
+        i = (1.0 - h * a) * i + h * drive * f
+    return i
+
+
+@pytest.mark.parametrize("method,backend", [("exact", "jax"), ("exact", "numba"),
+                                            ("batch", "jax"), ("batch", "numba")])
+@pytest.mark.parametrize("mass", [3.0, 1e6])
+def test_impurity_temperature_initial_law_and_cooling(mass, method, backend):
+    """The impurity temperature at t = 0 and its exact mean cooling law.
+
+    At t = 0 the fluid's N velocities are N(0, 1) and the n impurities' N(0, 1/M),
+    drawn in the fluid's frame; temperatures are in units of the fluid's sample
+    temperature ``T_raw = chi2(N - 1)/N``, so ``T_imp(0) = M mean(w^2)/T_raw`` is
+    exactly ``N/(N - 1)`` times an F(n, N - 1) variable in every member
+    (mean ``N/(N - 3)``, about 1 whatever M: shifting the impurities by the fluid's
+    mean velocity ``u ~ N(0, 1/N)`` gives ``M u^2 ~ 500`` at M = 1e6). Each of the
+    16 members is checked against the F quantiles at a two-sided 1e-4/32.
+    At t = 2: ``d_e = T_imp(t) - E[T_imp(t) | t = 0]`` (:func:`_impurity_mean_law`, exact
+    for the finite-N process) has mean 0; its mean over the 16 independent members
+    in units of its sample standard error is within the Student-t(15) quantile
+    at a two-sided 0.5e-4. Total false-alarm rate 1e-4.
+    """
+    if backend == "numba":
+        pytest.importorskip("numba")
+    n, n_imp, ens = 1024, 2048, 16
+    scene = Impurity(r=0.5, r0=0.5, mass_ratio=mass)
+    run = simulate(jax.random.key(5), scene, n_particles=n, n_impurities=n_imp,
+                   n_ensembles=ens, times=[0.0, 2.0], observe=("temperature",),
+                   method=method, backend=backend)
+    assert run.backend == backend
+    t_imp = np.exp(np.asarray(run.log_temperature[..., 1], np.float64))  # (ens, 2)
+    f = t_imp[:, 0] * (n - 1.0) / n
+    alpha = 1e-4 / 2 / ens
+    lo, hi = stats.f.ppf(alpha / 2, n_imp, n - 1), stats.f.isf(alpha / 2, n_imp, n - 1)
+    assert np.all((f > lo) & (f < hi)), (t_imp[:, 0], lo, hi)
+    t_units = int(round(2.0 * run.config.units_per_t))
+    d = t_imp[:, 1] - _impurity_mean_law(t_units, scene, run.config, t_imp[:, 0])
+    z = d.mean() / (d.std(ddof=1) / math.sqrt(ens))
+    assert abs(z) < stats.t.isf(0.25e-4, ens - 1), (d, z)
+
+
 @pytest.mark.slow  # about 20 s: 1024 impurities to t = 60
 def test_impurity_light_limit_temperature_ratio():
     """Impurities of mass 1e-6 fluid masses (Q = -r0 (1 - 1e-6)/(1 + 1e-6)): the
