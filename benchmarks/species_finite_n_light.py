@@ -21,8 +21,9 @@ truncated Lorentzian above q = 0.1, docs/theory.md §7.1) it reports:
   beside ``se iid``, the mean standard error each ensemble's fit gives itself
   (points treated as independent): their ratio measures the correlations inside
   a gas;
-* against the mean-field pseudo-true value at the same t
-  (``superstat.planning.species_plan.pseudo_true_species``).
+* against the mean-field pseudo-true value at the same t, as the planner computes it
+  (``superstat.planning.species_plan.pseudo_true_species(..., refine=True)``;
+  ``--planner-values`` recomputes it for the json's t with the current planner).
 
 Replica study: the ensembles of each size are cut into replicas of 8 (the
 example's count) and each replica is analysed as the example does, by the
@@ -63,6 +64,7 @@ Run::
     python benchmarks/species_finite_n_light.py --size 2500x192 --seed 104
     python benchmarks/species_finite_n_light.py --size 40000x16 --seed 105
     python benchmarks/species_finite_n_light.py --converge
+    python benchmarks/species_finite_n_light.py --planner-values
     python benchmarks/species_finite_n_light.py --from-json
 """
 
@@ -327,7 +329,9 @@ def table(data) -> tuple[str, list]:
         f"Scene: Mixture(m1 = 1, m2 = 1000, p = 1/2, r11 = r22 = r12 = 0.95), exact scheme, "
         f"t = {data['t']:.6g}; q = {Q}. Species 1 is the light "
         "one. Pseudo-true values (mean field at that t, docs/theory.md §10.2), as the planner "
-        "computes them (`species_plan.pseudo_true_species`): "
+        "computes them (`species_plan.pseudo_true_species(..., refine=True)`"
+        + (f"; `{data['pseudo_true_command']}`" if "pseudo_true_command" in data else "")
+        + "): "
         + "; ".join(f"species {a}: " + ", ".join(f"{LABEL[k]} {pl[a][k]:.3f}" for k in KEYS)
                     for a in ("1", "2")) + ".",
         "",
@@ -566,7 +570,7 @@ def summary(data) -> list:
         "estimand exp(mean log x_e); sd / iid: spread of the per-ensemble estimates over the "
         f"i.i.d. standard error; covered: 95% intervals of replicas of {REPLICA} ensembles "
         "covering the converged pseudo-true value, all sizes together; pseudo-true: the "
-        "planner's value (its mean-field grid) and the grid-converged one the runs are "
+        "planner's value (its refined mean-field grid) and the grid-converged one the runs are "
         "compared with (full tables: benchmarks/species_finite_n_light.md).", "",
         head, "|" + "---|" * (head.count("|") - 1)]
     for a in ("1", "2"):
@@ -615,6 +619,8 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=100)
     p.add_argument("--t", type=float, default=None, help="time (default: the planner's)")
     p.add_argument("--from-json", action="store_true")
+    p.add_argument("--planner-values", action="store_true",
+                   help="recompute the planner's pseudo-true values at the json's t")
     p.add_argument("--converge", action="store_true",
                    help="compute the grid-converged pseudo-true values at the json's t")
     p.add_argument("--json", default=None, help="raw results (default: beside the table)")
@@ -627,6 +633,21 @@ def main(argv=None):
         with open(JS) as fh:
             data = json.load(fh)
     if args.from_json:
+        write(data)
+        return data
+    if args.planner_values:
+        if "t" not in data:
+            p.error("--planner-values needs runs in the json (their t)")
+        from superstat._precision import enable_x64
+        from superstat.planning.species_plan import pseudo_true_species
+
+        enable_x64()
+        rec = start_record(os.path.basename(__file__), argv if argv is not None else sys.argv[1:])
+        data["pseudo_true"] = roundtrip(pseudo_true_species(scene(), data["t"], q=Q,
+                                                            refine=True))
+        data["pseudo_true_command"] = rec["command"]
+        with open(JS, "w") as fh:
+            json.dump(data, fh, indent=1)
         write(data)
         return data
     if args.converge:
@@ -652,7 +673,8 @@ def main(argv=None):
     if data.get("t") not in (None, t):
         p.error(f"the json holds runs at t = {data['t']}; give the same --t or move it away")
     data["t"] = t
-    data["pseudo_true"] = pseudo_true_species(scene(), t, q=Q)
+    data["pseudo_true"] = pseudo_true_species(scene(), t, q=Q, refine=True)
+    data["pseudo_true_command"] = rec["command"]
     one = run_size(N, E, args.seed, t)
     one["command"] = rec["command"]
     data["runs"][f"{N}x{E}s{args.seed}"] = one

@@ -181,6 +181,24 @@ def test_finite_n_block_is_that_of_its_r():
             assert finite_n.name(_stored(stored)) == name, (page, name, stored)
 
 
+@pytest.mark.slow  # solves the mean-field path twice: about 60 s
+def test_species_light_pseudo_true_is_the_planners():
+    """The planner's pseudo-true values that species_finite_n_light.md and docs/theory.md
+    print (stored by ``species_finite_n_light.py --planner-values``) are what the planner
+    computes now at the json's t: a change of the planner's grid makes the page stale."""
+    import species_finite_n_light as fl
+
+    import superstat
+    from superstat.planning.species_plan import pseudo_true_species
+
+    superstat.enable_x64()
+    stored = _stored("species_finite_n_light.json")
+    now = pseudo_true_species(fl.scene(), stored["t"], q=fl.Q, refine=True)
+    for a, vals in stored["pseudo_true"].items():
+        for k, v in vals.items():
+            assert now[a][k] == pytest.approx(v, rel=1e-9), (a, k)
+
+
 @pytest.mark.slow  # recomputes each cell's truth from the planner: about 30 s
 def test_calibration_table_is_rebuilt_from_cache():
     """benchmarks/calibration.md's block is what calibration.py writes from its cache
