@@ -43,15 +43,7 @@ engine; temperatures are in units of the initial temperature, velocities of
 the gas are scaled by ``v0(t) = sqrt(T(t)/T0)``.
 """
 
-from superstat import collisions, langevin, planning, sampling, scenes, study, theory
-from superstat._cache import enable_compilation_cache
-from superstat._precision import enable_x64
 from superstat._version import __version__
-from superstat.collisions import GasRun, simulate
-from superstat.collisions.schemes import Batch, Exact
-from superstat.langevin import LangevinRun, simulate_langevin, simulate_multiplicative
-from superstat.scenes import Impurity, Mixture, PureGas
-from superstat.study import BeckResult, Plan, beck_test, plan
 
 __all__ = [
     "__version__",
@@ -90,16 +82,47 @@ __all__ = [
     "study",
 ]
 
-_LAZY = {"fit": "fit", "analyze_series": "analyze_series"}
+_LAZY = {
+    "PureGas": "superstat.scenes",
+    "Mixture": "superstat.scenes",
+    "Impurity": "superstat.scenes",
+    "Exact": "superstat.collisions.schemes",
+    "Batch": "superstat.collisions.schemes",
+    "simulate": "superstat.collisions",
+    "GasRun": "superstat.collisions",
+    "plan": "superstat.study",
+    "Plan": "superstat.study",
+    "beck_test": "superstat.study",
+    "BeckResult": "superstat.study",
+    "fit": "superstat.inference",
+    "analyze_series": "superstat.inference",
+    "simulate_langevin": "superstat.langevin",
+    "simulate_multiplicative": "superstat.langevin",
+    "LangevinRun": "superstat.langevin",
+    "enable_x64": "superstat._precision",
+    "enable_compilation_cache": "superstat._cache",
+}
+"""Public name -> the module it comes from. Every name, and every subpackage of
+``__all__``, is imported on first access: ``import superstat`` alone loads no
+jax, numpyro or arviz, so the ``superstat`` command reads and checks its
+arguments and its file before paying for them (``from superstat import X``
+works for every public name)."""
+
+_MODULES = ("scenes", "collisions", "langevin", "theory", "sampling", "inference", "planning",
+            "study")
 
 
 def __getattr__(name):
-    # numpyro and arviz are imported only when inference is first used, so a
-    # user who only simulates does not pay for them at import time.
     import importlib
 
-    if name == "inference":
-        return importlib.import_module("superstat.inference")
+    if name in _MODULES:
+        return importlib.import_module(f"superstat.{name}")
     if name in _LAZY:
-        return getattr(importlib.import_module("superstat.inference"), _LAZY[name])
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module 'superstat' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -19,7 +19,10 @@ Treatments (docs/series.md):
 - too short a series (under 100 values or under 20 windows), a constant
   series or a constant stretch as long as a window: refused, naming the problem.
 
-Exit status 0 on success, 2 on bad input (with the reason on stderr).
+Exit status 0 on success, 2 on bad input (with the reason on stderr). Every
+flag, the output paths (``--json`` a file in a writable folder, ``--plot`` a
+folder that exists or can be created) and the file itself are checked before
+the numerical stack (jax, numpyro) is imported, so a refusal is quick.
 """
 
 from __future__ import annotations
@@ -28,17 +31,9 @@ import argparse
 import json
 import sys
 
+from superstat.reporting import integer, output_file, output_folder
+
 __all__ = ["main", "build_parser"]
-
-
-def _window(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {text!r}") from None
-    if v < 2:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 2, got {v}")
-    return v
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,9 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("file", help=".csv, .npy or plain text")
     s.add_argument("--column", default=None,
                    help="column name (CSV with a header) or number counted from 1")
-    s.add_argument("--json", default=None, help="write the result as JSON to this file")
-    s.add_argument("--plot", default=None, help="write the three figures into this folder")
-    s.add_argument("--T", type=_window, default=None,
+    s.add_argument("--json", default=None, type=output_file,
+                   help="write the result as JSON to this file")
+    s.add_argument("--plot", default=None, type=output_folder,
+                   help="write the three figures into this folder")
+    s.add_argument("--T", type=integer(2), default=None,
                    help="window length in samples (default: local-kurtosis criterion)")
     s.add_argument("--classes", nargs="+", default=None,
                    choices=["chi2", "inv_chi2", "lognormal"],
@@ -62,7 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the series has a known zero mean: do not subtract window means")
     s.add_argument("--method", default="grid", choices=["grid", "nuts"],
                    help="grid quadrature (seconds, default) or NUTS with PSIS-LOO (minutes)")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=integer(0), default=0)
     return p
 
 
@@ -75,6 +72,7 @@ def _series(args) -> int:
         print(f"superstat series: error: {exc}", file=sys.stderr)
         return 2
     print(loaded.report())
+    # the numerical stack only now, once the flags and the file are checked
     from superstat.inference.timeseries import CLASSES, analyze_series
 
     kw = {"T": args.T, "seed": args.seed, "correlation": args.correlation,

@@ -23,8 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-
-from superstat._validation import _fmt_interval
+import os
 
 __all__ = [
     "entry",
@@ -32,6 +31,8 @@ __all__ = [
     "parser",
     "number",
     "integer",
+    "output_file",
+    "output_folder",
     "setup",
     "interval_line",
     "print_table",
@@ -76,6 +77,8 @@ def number(lo=None, hi=None, *, lo_open=False, hi_open=False):
     [lo, hi], got x`` (or ``> lo`` for a one-sided range; argparse names the
     flag), before any work is done.
     """
+    from superstat._validation import _fmt_interval  # numpy: only when a range is printed
+
     if hi is None and lo is not None:
         where = f"{'>' if lo_open else '>='} {lo:g}"
     elif lo is None and hi is not None:
@@ -107,6 +110,8 @@ def integer(lo=None, hi=None):
         if (lo is not None and v < lo) or (hi is not None and v > hi):
             if hi is None:
                 raise argparse.ArgumentTypeError(f"must be an integer >= {lo}, got {v}")
+            from superstat._validation import _fmt_interval
+
             raise argparse.ArgumentTypeError(
                 f"must be an integer in {_fmt_interval(lo, hi, False, False)}, got {v}"
             )
@@ -114,6 +119,57 @@ def integer(lo=None, hi=None):
 
     convert.__name__ = "integer"
     return convert
+
+
+def _writable(folder) -> str | None:
+    """``None`` when a file can be created in ``folder``, else why not (a real probe: the
+    permission bits do not tell for root or for a read-only mount)."""
+    import tempfile
+
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".probe")
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(fd)
+    os.remove(tmp)
+    return None
+
+
+def output_file(text):
+    """An argparse ``type`` for a file to be written after the work: not a folder, in a
+    folder that exists and is writable (checked now, so the results are not lost)."""
+    path = os.path.abspath(text)
+    if os.path.isdir(path):
+        raise argparse.ArgumentTypeError(f"{text} is a folder: give a file path such as "
+                                         "out.json")
+    folder = os.path.dirname(path)
+    if not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f"{text}: its folder {folder} does not exist")
+    why = _writable(folder) or (None if not os.path.exists(path) or os.access(path, os.W_OK)
+                                else "the file is read-only")
+    if why:
+        raise argparse.ArgumentTypeError(f"{text} cannot be written: writing in {folder} "
+                                         f"fails ({why})")
+    return text
+
+
+def output_folder(text):
+    """An argparse ``type`` for a folder to be written after the work: an existing
+    writable folder, or one that can be created (its nearest existing parent a
+    writable folder); checked now, so the results are not lost."""
+    path = os.path.abspath(text)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder")
+    parent = path
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise argparse.ArgumentTypeError(f"{text} cannot be created: {parent} is a file")
+    why = _writable(parent)
+    if why:
+        raise argparse.ArgumentTypeError(f"{text} cannot be created: writing in {parent} "
+                                         f"fails ({why})")
+    return text
 
 
 def setup(*, x64: bool = True) -> None:

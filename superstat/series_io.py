@@ -12,8 +12,15 @@ Formats, by the file's ending:
 Without ``column``, a file with one column is read as it is, and a file with
 several columns is refused with the list of its columns.
 
-Missing values (blank cells, ``nan``, ``NA``, ``NULL``, ``-``, and non-finite
-numbers) are dropped, and :class:`LoadedSeries` says how many of each: the
+Text is read as UTF-8 (a UTF-8 byte-order mark is skipped), or as UTF-16
+when the file starts with a UTF-16 byte-order mark; any other file (binary,
+Latin-1, UTF-16 without a mark) is refused, naming the file, as not UTF-8 text.
+A ``.npy`` file must start with NumPy's header and hold real numbers (no
+pickled objects). A folder given as the file is refused as a folder.
+
+Missing values (blank cells and blank lines of a CSV, ``nan``, ``NA``,
+``NULL``, ``-``, and non-finite numbers) are dropped, and
+:class:`LoadedSeries` says how many of each: the
 series is closed up over the gap, which is harmless when the gaps are few and
 short against the long time T (the windows across a gap join two stretches;
 see docs/series.md). A cell that is none of these and not a number is an
@@ -26,8 +33,10 @@ import csv
 import math
 import os
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported on use: a refused file costs no numpy import
+    import numpy as np
 
 __all__ = ["LoadedSeries", "load_series", "MISSING"]
 
@@ -101,11 +110,18 @@ def _pick(header, ncols, column, path):
     return i - 1, names[i - 1]
 
 
-def _from_rows(rows, path, column, linenos):
-    """``rows``: lists of cells; ``linenos``: the file line of each row."""
-    pairs = [(r, n) for r, n in zip(rows, linenos, strict=True) if any(c.strip() for c in r)]
+def _from_rows(rows, path, column, linenos, *, blank_rows_missing=False):
+    """``rows``: lists of cells; ``linenos``: the file line of each row.
+
+    ``blank_rows_missing``: a blank row after the first non-blank one is a blank cell
+    of the column, counted as dropped (a CSV); otherwise blank rows are skipped."""
+    import numpy as np
+
+    full = [any(c.strip() for c in r) for r in rows]
+    pairs = [(r, n) for r, n, f in zip(rows, linenos, full, strict=True) if f]
     if not pairs:
         raise ValueError(f"{path} holds no data")
+    blank_rows = sum(1 for f in full[full.index(True):] if not f) if blank_rows_missing else 0
     rows = [r for r, _ in pairs]
     linenos = [n for _, n in pairs]
     header = None
@@ -114,7 +130,7 @@ def _from_rows(rows, path, column, linenos):
         rows, linenos = rows[1:], linenos[1:]
     ncols = len(header) if header else max(len(r) for r in rows)
     j, name = _pick(header, ncols, column, path)
-    vals, dropped = [], {"blank": 0, "NaN or NA": 0, "infinite": 0}
+    vals, dropped = [], {"blank": blank_rows, "NaN or NA": 0, "infinite": 0}
     for i, r in enumerate(rows):
         cell = r[j] if j < len(r) else ""
         try:
@@ -130,18 +146,65 @@ def _from_rows(rows, path, column, linenos):
             dropped["infinite"] += 1
         else:
             vals.append(v)
-    n_read = len(rows)
+    n_read = len(rows) + blank_rows
     return LoadedSeries(np.asarray(vals, np.float64), path, str(name), n_read, dropped)
+
+
+def _text(path) -> str:
+    """The file's text: UTF-8 (a byte-order mark skipped) or UTF-16 with a byte-order mark;
+    anything else is refused, naming the file (ValueError)."""
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+        encoding = "utf-16"
+    else:
+        encoding = "utf-8-sig"
+    try:
+        text = raw.decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{path} is not UTF-8 text (byte {raw[exc.start:exc.start + 1]!r} at offset "
+            f"{exc.start} is not {encoding.replace('-sig', '')}): a binary file, or text in "
+            "another encoding; save it as UTF-8 (or UTF-16 with a byte-order mark)") from None
+    if "\x00" in text:
+        raise ValueError(f"{path} is not UTF-8 text (it holds NUL bytes: a binary file, or "
+                         "UTF-16 without a byte-order mark); save it as UTF-8")
+    return text
+
+
+def _npy(path):
+    """The array of a ``.npy`` file; a file that is not one, or holds pickled objects, is
+    refused naming the file (ValueError)."""
+    import numpy as np
+
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    if magic != b"\x93NUMPY":
+        raise ValueError(f"{path} is not a .npy file (it does not start with NumPy's header); "
+                         "save the series with numpy.save, or give a .csv or text file")
+    try:
+        return np.load(path, allow_pickle=False)
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise ValueError(f"{path} holds Python objects (pickled), not an array of "
+                             "numbers") from None
+        raise ValueError(f"{path} is a damaged .npy file ({exc})") from None
+    except (OSError, EOFError) as exc:
+        raise ValueError(f"{path} is a damaged .npy file ({exc})") from None
 
 
 def load_series(path, column=None) -> LoadedSeries:
     """Read one series from ``path`` (module docstring); returns a :class:`LoadedSeries`."""
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise ValueError(f"{path} is a directory, not a file: give the series file inside it")
     if not os.path.isfile(path):
         raise ValueError(f"no such file: {path}")
     ext = os.path.splitext(path)[1].lower()
     if ext == ".npy":
-        arr = np.load(path, allow_pickle=False)
+        import numpy as np
+
+        arr = _npy(path)
         if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
             raise ValueError(f"{path} holds dtype {arr.dtype}, not real numbers")
         if arr.ndim == 2:
@@ -160,8 +223,7 @@ def load_series(path, column=None) -> LoadedSeries:
         inf = int(np.sum(np.isinf(arr)))
         return LoadedSeries(arr[np.isfinite(arr)], path, name, int(arr.size),
                             {"NaN or NA": nan, "infinite": inf})
-    with open(path, newline="") as fh:
-        text = fh.read()
+    text = _text(path)
     if ext == ".csv":
         sample = text[:4096]
         try:
@@ -169,7 +231,8 @@ def load_series(path, column=None) -> LoadedSeries:
         except csv.Error:
             dialect = csv.excel
         rows = list(csv.reader(text.splitlines(), dialect))
-        return _from_rows(rows, path, column, list(range(1, len(rows) + 1)))
+        return _from_rows(rows, path, column, list(range(1, len(rows) + 1)),
+                          blank_rows_missing=True)
     keep, linenos = [], []
     for i, line in enumerate(text.splitlines()):
         if line.lstrip().startswith("#") or not line.strip():

@@ -3,6 +3,8 @@
 import json
 import shutil
 import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -109,3 +111,44 @@ def test_console_script_is_installed():
     assert exe is not None
     p = subprocess.run([exe, "series", "--help"], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and "--column" in p.stdout and "--plot" in p.stdout
+
+
+@pytest.mark.parametrize("flag, target, words", [
+    ("--json", "folder", "is a folder"),
+    ("--json", "missing/o.json", "does not exist"),
+    ("--plot", "afile", "is a file, not a folder"),
+    ("--plot", "afile/figs", "is a file"),
+])
+def test_output_paths_are_refused_before_the_work(tmp_path, capsys, flag, target, words):
+    """A bad --json or --plot exits 2 naming the flag, before the file is even read."""
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(SystemExit) as exc:
+        main(["series", str(tmp_path / "none.csv"), flag, str(tmp_path / target)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {flag}" in err and words in err
+
+
+def test_refusals_import_no_numerical_stack(tmp_path):
+    """In a fresh interpreter, --help, a bad flag and a malformed CSV are answered without
+    importing jax or numpyro (the command checks its flags and file first)."""
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a\n1\nxyz\n")
+    code = textwrap.dedent(f"""
+        import sys
+        from superstat.cli import main
+        for argv in (["--help"], ["series", {str(bad)!r}, "--seed", "-1"],
+                     ["series", {str(bad)!r}, "--json", {str(tmp_path)!r}]):
+            try:
+                main(argv)
+            except SystemExit as exc:
+                assert exc.code == (0 if argv == ["--help"] else 2), (argv, exc.code)
+        assert main(["series", {str(bad)!r}]) == 2
+        print("loaded:", sorted(m for m in ("jax", "numpyro", "arviz") if m in sys.modules))
+    """)
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "line 3: 'xyz'" in p.stderr
+    assert p.stdout.strip().splitlines()[-1] == "loaded: []", p.stdout
