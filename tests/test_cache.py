@@ -28,12 +28,19 @@ import numpy as np
 import superstat
 superstat.enable_x64()
 superstat.enable_compilation_cache(sys.argv[1], min_compile_seconds=0.0)
+import jax.monitoring
+events = {}
+def count(name, **kw):
+    events[name] = events.get(name, 0) + 1
+jax.monitoring.register_event_listener(count)
 from superstat.models import beck_marginal
 from superstat.inference import fit
 v = np.random.default_rng(0).standard_t(3.0, 2000) / np.sqrt(3.0)
 r = fit(beck_marginal, v, method="binned", num_warmup=100, num_samples=100, seed=1,
         on_fail="ignore")
-print(json.dumps(np.asarray(r.draws("n")).ravel().tolist()))
+print(json.dumps({"draws": np.asarray(r.draws("n")).ravel().tolist(),
+                  "hits": events.get("/jax/compilation_cache/cache_hits", 0),
+                  "misses": events.get("/jax/compilation_cache/cache_misses", 0)}))
 """
 
 
@@ -48,4 +55,10 @@ def test_second_process_reads_the_cache_and_gets_the_same_draws(tmp_path):
         assert out.returncode == 0, out.stderr[-2000:]
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
         assert any(folder.iterdir())  # entries were written
-    assert runs[0] == runs[1]
+    # JAX's own events: the first process compiled and wrote programs (misses; a program
+    # built twice in one process is already a hit there); the second asked for the same
+    # programs and found every one in the folder (all hits, no new write).
+    assert runs[0]["misses"] > 0, runs[0]
+    assert runs[1]["misses"] == 0, runs[1]
+    assert runs[1]["hits"] == runs[0]["hits"] + runs[0]["misses"], (runs[0], runs[1])
+    assert runs[0]["draws"] == runs[1]["draws"]

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from scipy import stats
 
 ROOT = Path(__file__).resolve().parents[2]
 EX = ROOT / "examples"
@@ -65,31 +66,66 @@ def test_beck_n3_bad_flags(flag, value, words):
 @pytest.mark.slow
 def test_beck_n3_default_scene(tmp_path):
     """The default scene (everything planned): no bias warning, diagnostics
-    pass, and each of the four posterior means lies within 3.9 posterior sd of
-    its truth (1e-4 each for a calibrated posterior, 4e-4 for the four). The
+    pass, and each of the four posterior means lies within z posterior sd of
+    its truth moved by the planner's expected bias (time + finite N, which the
+    job reports and does not remove), z = norm.isf(1.25e-5) = 4.22: 2.5e-5
+    two-sided each for a calibrated posterior, Bonferroni total 1e-4 for the
+    four. The posterior sd is read off the 95% HDI (width / 3.92, a near-normal
+    posterior); benchmarks/calibration.md finds the posterior sd at or above
+    the replica scatter (conservative), so the rate is at most that. The
     coverage itself is measured over replicas in benchmarks/calibration.py and
     tests/inference/test_inference_calibration.py."""
     res, _ = _run("beck_n3.py", ["--no-figures", "--seed", "3"], tmp_path)
     assert res["bias_warning"] is False
     assert res["diagnostics_ok"]
     assert res["settings"]["planned"] == ["n_ensembles", "n_particles", "t"]
+    z = stats.norm.isf(1e-4 / 4 / 2)
+    expected = {k: res["truth"][k] + res["expected_bias"][k] for k in res["truth"]}
     for k in ("n_velocities", "sigma_tail", "n_beta"):
-        sd = (res[k]["hdi95"][1] - res[k]["hdi95"][0]) / (2 * 1.96)
-        assert abs(res[k]["mean"] - res["truth"][k]) < 3.9 * sd, (k, res[k])
+        sd = (res[k]["hdi95"][1] - res[k]["hdi95"][0]) / (2 * stats.norm.isf(0.025))
+        assert abs(res[k]["mean"] - expected[k]) < z * sd, (k, res[k], expected[k])
     d = res["n_minus_two_sigma_minus_1"]
-    assert abs(d["mean"] - res["truth"]["difference"]) < 3.9 * d["sd"], d
+    assert abs(d["mean"] - expected["difference"]) < z * d["sd"], (d, expected)
+
+
+# Runs a script as __main__ and writes, at exit, how many times each JAX monitoring event fired.
+_COUNT_CACHE_EVENTS = """
+import atexit, json, runpy, sys
+import jax.monitoring
+ev = {}
+jax.monitoring.register_event_listener(lambda name, **kw: ev.__setitem__(name, ev.get(name, 0) + 1))
+script, path = sys.argv[1], sys.argv[2]
+atexit.register(lambda: open(path, "w").write(json.dumps(ev)))
+sys.argv = [script] + sys.argv[3:]
+runpy.run_path(script, run_name="__main__")
+"""
 
 
 @pytest.mark.slow
 def test_beck_n3_compilation_cache(tmp_path):
     """--compilation-cache DIR fills DIR on the first run; a second run reads it and gives
-    the same numbers (the cache holds compiled programs, not results)."""
+    the same numbers (the cache holds compiled programs, not results). JAX's own
+    monitoring events, counted in each process, say which: the first run writes programs
+    (cache misses), the second reads them (hits) and compiles none anew."""
     cache = tmp_path / "cache"
     args = ["--particles", "2000", "--ensembles", "4", "--t", "20", "--samples", "200",
             "--no-figures", "--quiet", "--compilation-cache", str(cache)]
-    first, _ = _run("beck_n3.py", args, tmp_path)
-    assert cache.is_dir() and any(cache.iterdir())
-    second, _ = _run("beck_n3.py", args, tmp_path)
+    counts = []
+    for i in range(2):
+        out, ev = tmp_path / f"out{i}.json", tmp_path / f"events{i}.json"
+        cmd = [sys.executable, "-c", _COUNT_CACHE_EVENTS, str(EX / "beck_n3.py"), str(ev),
+               *args, "--json", str(out)]
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+        assert p.returncode == 0, p.stdout + p.stderr
+        counts.append(json.loads(ev.read_text()))
+        if i == 0:
+            first = json.loads(out.read_text())
+            assert cache.is_dir() and any(cache.iterdir())
+    second = json.loads(out.read_text())
+    hit, miss = "/jax/compilation_cache/cache_hits", "/jax/compilation_cache/cache_misses"
+    assert counts[0].get(miss, 0) > 0, counts[0]
+    assert counts[1].get(miss, 0) == 0, counts[1]
+    assert counts[1].get(hit, 0) > 0, counts[1]
     for k in ("n_velocities", "sigma_tail", "n_beta"):
         assert second[k]["mean"] == first[k]["mean"]
         assert second[k]["hdi95"] == first[k]["hdi95"]

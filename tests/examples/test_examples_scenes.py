@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from scipy import optimize, stats
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "examples" / "beck_n3.py"
@@ -111,24 +112,43 @@ def test_impurity_tiny(tiny):
 
 @pytest.mark.slow
 def test_mixture_planned_covers_pseudo_true(tmp_path):
-    """Planned run at m2/m1 = 4, r = 0.5 (8 x 10^4 velocities): each interval covers the
-    late-time pseudo-true value (six 95% intervals: this fails by chance about 1 time in 4
-    if they were independent and exactly calibrated; see benchmarks/calibration_species.md
-    for the coverage over replicas), and the planner's t meets its bias rule."""
+    """Planned run at m2/m1 = 4, r = 0.5 (8 x 10^4 velocities): the planner's t meets its
+    bias rule, and each of the six posterior means lies within z posterior sd (width of the
+    95% HDI / 3.92) of the mean-field value at the planned time (the late-time pseudo-true
+    value plus the planner's expected finite-time bias).
+
+    False-alarm rate: the finite-N shift of this scene is not modelled by the planner; the
+    20 replicas of benchmarks/calibration_species.md (same settings, other seeds) put the
+    mean posterior mean within 0.2 posterior sd of the value at t for every quantity (and
+    the posterior sd at 0.96-1.47 times the replica scatter). With a shift of 0.2 sd allowed
+    for, z solves 6 [Phi(-(z - 0.2)) + Phi(-(z + 0.2))] = 1e-4 (z = 4.38): Bonferroni over
+    the six comparisons, whatever their correlation, total 1e-4 for a calibrated posterior."""
     res, _ = _run(
         ["--scene", "mixture", "--mass-ratio", "4", "--r", "0.5", "--no-figures"],
         tmp_path,
         timeout=1200,
     )
     assert res["bias_warning"] is False
-    n_cov = sum(res["species"][a]["covers_pseudo_true"][k] for a in ("1", "2") for k in KEYS)
-    assert n_cov >= 5
+    z = optimize.brentq(
+        lambda z: 6 * (stats.norm.sf(z - 0.2) + stats.norm.sf(z + 0.2)) - 1e-4, 3.0, 8.0)
+    for a in ("1", "2"):
+        d = res["species"][a]
+        for k in KEYS:
+            at_t = d["pseudo_true"][k] + d["expected_bias_time"][k]
+            sd = (d[k]["hdi95"][1] - d[k]["hdi95"][0]) / (2 * stats.norm.isf(0.025))
+            assert abs(d[k]["mean"] - at_t) < z * sd, (a, k, d[k], at_t)
 
 
 @pytest.mark.slow
 def test_impurity_negative_Q_planned(tmp_path):
     """Q < 0 (M/m = 0.2, r0 = 0.8): the series of Eq. (B3) does not apply, the run still
-    reports theta and the exceedance ratio with the mean-field values beside them."""
+    reports theta and the exceedance ratio with the mean-field values beside them, and
+    theta agrees with its exact value. theta_se is the scatter of the per-ensemble theta
+    over the E = 8 ensembles / sqrt(E), so (theta - theta_theory) / theta_se is Student-t
+    with E - 1 = 7 dof (per-ensemble values are ratios of means over 10^4 particles, near
+    normal; the 20 replicas of benchmarks/calibration_species.md agree with the theory):
+    the bound is t_7's two-sided 1e-4 quantile, 7.88 (5 se, the normal habit, would be a
+    1.6e-3 test)."""
     res, _ = _run(
         [
             "--scene",
@@ -146,7 +166,8 @@ def test_impurity_negative_Q_planned(tmp_path):
     )
     assert res["theory"]["Q"] < 0 and res["theory"]["series_B3_applies"] is False
     m = res["measured"]
-    assert abs(m["theta"] - m["theta_theory"]) < 5 * m["theta_se"]
+    E = res["settings"]["n_ensembles"]
+    assert abs(m["theta"] - m["theta_theory"]) < stats.t.isf(0.5e-4, E - 1) * m["theta_se"]
 
 
 @pytest.mark.slow

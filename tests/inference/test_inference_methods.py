@@ -6,9 +6,13 @@ on one fixed data set, for every headline parameter:
 * posterior mean: ``|mean_m - mean_nuts| < Z sqrt(mcse_m^2 + mcse_nuts^2 + s^2) + a``
   where ``s`` (a standard deviation) and ``a`` (a deterministic allowance) are
   the method's own, known deviation from the exact posterior (below), and
-  Z = 3.89 (two-sided false alarm 1e-4 per comparison);
+  Z = 4.21 (two-sided false alarm 2.5e-5 per comparison);
 * posterior sd: the ratio ``sd_m / sd_nuts`` within a stated band, widened by
   Z times the Monte Carlo error of the ratio.
+
+Each test makes four comparisons (mean and sd of the two headline parameters),
+so the per-comparison rate 2.5e-5 gives a total false-alarm rate of at most
+1e-4 per test (Bonferroni, whatever their correlation).
 
 Monte Carlo standard errors come from the draws themselves: ``mcse(mean) =
 sd / sqrt(ESS_mean)`` and ``mcse(sd) = sd((x - mean)^2) / sqrt(ESS) / (2 sd)``
@@ -61,12 +65,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from numpyro.infer.util import log_density
-from scipy import optimize
+from scipy import optimize, stats
 
 from superstat.inference import BinnedNUTS, GridQuadrature, SubsampleHMC, fit
 from superstat.models import beck_marginal, chi2_beta, make_binned
 
-Z = 3.89  # two-sided normal quantile for a false-alarm rate of 1e-4 per comparison
+# two-sided normal quantile at 2.5e-5 per comparison: four per test, 1e-4 in all (4.21)
+Z = float(stats.norm.isf(1e-4 / 4 / 2))
 N = 2000
 SUBSAMPLE = 200
 

@@ -174,18 +174,51 @@ def test_effective_dof_matches_moments_of_correlated_windows():
 
 
 def test_window_autocorrelation():
-    """Independent samples give rho = [1] unless a lag product exceeds 4 noise
-    sd (probability ~3e-5); AR(1) with rho = 0.6 gives rho_1 within 0.01 of it
-    (the noise sd of the pooled estimate is about 1/sqrt(N) = 0.0016 at
-    N = 4e5, so 0.01 is 6 sd; the residual bias of the window-mean
-    correction is O(tau^2/T^2) = 4e-4 at T = 200)."""
+    """Independent samples (a heavy-tailed scale mixture, the scale constant over
+    blocks of 200) give rho = [1] unless the first lag product exceeds 4 noise sd:
+    each window is standardised by its own rms, so the scale drops out and the
+    pooled lag product of independent standardised samples has sd 1/sqrt(N),
+    one-sided rate 3.2e-5.
+
+    AR(1) with rho = 0.6 (scale constant over blocks of 2000), T = 200: the
+    pooled statistic is the mean over windows of the ratio
+    N_l / D = sum_i w_i w_(i+l) / sum_i w_i^2 (w the demeaned window), which the
+    function maps to rho_l by its window-mean correction
+    rho_l = raw_l (1 - tau/T) T/(T - l) + tau/T. E[raw_l] is computed here from the
+    Gaussian quadratic forms (x ~ N(0, Sigma), Sigma_ij = rho^|i-j|): E[N/D] =
+    E N/E D - Cov(N, D)/(E D)^2 + E N Var D/(E D)^3 + O(1/T^2), with E = tr(M Sigma),
+    Cov = 2 tr(M Sigma M' Sigma). This keeps the ratio's own O(1/T) bias, which the
+    correction does not remove (E[rho_1] = 0.594, not 0.6, at T = 200). The
+    returned rho_l must match that expectation within z standard errors from the
+    spread of the per-window ratios over the 2000 windows (batch means: the
+    windows are independent but for O(tau/T) at their edges, and the scale mixture
+    drops out of each ratio), plus the O(tau^2/T^2) = 4e-4 (tau = 4) remainder;
+    two-sided 2.5e-5 each (z = 4.22). Total false-alarm rate 8.2e-5."""
     rng = np.random.default_rng(4)
     iid = rng.standard_normal(400_000) * np.repeat(rng.gamma(1.5, 1, 2000), 200)
     assert list(window_autocorrelation(iid, 100)) == [1.0]
     x = _ar1(rng, 0.6, 400_000) * np.repeat(1 / np.sqrt(rng.gamma(1.5, 1, 200)), 2000)
-    r = window_autocorrelation(x, 200)
-    assert abs(r[1] - 0.6) < 0.01, r[:3]
-    assert abs(r[2] - 0.36) < 0.012, r[:3]
+    T = 200
+    r = window_autocorrelation(x, T)
+    w = x.reshape(-1, T)
+    w = w - w.mean(axis=1, keepdims=True)
+    i = np.arange(T)
+    sigma = 0.6 ** np.abs(i[:, None] - i[None, :])
+    C = np.eye(T) - 1.0 / T  # the window mean removed
+    tau = 1.0 + 2.0 * float(np.sum(r[1:]))  # the function's own tau, used in its map
+    z = st.norm.isf(2.5e-5 / 2)
+    for lag in (1, 2):
+        A = np.zeros((T, T))
+        A[i[: T - lag], i[lag:]] = 0.5
+        A = C @ (A + A.T) @ C
+        eN, eD = np.trace(A @ sigma), np.trace(C @ sigma)
+        vD, cND = 2 * np.trace(C @ sigma @ C @ sigma), 2 * np.trace(A @ sigma @ C @ sigma)
+        raw = eN / eD - cND / eD**2 + eN * vD / eD**3
+        gain = (1.0 - tau / T) * T / (T - lag)
+        expected = raw * gain + tau / T
+        per = np.sum(w[:, : T - lag] * w[:, lag:], axis=1) / np.sum(w * w, axis=1)
+        se = gain * per.std(ddof=1) / math.sqrt(per.size)
+        assert abs(r[lag] - expected) < z * se + 4e-4, (lag, r[:3], expected, se)
 
 
 # -------------------------------------------------------- the composite weight

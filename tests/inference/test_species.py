@@ -28,9 +28,14 @@ ROOT = Path(__file__).resolve().parents[2]
 ALPHA = 1e-4
 
 
-def _z(m):
-    """Two-sided threshold for m comparisons at total false-alarm rate ALPHA."""
-    return float(stats.norm.isf(ALPHA / (2 * m)))
+def _z(m, n_ens=16):
+    """Two-sided threshold for m comparisons at total false-alarm rate ALPHA, each in units
+    of a standard error estimated from the scatter over ``n_ens`` independent ensembles:
+    (mean - truth)/(sd/sqrt(n_ens)) is Student-t with n_ens - 1 degrees of freedom (the
+    per-ensemble values are sums over thousands of particles, normal to a good
+    approximation), so the quantile is t's, not the normal's (with 15 dof the normal
+    quantile at 1e-4/5 would be a 3.4e-3 test)."""
+    return float(stats.t.isf(ALPHA / (2 * m), n_ens - 1))
 
 
 def _beck_main():
@@ -162,7 +167,8 @@ def _tail_fraction(c, x):
 def test_mixture_species_laws_match_the_mean_field_law():
     """Shape of each species' law at t = 40 (m2/m1 = 4, r = 0.5): P(|c| > x median) for x = 2, 4
     and log(T1/T2), against the mean-field species law, in units of the ensemble scatter
-    (16 ensembles x 4000 particles; 5 comparisons, false-alarm rate 1e-4)."""
+    (16 ensembles x 4000 particles; 5 comparisons, each a Student-t test with 15 dof at
+    2e-5 two-sided, Bonferroni total 1e-4)."""
     sc = Mixture(1.0, 4.0, 0.5, 0.5, 0.5, 0.5)
     t = 40.0
     run = simulate(
@@ -172,6 +178,7 @@ def test_mixture_species_laws_match_the_mean_field_law():
         times=[t],
         n_ensembles=16,
         method="exact",
+        backend="numba",  # the law is tested, not the backend (the compiled loop is faster)
         observe=("velocities", "S"),
     )
     k, G, var = species_cf(sc, t)
@@ -195,7 +202,8 @@ def test_mixture_species_laws_match_the_mean_field_law():
 def test_impurity_theta_and_tail_match_theory(M, r0):
     """theta (§4.4) and the exceedance ratio above 4 fluid rms (mean-field law, §4.5) for
     Q = +0.625 and Q = -0.5, in units of the ensemble scatter (16 ensembles x 4000 fluid
-    particles + 4000 impurities, t = 60; 2 comparisons, false-alarm rate 1e-4)."""
+    particles + 4000 impurities, t = 60; 2 comparisons, each a Student-t test with 15 dof
+    at 5e-5 two-sided, Bonferroni total 1e-4)."""
     sc = Impurity(0.5, r0, M)
     t = 60.0
     run = simulate(
@@ -206,6 +214,7 @@ def test_impurity_theta_and_tail_match_theory(M, r0):
         times=[t],
         n_ensembles=16,
         method="exact",
+        backend="numba",  # the law is tested, not the backend (the compiled loop is faster)
         observe=("velocities", "S"),
     )
     arrs = species_arrays(run)

@@ -138,10 +138,19 @@ def test_pseudo_true_against_simulation():
     """r = 0.5, t = 20, exact scheme: far from the scaling state (theory: n
     3.22, n_beta 3.15, sigma 2.24). The mean over 16 ensembles of 20000
     particles of the per-ensemble maximum-likelihood estimates matches the
-    theory within 3.9 standard errors of that mean (two-sided false-alarm
-    rate 1e-4), the standard error from the between-ensemble scatter; the
-    i.i.d. small-sample bias of the estimator (below 0.003 at N = 20000) and
-    the finite-N bias are included in that error budget."""
+    theory moved by the measured finite-N bias, within t standard errors of
+    that mean plus a deterministic allowance. The standard error is the
+    between-ensemble scatter / 4, so the statistic is Student-t with 15 dof;
+    two comparisons at 5e-5 two-sided each (t_15 quantile 5.60), total 1e-4.
+
+    Allowance (bounds, not fitted): the i.i.d. small-sample bias of the
+    estimator (below 0.003 at N = 20000); for n from the velocities the
+    finite-N bias, measured in the scaling state as C(r) (5000/N)^(2/3)
+    (superstat.planning.beck_plan; 0.015 here, amplitude known to 45%), is
+    taken anywhere in [0, 1.45 x that] (at t = 20 the tail is less developed,
+    so its finite-N truncation is not assumed equal): centre of that range
+    added, half its width allowed for; n from beta shows no finite-N bias,
+    |bias| < 0.013 where measured, which is allowed for whole."""
     import jax
 
     from superstat.collisions import simulate
@@ -154,6 +163,11 @@ def test_pseudo_true_against_simulation():
     beta = 1.0 / np.asarray(run.S)[:, -1, :]
     nv = np.array([stats.t.fit(row, floc=0.0)[0] for row in c])
     nb = np.array([2.0 * stats.gamma.fit(row, floc=0.0)[0] for row in beta])
-    for est, th in ((nv, e.n_velocities), (nb, e.n_beta)):
+    from superstat.planning.beck_plan import finite_n_bias
+
+    fb = finite_n_bias(20000, 0.5)["n_velocities"]
+    z = stats.t.isf(1e-4 / 2 / 2, 15)
+    for est, th, allow in ((nv, e.n_velocities + 0.725 * fb, 0.003 + 0.725 * fb),
+                           (nb, e.n_beta, 0.003 + 0.013)):
         se = est.std(ddof=1) / math.sqrt(est.size)
-        assert abs(est.mean() - th) < 3.9 * se + 0.003, (est.mean(), th, se)
+        assert abs(est.mean() - th) < z * se + allow, (est.mean(), th, se, allow)
