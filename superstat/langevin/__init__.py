@@ -6,6 +6,7 @@ and the multiplicative-noise scene of the seed's Appendix A.
 """
 
 from superstat.langevin.beck import BeckChiSquare, FixedBeta, InverseChiSquare, LogNormal
+from superstat.langevin.coupled import CoupledRun, coupled
 from superstat.langevin.derived import DerivedFromDensity, FromSamples
 from superstat.langevin.engine import (
     LangevinInfo,
@@ -27,6 +28,7 @@ from superstat.langevin.self_consistent import SelfConsistent
 
 __all__ = [
     "BeckChiSquare",
+    "CoupledRun", "coupled",
     "DerivedFromDensity",
     "EulerMaruyama",
     "ExactOU",

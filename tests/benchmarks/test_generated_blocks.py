@@ -33,6 +33,8 @@ OTHERS = {"calibration_timeseries.md", "appendix_b.md"}
 FROM_JSON = {
     ("langevin.md", "bench_langevin"): ("bench_langevin", "langevin.json"),
     ("collisions.md", "bench_collisions"): ("bench_collisions", "collisions.json"),
+    ("collisions.md", "bench_collisions_default"):
+        ("bench_collisions", "collisions_default.json"),
     ("finite_n.md", "finite_n r=0.5"): ("finite_n", "finite_n_r0.5.json"),
     ("finite_n.md", "finite_n r=0"): ("finite_n", "finite_n_r0.json"),
     ("finite_n.md", "finite_n r=0.9"): ("finite_n", "finite_n_r0.9.json"),
@@ -48,6 +50,7 @@ FROM_JSON = {
     ("inference.md", "bench_inference"): ("bench_inference", "inference_methods.json"),
     ("inference.md", "bench_inference_1e6"): ("bench_inference", "inference_1e6.json"),
     ("series.md", "series"): ("bench_series", "series.json"),
+    ("coupling.md", "coupling"): ("coupling", "coupling.json"),
 }
 
 #: (page, block) rebuilt from stored results by a test below
