@@ -66,6 +66,22 @@ def test_mean_square_velocity_exact(variant, gamma):
         assert late == pytest.approx(f * f / (2 * gamma - f * f), rel=1e-9)
 
 
+@pytest.mark.slow  # compiles the batch scheme's JAX loop: about 10 s
+def test_mean_square_velocity_exact_batch_gas():
+    """The same exact <w^2>(t) with the gas advanced by the batch scheme (its JAX loop;
+    a fraction 0.1 of the particles paired per step; the save times are those reached on
+    its grid): the reference holds for any renormalised gas. One comparison at 1e-4,
+    Student-t (15 dof) on the 16 gases."""
+    from superstat.collisions import Batch
+
+    run = coupled(jax.random.key(17), PureGas(r=0.5), n_particles=N, n_tagged=M, gamma=0.5,
+                  t=4.0, times=[1.0, 2.0, 3.0, 4.0], n_ensembles=E, variant="self_consistent",
+                  scheme=Batch(fraction=0.1))
+    assert run.scheme == "batch"
+    exact = _mean_square_exact("self_consistent", 0.5, 0.75, run.times).mean()
+    assert abs(_z((run.velocities**2).mean(axis=(1, 2)), exact)) < _t_bound(1e-4, 1)
+
+
 def test_beta_autocorrelation_and_renewal_counts():
     """Seed variant on the elastic gas (r = 1: collisions exchange velocities, so the law of
     a = |c_i - c_j| is exactly stationary): the autocorrelation of log beta = log(2 gamma /
@@ -95,8 +111,9 @@ def test_kurtosis_law(gamma):
     """Stationary kurtosis kappa = (6 gamma K_a + 3 lambda)/(2 gamma + lambda), with K_a =
     <a^4>/<a^2>^2 measured from the same run's amplitudes, on the elastic gas (the law of a
     stationary, K_a finite, about 3). Saves from t = 8/min(gamma, 1) on (the fourth moment
-    forgets its start at the rates 4 gamma and 2 gamma + lambda, so e^-30 or less is left). One comparison at 1e-4:
-    per gas kappa - law(K_a), Student-t (15 dof) on the spread of the 16 gases."""
+    forgets its start at the rates 4 gamma and 2 gamma + lambda, so e^-30 or less is
+    left). One comparison at 1e-4: per gas kappa - law(K_a), Student-t (15 dof) on the
+    spread of the 16 gases."""
     t0 = 8.0 / min(gamma, 1.0)
     times = np.linspace(t0, t0 + 20.0, 21)
     run = coupled(jax.random.key(7), PureGas(r=1.0), n_particles=N, n_tagged=M, gamma=gamma,
