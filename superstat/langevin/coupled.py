@@ -112,9 +112,19 @@ def _save_chunks(t, times, n_saves, dt):
     return np.rint(times / dt).astype(np.int64)
 
 
+def _one_key(key):
+    """``key`` as one typed PRNG key (raw ``uint32`` key data accepted), or ValueError."""
+    check_key("key", key)
+    if not jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
+        key = jax.random.wrap_key_data(jnp.asarray(key, jnp.uint32))
+    if key.shape != ():
+        raise ValueError(f"key must be one PRNG key, got an array of keys of shape {key.shape}")
+    return key
+
+
 def _validate(key, scene, n_particles, n_tagged, gamma, t, variant, scheme, n_saves, times,
               n_ensembles, dt, start, dtype):
-    check_key("key", key)
+    key = _one_key(key)
     f = _one_species_gain(scene)
     n = check_int("n_particles", n_particles, 2, 2**26)
     m = check_int("n_tagged", n_tagged, 1, 2**26)
@@ -139,7 +149,7 @@ def _validate(key, scene, n_particles, n_tagged, gamma, t, variant, scheme, n_sa
     n_bytes = 8.0 * e * (3 * m * len(chunks) + 3 * m + 2 * n)
     check_memory(f"coupled(n_ensembles={e}, n_tagged={m}, saves={len(chunks)})", n_bytes,
                  "save fewer times or run fewer tagged particles")
-    return f, n, m, e, gamma, cfg, du, dt_eff, chunks
+    return key, f, n, m, e, gamma, cfg, du, dt_eff, chunks
 
 
 def _renew(rng, w, a, t_next, t_end, c, f, variant):
@@ -233,11 +243,9 @@ def coupled(key, scene, *, n_particles, n_tagged, gamma, t, variant="seed", sche
 
     Every argument is checked before anything is compiled.
     """
-    f, n, m, e, gamma, cfg, du, dt_eff, chunks = _validate(
+    key, f, n, m, e, gamma, cfg, du, dt_eff, chunks = _validate(
         key, scene, n_particles, n_tagged, gamma, t, variant, scheme, n_saves, times,
         n_ensembles, dt, start, dtype)
-    if not jnp.issubdtype(key.dtype, jax.dtypes.prng_key):
-        key = jax.random.wrap_key_data(jnp.asarray(key, jnp.uint32))
     kg, kt = jax.random.split(key)
     rng = np.random.default_rng(np.asarray(jax.random.key_data(kt), np.uint32).ravel())
     gas, step_to = _stepper(kg, scene, cfg, e)

@@ -212,18 +212,36 @@ def test_bad_input_names_the_parameter(change, match):
 def test_bad_key_and_multi_species_scene_refused():
     with pytest.raises(ValueError, match="key must be a JAX PRNG key"):
         coupled(0, PureGas(r=0.5), **GOOD)
+    with pytest.raises(ValueError, match="key must be one PRNG key"):
+        coupled(jax.random.split(jax.random.key(0), 2), PureGas(r=0.5), **GOOD)
     mix = Mixture(m1=1.0, m2=2.0, p=0.5, r11=0.5, r22=0.5, r12=0.5)
     with pytest.raises(ValueError, match="scene must have one colliding species"):
         coupled(jax.random.key(0), mix, **GOOD)
+
+
+def _example():
+    """examples/coupled.py as a module (its main(argv) runs in this process)."""
+    spec = importlib.util.spec_from_file_location("example_coupled", ROOT / "examples/coupled.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("argv", [["--gammas", "0,1"], ["--gammas", "x"],
+                                  ["--variants", "seed,both"], ["--particles", "50"]])
+def test_example_refuses_bad_flags(argv, capsys):
+    """A bad flag of examples/coupled.py exits with argparse's error naming it."""
+    mod = _example()
+    with pytest.raises(SystemExit) as exc:
+        mod.main(argv)
+    assert exc.value.code == 2 and argv[0] in capsys.readouterr().err
 
 
 def test_example_answers_in_one_command(tmp_path, capsys):
     """examples/coupled.py main(argv) at tiny settings: its seed-variant rows report the
     renewal rate of the tagged clocks, Poisson with mean 1 per unit t: the pooled count over
     E M particles is within the normal bound at 1e-4 of lambda t = t (exact variance t)."""
-    spec = importlib.util.spec_from_file_location("example_coupled", ROOT / "examples/coupled.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _example()
     out = mod.main(["--particles", str(N), "--tagged", "50", "--ensembles", str(E), "--t", "1",
                     "--gammas", "1", "--variants", "seed", "--no-fits",
                     "--json", str(tmp_path / "c.json")])
