@@ -32,11 +32,13 @@ the gas is in its scaling state. A drift ``Gamma`` of the physical velocity
 ``v = v0 w`` maps to ``gamma = Gamma + d ln v0/dt``: the gas's cooling adds to
 the drift (the pure gas: ``gamma = Gamma - (1 - r^2)/4``).
 
-Granularity. The gas is advanced by its own scheme
-(:func:`superstat.collisions.driver.advance`) in steps of ``dt`` (rounded to
-the scheme's grid); the tagged particles' renewals are at their exact Poisson
-times, and a renewal inside ``(t_k, t_k + dt]`` takes its partner from the gas
-state at ``t_k``. The tagged particles do not act on the gas.
+Granularity. The gas is advanced by its own scheme and loop (the compiled CPU
+loop where :func:`superstat.collisions.simulate` picks it, else
+:func:`superstat.collisions.driver.advance`), renormalised, in steps of ``dt``
+(rounded to the scheme's grid); the tagged particles' renewals are at their
+exact Poisson times, and a renewal inside ``(t_k, t_k + dt]`` takes its partner
+from the gas state at ``t_k``. The tagged particles do not act on the gas. The
+exact references (docs/theory.md §11) are derived and tested there.
 
 Example::
 
