@@ -90,6 +90,15 @@ def print_rows(rows, say=print):
                     f"{r['difference']['mean']:>9.3f}")
         say(f"{r['variant']:<16}{r['gamma']:>8g}{r['w2']:>10.4g}{r['a2_over_2gamma']:>10.4g}"
             f"{r['kappa']:>9.4g}{r['kappa_law']:>9.4g}{r['K_a']:>9.4g}  {fits}")
+    fitted = [r for r in rows if "n_velocities" in r]
+    if fitted:
+        def where(test):
+            return ", ".join(f"{r['variant']} {r['gamma']:g}" for r in fitted if test(r)) or "none"
+
+        say(f"n = 3 in the 95% HDI of n (Beck's chi-square beta): "
+            f"{where(lambda r: r['three_in_hdi95'])}")
+        say("n - (2 sigma - 1) = 0 in its 95% HDI (Eq. 18): " + where(
+            lambda r: r["difference"]["hdi95"][0] <= 0.0 <= r["difference"]["hdi95"][1]))
 
 
 def main(argv=None) -> dict:
