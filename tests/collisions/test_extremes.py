@@ -256,12 +256,27 @@ def test_four_million_particles_float32():
 
 @pytest.mark.parametrize("n", [0.5 + 1e-6, 1.0, 3.0, 1e4, 1e8])
 def test_beck_marginal_and_chi2_across_n(n):
-    """The Student-t marginal and chi-square density stay finite from n = 0.5 + 1e-6 to 1e8;
-    at n = 1e8 the marginal equals the Gaussian of variance 1/beta0 (to 1e-7 in log)."""
+    """The Student-t marginal and chi-square density from n = 0.5 + 1e-6 to 1e8, at
+    |v| up to 1e6 and beta from 1e-30 to 1e30, against their closed forms evaluated by
+    mpmath at 50 digits: log C_n - (n+1)/2 log1p(beta0 v^2/n), and the Gamma(n/2, scale
+    2 beta0/n) log density. Tolerance 64 eps max(1, |log p|): the round-off of the few
+    terms of each closed form, none larger than the result's scale here. At n = 1e8 the
+    marginal equals the Gaussian of variance 1/beta0 (to 1e-7 in log)."""
+    import mpmath as mp
+
     v = jnp.array([0.0, 1.0, 1e3, 1e6])
-    lp = beck_marginal_logpdf(v, n, 1.0)
-    assert _finite(lp)
-    assert _finite(chi2_beta_logpdf(jnp.array([1e-30, 1.0, 1e30]), n, 1.0))
+    lp = np.asarray(beck_marginal_logpdf(v, n, 1.0))
+    b = jnp.array([1e-30, 1.0, 1e30])
+    lc = np.asarray(chi2_beta_logpdf(b, n, 1.0))
+    with mp.workdps(50):
+        m = mp.mpf(n)
+        log_c = mp.loggamma((m + 1) / 2) - mp.loggamma(m / 2) - mp.log(mp.pi * m) / 2
+        ref_t = [float(log_c - (m + 1) / 2 * mp.log1p(mp.mpf(x) ** 2 / m)) for x in v.tolist()]
+        ref_c = [float(-mp.loggamma(m / 2) - (m / 2) * mp.log(2 / m)
+                       + (m / 2 - 1) * mp.log(mp.mpf(x)) - mp.mpf(x) * m / 2) for x in b.tolist()]
+    eps = np.finfo(np.float64).eps
+    for got, ref in ((lp, np.array(ref_t)), (lc, np.array(ref_c))):
+        assert np.all(np.abs(got - ref) <= 64 * eps * np.maximum(1.0, np.abs(ref))), (got, ref)
     assert float(sigma_from_n(n)) == pytest.approx((n + 1) / 2)
     if n == 1e8:
         gauss = -0.5 * math.log(2 * math.pi) - 0.5 * np.array([0.0, 1.0])

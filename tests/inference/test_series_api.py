@@ -41,9 +41,25 @@ def test_result_is_typed_frozen_and_json(small, tmp_path):
     assert d["window"] == 40 and d["n_windows"] == 200 and set(d["loo_weights"]) == {
         "chi2", "inv_chi2", "lognormal"}
     assert abs(sum(d["loo_weights"].values()) - 1.0) < 1e-12
-    assert d["verdict"] in ("chi2", "inv_chi2", "lognormal", "undecided")
+    # the verdict is the documented rule applied to the elpd, the weights and the lead tests
+    from superstat.inference.series_result import DECIDE_WEIGHT
+
+    best = max(d["elpd"], key=d["elpd"].get)
+    assert d["best"] == best
+    decided = (d["loo_weights"][best] >= DECIDE_WEIGHT
+               and all(c["significant"] for c in res.choice.values()))
+    assert d["verdict"] == (best if decided else "undecided"), (d["verdict"], res.choice)
+    # n's summary is what the chi-square class's draws say: their mean, and the shortest
+    # interval holding 95% of them (at most as wide as arviz's HDI of the same draws)
+    import arviz as az
+
+    draws = np.asarray(res.fits["chi2"].draws["n"], np.float64).ravel()
     lo, hi = d["n"]["hdi95"]
-    assert lo < d["n"]["mean"] < hi
+    assert d["n"]["mean"] == pytest.approx(draws.mean(), rel=1e-12)
+    inside = np.mean((draws >= lo) & (draws <= hi))
+    assert 0.95 <= inside <= 0.95 + 2.0 / draws.size, inside
+    a_lo, a_hi = az.hdi(draws, hdi_prob=0.95)
+    assert hi - lo <= (a_hi - a_lo) * (1 + 1e-12), ((lo, hi), (a_lo, a_hi))
     paths = res.plot(tmp_path / "figs")
     assert [p.rsplit("/", 1)[1] for p in paths] == ["kurtosis.png", "betas.png", "density.png"]
     assert all((tmp_path / "figs" / n).stat().st_size > 1000 for n in

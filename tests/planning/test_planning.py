@@ -187,27 +187,94 @@ def test_proposal_meets_its_target_when_run(r, target):
     assert dist <= target["cf_target"]
 
 
+def _best_wall(n_particles, t, backend, repeats=3):
+    """Best of ``repeats`` wall times of a compiled pure-gas run (r = 0.5, exact scheme)."""
+    import time
+
+    from superstat.collisions import simulate
+    from superstat.scenes import PureGas
+
+    kw = dict(n_particles=n_particles, method="exact", observe=("velocities",), times=[t])
+    if backend != "jax":
+        kw["backend"] = backend
+    simulate(jax.random.key(99), PureGas(r=0.5), **kw)  # compiled before timing
+    walls = []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        simulate(jax.random.key(100 + i), PureGas(r=0.5), **kw)
+        walls.append(time.perf_counter() - t0)
+    return min(walls)
+
+
+def test_cost_fit_recovers_a_known_cost(monkeypatch):
+    """measure_throughput's fit on a clock it cannot fool: simulate is replaced by a stand-in
+    that advances a fake clock by fixed + per * (collisions) (plus the compile time on its
+    first call), so the fitted Throughput must be exactly (per, fixed, compile); and where
+    the short probe comes out slower than the long one (noise), the whole long probe is
+    charged to its collisions."""
+    import superstat.collisions as coll
+    from superstat.planning import cost
+
+    clock = [0.0]
+
+    def run(per, fixed, compile_s, slow_short=False):
+        calls = []
+
+        def fake_simulate(key, scene, *, times, n_particles, n_ensembles, **kw):
+            c = n_ensembles * n_particles * times[-1] / 2.0
+            dt = fixed + per * c
+            if not calls:
+                dt += compile_s
+            if slow_short and times[-1] == 100.0:
+                dt += 10.0
+            calls.append(times[-1])
+            clock[0] += dt
+
+        monkeypatch.setattr(coll, "simulate", fake_simulate)
+        monkeypatch.setattr(cost, "time", type("T", (), {"perf_counter": lambda: clock[0]}))
+        out = cost._measure.__wrapped__(0.5, 1000, 2, "exact", 0.02, "float64", 400.0, "jax")
+        assert calls == [400.0, 100.0, 100.0, 400.0, 400.0]
+        return out
+
+    out = run(2e-7, 0.03, 1.5)
+    assert out.seconds_per_collision == pytest.approx(2e-7, rel=1e-9)
+    assert out.fixed_seconds == pytest.approx(0.03, rel=1e-9)
+    assert out.compile_seconds == pytest.approx(1.5, rel=1e-9)
+    out = run(2e-7, 0.03, 1.5, slow_short=True)
+    assert out.seconds_per_collision == pytest.approx((0.03 + 2e-7 * 4e5) / 4e5, rel=1e-9)
+    assert out.fixed_seconds == 0.0
+
+
 def test_cost_model_measures_the_chosen_backend():
     """measure_throughput runs the backend it is given ("auto" resolved to numba, a
     dependency, for the exact scheme), and a proposal for the exact scheme carries its
     backend into simulate's arguments. The JAX probe does 5e4 collisions (about 0.3 s
     at its 1.5e5-1e6/s): the fitted cost per collision is positive (where timing noise
-    hides the slope, the long probe's wall time over its collisions) and below 1e-4 s."""
-    import math
-
+    hides the slope, the long probe's wall time over its collisions) and below 1e-4 s, and
+    for each backend the fitted cost predicts the wall time of a run of another length,
+    timed here, within a factor of 10 (wall-time noise on shared cores; a cost in the
+    wrong unit, per particle or per ensemble instead of per collision, is off by far more).
+    The fit itself is checked exactly in test_cost_fit_recovers_a_known_cost."""
     from superstat.collisions.schemes import choose_backend
     from superstat.planning import measure_throughput
+    from superstat.planning.cost import predicted_seconds
     from superstat.planning.propose import Settings
 
     thr = measure_throughput(0.5, n_particles=256, method="exact", backend="jax", t_probe=400.0)
     assert 0.0 < thr.seconds_per_collision < 1e-4
+    # the fitted cost predicts a run it did not see, timed here (best of 3, compiled):
+    # within a factor of 10, the band of wall-time noise on 2 shared cores
+    assert 0.1 < _best_wall(256, 200.0, "jax") / predicted_seconds(
+        thr, n_particles=256, n_ensembles=1, t=200.0) < 10.0
     s = Settings("exact", 0.0, 256, 2, 10.0, "numba")
     assert s.simulate_kwargs()["backend"] == "numba"
     assert "backend" not in Settings("batch", 0.02, 256, 2, 10.0).simulate_kwargs()
     assert choose_backend("auto", "exact") == "numba"
     numba = measure_throughput(0.5, n_particles=256, method="exact", backend="numba",
                                t_probe=2.0)
-    assert math.isfinite(numba.seconds_per_collision + numba.fixed_seconds)
+    assert numba.seconds_per_collision > 0.0 and numba.fixed_seconds >= 0.0
+    assert 0.1 < _best_wall(256, 1.0, "numba") / predicted_seconds(
+        numba, n_particles=256, n_ensembles=1, t=1.0) < 10.0
     # "auto" is resolved before the cache: it is served the numba measurement itself
     auto = measure_throughput(0.5, n_particles=256, method="exact", backend="auto", t_probe=2.0)
     assert auto is numba

@@ -119,14 +119,21 @@ def test_beck_plan_extremes_of_t_and_rho():
 @pytest.mark.parametrize("r", [0.0, 1e-6, 0.5, 0.9, 0.95, 0.97, 0.99, 0.995, 0.999])
 def test_every_r_gets_a_plan_that_meets_or_states_its_rule(r):
     """Every r in [0, 1): a plan whose time meets the bias rule, or whose problems say
-    that the budget (with the cost) or the time grid does not reach it."""
+    that the budget (with the cost) or the time grid does not reach it: the budget is
+    named exactly when the plan is over it, and where the grid reaches the rule the
+    planned t meets it and the budget is the only problem."""
     p = plan_beck_run(r)
     if p.ok:
         sd = p.sd
         assert all(abs(p.bias_time[k]) <= 0.2 * sd[k] for k in beck_plan.QUANTITIES)
     else:
-        assert p.problems
-        assert p.within_budget or any("exceeds budget_s" in s for s in p.problems)
+        budget = [s for s in p.problems if "exceeds budget_s" in s]
+        grid = [s for s in p.problems if "cannot be met by t =" in s]
+        assert bool(budget) == (not p.within_budget), p.problems
+        assert budget or grid, p.problems
+        if not grid:  # the rule is met at the planned t; only its cost is refused
+            assert p.problems == budget, p.problems
+            assert all(abs(p.bias_time[k]) <= 0.2 * p.sd[k] for k in beck_plan.QUANTITIES)
 
 
 @pytest.mark.slow
@@ -142,10 +149,15 @@ def test_batch_scheme_beyond_the_table_gets_a_plan(r):
     for k in ("n_velocities", "n_beta", "sigma_tail"):
         assert p.truth[k] == pytest.approx(fixed[k], abs=1e-12)
     assert abs(p.truth["n_velocities"] - 3.0) > 1e-3  # the scheme's own law
-    if p.ok:
+    # the sizes are given, so the planned t is where the rule is met (or the grid's end,
+    # which the plan then names); what can stop the plan is the cost alone
+    grid = any("cannot be met by t =" in s for s in p.problems)
+    if not grid:
         assert all(abs(p.bias_time[k]) <= 0.2 * p.sd[k] for k in beck_plan.QUANTITIES)
-    else:
-        assert any("exceeds budget_s" in s for s in p.problems)
+    if not p.ok:
+        assert not p.within_budget, p.problems
+        budget = [s for s in p.problems if "exceeds budget_s" in s]
+        assert len(budget) == 1 and (grid or p.problems == budget), p.problems
 
 
 @pytest.mark.slow
