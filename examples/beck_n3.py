@@ -25,11 +25,11 @@ Run: ``python examples/beck_n3.py [--r R] [--seed S] [--json out.json]``;
 
 from __future__ import annotations
 
-import os
+import argparse
 import re
 import sys
 
-from superstat.reporting import integer, number, parser
+from superstat.reporting import integer, number, output_file, output_folder, parser
 
 SCENE_FLAGS = {"mixture": ("mass_ratio", "p", "r11", "r22", "r12"),
                "impurity": ("impurity_mass", "r0", "impurities")}
@@ -60,7 +60,7 @@ def _parse(argv):
     a("--method", default="exact", choices=["exact", "batch"],
       help="collision scheme (exact continuous time, or the batch scheme)")
     a("--backend", default="auto", choices=["auto", "jax", "numba"],
-      help="collision backend: auto = the compiled CPU loop (numba) for the exact scheme on a "
+      help="collision backend: auto = the compiled CPU loop (numba) of either scheme on a "
            "CPU, JAX otherwise (equal in law; seeded results differ)")
     a("--fraction", type=number(0.0, 1.0, lo_open=True),
       help="batch scheme only: fraction per step (default 0.02)")
@@ -89,10 +89,15 @@ def _parse(argv):
                 p.error(f"--{n.replace('_', '-')} applies only to --scene {scene}")
     if args.fraction is not None and args.method != "batch":
         p.error("--fraction applies only to --method batch")
-    if args.json and not os.path.isdir(os.path.dirname(os.path.abspath(args.json))):
-        p.error(f"--json {args.json}: its folder does not exist")
-    if not args.no_figures and os.path.exists(args.outdir) and not os.path.isdir(args.outdir):
-        p.error(f"--outdir {args.outdir} is a file, not a folder")
+    # the outputs are written after minutes of work: checked now, before any of it
+    for flag, value, check in (("--json", args.json, output_file),
+                               ("--outdir", None if args.no_figures else args.outdir,
+                                output_folder)):
+        if value is not None:
+            try:
+                check(value)
+            except argparse.ArgumentTypeError as exc:
+                p.error(f"argument {flag}: {exc}")
     return p, args
 
 

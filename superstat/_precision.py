@@ -14,7 +14,15 @@ __all__ = ["enable_x64", "resolve_dtype"]
 
 
 def enable_x64(enabled: bool = True) -> None:
-    """Switch JAX's 64-bit mode on (or off). Call before building arrays."""
+    """Switch JAX's 64-bit mode on (or off). Call before building arrays.
+
+    ``enabled`` must be a bool (``True`` or ``False``; a numpy bool too): a string
+    such as ``'False'`` is refused, not read as true.
+    """
+    import numpy as np
+
+    if not isinstance(enabled, (bool, np.bool_)):
+        raise ValueError(f"enabled must be True or False, got {enabled!r}")
     jax.config.update("jax_enable_x64", bool(enabled))
 
 

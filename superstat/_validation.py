@@ -19,6 +19,7 @@ __all__ = [
     "is_concrete",
     "is_inspectable",
     "is_number",
+    "show",
     "check_finite",
     "check_real",
     "check_range",
@@ -81,9 +82,18 @@ def is_number(value) -> bool:
     return False
 
 
+def show(value) -> str:
+    """``value`` for a message: numpy and JAX scalars as plain numbers (``1.0``, not
+    ``np.float64(1.0)``), anything else as its ``repr``."""
+    if isinstance(value, (np.generic, np.ndarray)) and np.ndim(value) == 0:
+        value = value.item()
+    return repr(value)
+
+
 def _fmt_interval(lo, hi, lo_open, hi_open) -> str:
-    left = "(" if lo_open else "["
-    right = ")" if hi_open else "]"
+    # an infinite end is never attained: "(0, inf)", not "(0, inf]"
+    left = "(" if lo_open or lo is None else "["
+    right = ")" if hi_open or hi is None else "]"
     def fmt(x):
         return str(x) if isinstance(x, (int, np.integer)) else f"{x:g}"
 
@@ -93,16 +103,16 @@ def _fmt_interval(lo, hi, lo_open, hi_open) -> str:
 
 
 def check_real(name: str, value) -> float:
-    """Return ``value`` as a Python float, or raise naming ``name``."""
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a real number, got the bool {value!r}")
-    try:
-        arr = np.asarray(value)
-    except Exception as exc:  # pragma: no cover - defensive
-        raise ValueError(f"{name} must be a real number, got {value!r}") from exc
-    if arr.ndim != 0 or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise ValueError(f"{name} must be a real scalar, got {value!r}")
-    return float(arr)
+    """Return ``value`` as a Python float, or raise naming ``name``.
+
+    A one-element list or array is checked like the number it holds.
+    """
+    vals = values_of(name, value)
+    if vals is None:  # a tracer
+        return value
+    if vals.size != 1:
+        raise ValueError(f"{name} must be a real number, got {vals.size} values: {value!r}")
+    return float(vals[0])
 
 
 def check_finite(name: str, value) -> float:
@@ -110,6 +120,9 @@ def check_finite(name: str, value) -> float:
     if not is_concrete(value):
         return value
     x = check_real(name, value)
+    if math.isinf(x):
+        raise ValueError(f"{name} must be finite, got {x!r}: out of range, an overflow "
+                         "(float32 holds magnitudes up to 3.4e38, float64 up to 1.8e308)")
     if not math.isfinite(x):
         raise ValueError(f"{name} must be finite, got {x!r}")
     return x
@@ -149,7 +162,7 @@ def check_positive(name: str, value) -> float:
 def check_int(name: str, value, lo: int | None = None, hi: int | None = None) -> int:
     """A Python integer (numpy integers accepted) in ``[lo, hi]``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
+        raise ValueError(f"{name} must be an integer, got {show(value)}")
     v = int(value)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         raise ValueError(
@@ -200,7 +213,7 @@ def values_of(name: str, value):
     if isinstance(value, (str, bytes)) or value is None:
         raise ValueError(f"{name} must be a real number (or an array of them), got {value!r}")
     if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a real number, got the bool {value!r}")
+        raise ValueError(f"{name} must be a real number, got the bool {show(value)}")
     try:
         arr = np.asarray(value)
     except Exception as exc:
@@ -215,7 +228,7 @@ def values_of(name: str, value):
                 f"{name} must be a real number (or an array of them), got {value!r}"
             ) from exc
     if arr.dtype == np.bool_ or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise ValueError(f"{name} must be real, got {value!r} (dtype {arr.dtype})")
+        raise ValueError(f"{name} must be real, got {show(value)} (dtype {arr.dtype})")
     if arr.size == 0:
         raise ValueError(f"{name} must hold at least one value, got an empty array")
     return np.ravel(arr).astype(np.float64)
@@ -226,7 +239,11 @@ def check_each_range(name, value, lo=None, hi=None, *, lo_open=False, hi_open=Fa
 
     Tracers pass through; returns ``value`` unchanged.
     """
-    vals = values_of(name, value)
+    try:
+        vals = values_of(name, value)
+    except ValueError as exc:
+        raise ValueError(f"{exc}; {name} must be in "
+                         f"{_fmt_interval(lo, hi, lo_open, hi_open)}") from None
     if vals is None:
         return value
     for x in vals.tolist():
@@ -234,8 +251,11 @@ def check_each_range(name, value, lo=None, hi=None, *, lo_open=False, hi_open=Fa
             hi is not None and (x > hi or (hi_open and x == hi))
         ):
             where = "" if vals.size == 1 else " (one element of the array)"
+            why = (": out of range, an overflow (float32 holds magnitudes up to 3.4e38, "
+                   "float64 up to 1.8e308)" if math.isinf(x) else "")
             raise ValueError(
                 f"{name} must be in {_fmt_interval(lo, hi, lo_open, hi_open)}{where}, got {x!r}"
+                + why
             )
     return value
 
@@ -261,10 +281,11 @@ def check_in_dtype(name, value, dtype, *, allow_zero=False):
     bad_lo = (mag > 0) & (mag < float(fi.tiny)) if not allow_zero else np.zeros_like(bad_hi)
     if np.any(bad_hi) or np.any(bad_lo):
         x = float(vals[np.argmax(bad_hi | bad_lo)])
+        what = "overflow to inf" if abs(x) > float(fi.max) else "underflow to 0"
         raise ValueError(
-            f"{name} = {x!r} does not fit in {np.dtype(dtype).name}: magnitudes must be in "
-            f"[{float(fi.tiny):g}, {float(fi.max):g}]; use dtype='float64' "
-            "(superstat.enable_x64()) or rescale"
+            f"{name} = {x!r} is out of the range of {np.dtype(dtype).name} (it would {what}): "
+            f"magnitudes must be in [{float(fi.tiny):g}, {float(fi.max):g}]; use "
+            "dtype='float64' (superstat.enable_x64()) or rescale"
         )
     return value
 

@@ -30,9 +30,11 @@ particles) and, where a closed form exists, ``theory()``. A scene of one's own
 subclasses :class:`SceneModel` and is a :func:`scene_dataclass`.
 
 Concrete values are validated on construction (a ``ValueError`` naming the
-parameter and its allowed range); a one-element list or array is checked like a
-number, a longer one (a sweep) element by element, and lists become numpy
-arrays; traced values are passed through.
+parameter and its allowed range; ``None``, strings, bools, complex numbers and
+other objects are refused); a one-element list or array is that number, a
+longer one (a sweep) is checked element by element, and lists become numpy
+arrays; traced values are passed through. :func:`check_scene` checks the
+protocol of any scene (masses, fractions, gains) before any work.
 
 Example::
 
@@ -45,16 +47,18 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
 from typing import NamedTuple
 
+import jax
 import numpy as np
 
-from superstat._pytree import pytree_dataclass
-from superstat._validation import check_each_range, is_inspectable
+from superstat._validation import check_each_range, is_concrete, is_inspectable
 
 __all__ = ["PureGas", "Mixture", "Impurity", "Scene", "SceneModel", "Channels",
            "scene_dataclass", "scene_theory", "impurity_mass_range", "check_scaling_state",
-           "initial_variances"]
+           "initial_variances", "check_scene", "check_scene_dtype", "sweep_of", "GAIN_RANGE",
+           "MASS_RATIO_RANGE"]
 
 
 class Channels(NamedTuple):
@@ -92,8 +96,35 @@ def scene_dataclass(cls):
 
     A field marked with :func:`superstat._pytree.static_field` is static
     instead. Use it on a :class:`SceneModel` subclass of one's own.
+
+    ``__post_init__`` (the validation of the fields) runs when a scene is
+    made, not when JAX rebuilds one from its leaves inside a transformation
+    (where the leaves may be tracers, batching axes or placeholders), so a
+    scene may refuse anything that is not a number or an array.
     """
-    return pytree_dataclass(cls)
+    cls = dataclasses.dataclass(frozen=True)(cls)
+    names = [f.name for f in dataclasses.fields(cls)]
+    data = [n for n, f in zip(names, dataclasses.fields(cls), strict=True)
+            if not f.metadata.get("static", False)]
+    meta = [n for n in names if n not in data]
+
+    def flatten_with_keys(x):
+        return ([(jax.tree_util.GetAttrKey(n), getattr(x, n)) for n in data],
+                tuple(getattr(x, n) for n in meta))
+
+    def flatten(x):
+        return [getattr(x, n) for n in data], tuple(getattr(x, n) for n in meta)
+
+    def unflatten(aux, children):
+        obj = object.__new__(cls)
+        for n, v in zip(meta, aux, strict=True):
+            object.__setattr__(obj, n, v)
+        for n, v in zip(data, children, strict=True):
+            object.__setattr__(obj, n, v)
+        return obj
+
+    jax.tree_util.register_pytree_with_keys(cls, flatten_with_keys, unflatten, flatten)
+    return cls
 
 
 class SceneModel:
@@ -170,6 +201,121 @@ class SceneModel:
         return out
 
 
+GAIN_RANGE = (0.0, 2.0)
+"""The gains a scene may give: ``0 <= g_ab <= 2`` keeps ``|1 - g_ab| <= 1`` (Eq. (5));
+``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` with ``0 <= r_ab <= 1`` lies in ``[0, 2)``."""
+
+
+def check_scene(scene) -> None:
+    """Refuse, before anything is compiled or run, a scene whose protocol is broken.
+
+    The one check of :func:`superstat.simulate`, :func:`superstat.plan` and
+    :func:`superstat.beck_test`: a class passed instead of a scene is a
+    ``TypeError``; for a :class:`SceneModel` (or anything with ``species``) a
+    ``ValueError`` names the member and its allowed range when ``species`` is
+    not a tuple of names, or ``masses``, ``fractions`` or ``gains`` is missing,
+    not one entry per species (``gains``: ``S`` rows of ``S``), or out of
+    range: masses positive and finite, fractions in [0, 1] summing to 1 (to
+    1e-9), gains finite in :data:`GAIN_RANGE`. Every member of a sweep is
+    checked; traced values pass.
+    """
+    if isinstance(scene, type):
+        raise TypeError(
+            f"scene must be a scene (an instance such as PureGas(r=0.5)), got the class "
+            f"{scene.__name__} itself: call it with its parameters")
+    if not (isinstance(scene, SceneModel) or hasattr(scene, "species")):
+        return  # not a scene at all: the entry point names what it takes
+    label = type(scene).__name__
+    species = getattr(scene, "species", None)
+    if (not isinstance(species, (tuple, list)) or not species
+            or not all(isinstance(a, str) for a in species)):
+        raise ValueError(f"species of {label} must be a non-empty tuple of names (str), one "
+                         f"per species, got {species!r}")
+    n = len(species)
+
+    def member(key):
+        try:
+            value = getattr(scene, key)
+        except AttributeError as exc:
+            raise ValueError(f"{key} of {label} is missing: a scene provides species, masses, "
+                             f"fractions and gains (docs/scenes.md) ({exc})") from None
+        if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list, np.ndarray)):
+            raise ValueError(f"{key} of {label} must be a tuple with one entry per species "
+                             f"({n}: {', '.join(species)}), got {value!r}")
+        if len(value) != n:
+            raise ValueError(f"{key} of {label} must have one entry per species ({n}: "
+                             f"{', '.join(species)}), got {len(value)}")
+        return value
+
+    def each(key, value, lo, hi, *, lo_open=False, what=""):
+        if not is_concrete(value):
+            return None
+        check_each_range(f"{key} of {label}{what}", value, lo, hi, lo_open=lo_open)
+        return np.asarray(value, dtype=np.float64)
+
+    for a, m in zip(species, member("masses"), strict=True):
+        each("masses", m, 0.0, None, lo_open=True, what=f" (species {a!r})")
+    total, concrete = 0.0, True
+    for a, x in zip(species, member("fractions"), strict=True):
+        v = each("fractions", x, 0.0, 1.0, what=f" (species {a!r})")
+        concrete = concrete and v is not None
+        total = total + (v if v is not None else 0.0)
+    if concrete and np.any(np.abs(np.asarray(total) - 1.0) > 1e-9):
+        raise ValueError(f"fractions of {label} must sum to 1 (number fractions of the "
+                         f"species), got a sum of {np.ravel(total).tolist()}")
+    gains = member("gains")
+    for a, row in zip(species, gains, strict=True):
+        if isinstance(row, (str, bytes)) or not isinstance(row, (tuple, list, np.ndarray)) \
+                or len(row) != n:
+            raise ValueError(f"gains of {label} must be {n} rows of {n} (gains[a][b] = g_ab "
+                             f"for species {', '.join(species)}), got the row {row!r} for "
+                             f"species {a!r}")
+        for b, g in zip(species, row, strict=True):
+            each("gains", g, *GAIN_RANGE, what=f" [{a!r}][{b!r}]")
+    passive = type(scene).passive if isinstance(scene, SceneModel) else None
+    if passive is not None and (not isinstance(passive, (tuple, list)) or len(passive) != n):
+        raise ValueError(f"passive of {label} must be a tuple of {n} bools (one per species), "
+                         f"got {passive!r}")
+
+
+def check_scene_dtype(scene, dtype) -> None:
+    """Refuse a scene field (or mass) that overflows or underflows ``dtype`` (a mass of
+    1e40 in float32 would become inf, and the run NaN), naming it and the dtype's range."""
+    from superstat._validation import check_in_dtype
+
+    if not dataclasses.is_dataclass(scene):
+        return
+    for f in dataclasses.fields(scene):
+        value = getattr(scene, f.name)
+        if not f.metadata.get("static", False) and is_inspectable(value):
+            check_in_dtype(f.name, value, dtype, allow_zero=True)
+    for a, m in zip(scene.species, scene.masses, strict=True):
+        if is_inspectable(m):
+            check_in_dtype(f"masses of {type(scene).__name__} (species {a!r})", m, dtype)
+
+
+MASS_RATIO_RANGE = (float(np.sqrt(np.finfo(np.float64).tiny)),
+                    float(1.0 / np.sqrt(np.finfo(np.float64).tiny)))
+"""The mass ratios ``m2/m1`` the mean-field theory of a :class:`Mixture` is planned for,
+``[sqrt(tiny), 1/sqrt(tiny)]`` of float64 (about ``[1.5e-154, 6.7e153]``): the law
+starts from the variances ``1/m_a`` relative to the largest, and its fourth moments
+(their squares) stay normal float64 numbers only inside it."""
+
+
+def sweep_of(scene, n_ensembles: int):
+    """``scene`` with its scalar fields repeated ``n_ensembles`` times when others are 1-D
+    arrays (a sweep that mixes fixed and swept fields); unchanged otherwise."""
+    fields = [f.name for f in dataclasses.fields(scene) if not f.metadata.get("static", False)]
+    values = {k: getattr(scene, k) for k in fields}
+    if not all(is_concrete(v) for v in values.values()):
+        return scene
+    dims = {k: np.ndim(v) for k, v in values.items()}
+    if set(dims.values()) != {0, 1}:
+        return scene
+    fixed = {k: np.full(n_ensembles, float(values[k])) for k, d in dims.items() if d == 0}
+    return dataclasses.replace(scene, **fixed)
+
+
 def initial_variances(scene) -> tuple:
     """``<v_a^2>`` of each species at the start, ``1/m_a`` (``T0 = 1``), as ``simulate`` draws."""
     return tuple(1.0 / float(m) for m in scene.masses)
@@ -178,14 +324,18 @@ def initial_variances(scene) -> tuple:
 def _field(obj, name, lo, hi, **kw):
     """Check field ``name`` element by element; a list or tuple becomes a numpy array.
 
-    A one-element list is checked like a number; a longer one (a sweep) element
-    by element.
+    A one-element list or array is a number (the field becomes that float); a
+    longer one (a sweep) is checked element by element. Only a tracer (a scene
+    made inside ``jax.jit``) passes unchecked: ``None``, a string, a bool, a
+    complex number, a dict or any other object is refused naming the field.
     """
     value = getattr(obj, name)
-    if not is_inspectable(value):
+    if not is_concrete(value) or isinstance(value, jax.ShapeDtypeStruct):
         return
     check_each_range(name, value, lo, hi, **kw)
-    if isinstance(value, (list, tuple)):
+    if np.size(value) == 1 and np.ndim(value) > 0:  # a one-element list or array: a number
+        object.__setattr__(obj, name, float(np.ravel(np.asarray(value))[0]))
+    elif isinstance(value, (list, tuple)):
         object.__setattr__(obj, name, np.asarray(value, dtype=np.float64))
 
 
@@ -197,7 +347,7 @@ def _pos(obj, name):
     _field(obj, name, 0.0, None, lo_open=True)
 
 
-@pytree_dataclass
+@scene_dataclass
 class PureGas(SceneModel):
     """One species of unit mass with restitution ``r`` in [0, 1].
 
@@ -238,7 +388,7 @@ class PureGas(SceneModel):
         return Channels(((1.0,),), ((float(self.gain),),), ("gas",))
 
 
-@pytree_dataclass
+@scene_dataclass
 class Mixture(SceneModel):
     """Binary mixture, seed Eq. (1): masses ``m1, m2 > 0``, fraction ``p`` in [0, 1].
 
@@ -293,7 +443,17 @@ class Mixture(SceneModel):
 
     def check_mean_field(self) -> None:
         """Refuse ``r11 = r22 = r12 = 1``: an elastic mixture does not cool, its scaled law
-        stays the Gaussian start (n and sigma infinite, no Beck test; docs/theory.md §3.2)."""
+        stays the Gaussian start (n and sigma infinite, no Beck test; docs/theory.md §3.2);
+        and a mass ratio ``m2/m1`` outside :data:`MASS_RATIO_RANGE`."""
+        lo, hi = MASS_RATIO_RANGE
+        ratio = np.asarray(self.m2, dtype=np.float64) / np.asarray(self.m1, dtype=np.float64)
+        bad = ~((ratio >= lo) & (ratio <= hi))
+        if np.any(bad):
+            raise ValueError(
+                f"the mass ratio m2/m1 must be in [{lo:.3g}, {hi:.3g}] for the mean-field theory "
+                f"in float64, got {float(np.ravel(ratio)[np.argmax(np.ravel(bad))]):.6g}: the "
+                "law starts from the variances 1/m_a, whose squares leave float64's range "
+                "beyond it (superstat.scenes.MASS_RATIO_RANGE)")
         r = np.broadcast_arrays(*(np.asarray(getattr(self, k), dtype=np.float64)
                                   for k in ("r11", "r22", "r12")))
         if np.any((r[0] == 1.0) & (r[1] == 1.0) & (r[2] == 1.0)):
@@ -320,7 +480,7 @@ class Mixture(SceneModel):
         return Channels(((p, 1.0 - p), (p, 1.0 - p)), g, ("1", "2"))
 
 
-@pytree_dataclass
+@scene_dataclass
 class Impurity(SceneModel):
     """A fluid (unit mass, restitution ``r``) with test-particle impurities.
 

@@ -62,3 +62,49 @@ def test_second_process_reads_the_cache_and_gets_the_same_draws(tmp_path):
     assert runs[1]["misses"] == 0, runs[1]
     assert runs[1]["hits"] == runs[0]["hits"] + runs[0]["misses"], (runs[0], runs[1])
     assert runs[0]["draws"] == runs[1]["draws"]
+
+
+# ---------------------------------------------------------- the planner's memo, checked
+@pytest.mark.parametrize("bad", [[float("nan")] * 6, [1.0, float("inf")], "2.5", 2.5, [],
+                                 ["1.0", "2.0"], [True, 1.0], {"a": 1.0}, None])
+def test_damaged_memo_entry_is_ignored_and_named(bad, tmp_path, monkeypatch):
+    """A memo entry that is not a list of finite numbers is never used: lookup warns naming
+    the file and returns None, so the planner recomputes the value."""
+    from superstat import _cache
+    from superstat.planning import _memo
+
+    monkeypatch.setattr(_cache, "_VALUES_FOLDER", [str(tmp_path)])
+    args = ("pseudo_true", 0.5, 40.0, "exact", 0.02, 0.1)
+    path = _memo.memo_path()
+    with open(path, "w") as fh:
+        json.dump({_memo._key(args): bad}, fh)
+    if bad is None:  # JSON null: no entry
+        assert _memo.lookup(args) is None
+        return
+    with pytest.warns(UserWarning, match="damaged entry") as rec:
+        assert _memo.lookup(args) is None
+    assert path in str(rec[0].message)
+
+
+def test_damaged_memo_entry_is_recomputed_by_the_planner(tmp_path, monkeypatch):
+    """NaN values in the memo would change the plan; the planner recomputes and replaces
+    them instead."""
+    from superstat import _cache
+    from superstat.planning import _memo, beck_plan
+    from superstat.planning import estimands as es
+
+    monkeypatch.setattr(_cache, "_VALUES_FOLDER", [str(tmp_path)])
+    beck_plan._pseudo_true_cached.cache_clear()
+    try:
+        args = (0.5, 40.0, "exact", 0.02, 0.1)
+        path = _memo.memo_path()
+        with open(path, "w") as fh:
+            fh.write(json.dumps({_memo._key(("pseudo_true",) + args):
+                                 [float("nan")] * len(es.Estimands._fields)}))
+        with pytest.warns(UserWarning, match="damaged entry"):
+            e = beck_plan._pseudo_true_cached(*args)
+        assert e == es.pseudo_true(0.5, 40.0, method="exact", fraction=0.02, q=0.1)
+        with open(path) as fh:
+            assert list(json.load(fh).values()) == [list(e)]
+    finally:
+        beck_plan._pseudo_true_cached.cache_clear()

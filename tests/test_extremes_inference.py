@@ -345,7 +345,7 @@ def _cache_cases(tmp_path):
         (dict(path=123), "path", None),
         (dict(path=b"folder"), "path", None),
         (dict(path="/proc"), "path", "written"),  # exists, takes no new file
-        (dict(min_compile_seconds=-1), "min_compile_seconds", "[0, inf]"),
+        (dict(min_compile_seconds=-1), "min_compile_seconds", "[0, inf)"),
         (dict(min_compile_seconds="x"), "min_compile_seconds", None),
         (dict(min_compile_seconds=NAN), "min_compile_seconds", None),
         (dict(min_compile_seconds=True), "min_compile_seconds", None),

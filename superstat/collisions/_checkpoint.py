@@ -105,6 +105,11 @@ def _short(text, n=60):
 def _read(path) -> dict:
     try:
         with open(path, "rb") as fh:  # our own handle: closed even when the zip is broken
+            head = fh.read(6)
+            fh.seek(0)
+            if not head.startswith((b"PK", b"\x93NUMPY")) and not head.startswith(b"\x80"):
+                raise _Bad("it is not a checkpoint: not an .npz file (a zip archive); "
+                           f"it starts with {head!r}")
             z = np.load(fh, allow_pickle=False)
             if not hasattr(z, "files"):
                 raise _Bad("it is a single .npy array, not an .npz checkpoint")
@@ -136,7 +141,11 @@ def _compare_settings(z, fp: Fingerprint):
             raise _Bad("its settings entry is not valid JSON") from None
         if not isinstance(saved, dict):
             raise _Bad("its settings entry is not a table of settings")
-        for name, mine in fp.settings.items():  # in order: the most telling first
+        # in order, the most telling first; the times in units of the scheme last, since
+        # they follow from other settings (the exact scheme's units from n_particles)
+        order = [n for n in fp.settings if n != "times"] + ["times"]
+        for name in order:
+            mine = fp.settings[name]
             theirs = saved.get(name)
             if theirs != mine:
                 detail = (

@@ -17,8 +17,10 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import math
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 __all__ = ["lookup", "store", "memo_path"]
@@ -64,13 +66,31 @@ def _read(path) -> dict:
     return data if isinstance(data, dict) else {}
 
 
+def _valid(value) -> bool:
+    """A stored entry is a non-empty list of finite numbers (JSON ints or floats, not bools)."""
+    return (isinstance(value, list) and bool(value)
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in value))
+
+
 def lookup(args):
-    """The stored list of floats for ``args`` (a tuple of numbers and strings), or ``None``."""
+    """The stored list of floats for ``args`` (a tuple of numbers and strings), or ``None``.
+
+    What is read is checked: a damaged entry (not a list of finite numbers: NaN,
+    inf, a string, a scalar, an empty list) is ignored with a ``UserWarning``
+    naming the file, so the value is recomputed and the entry replaced."""
     path = memo_path()
     if path is None:
         return None
     value = _read(path).get(_key(args))
-    return None if value is None else [float(v) for v in value]
+    if value is None:
+        return None
+    if not _valid(value):
+        warnings.warn(f"the planner's memo {path} holds a damaged entry for {_key(args)} "
+                      f"({str(value)[:80]}): ignored, the value is recomputed", UserWarning,
+                      stacklevel=2)
+        return None
+    return [float(v) for v in value]
 
 
 def store(args, values) -> None:

@@ -234,8 +234,10 @@ def plan(
     mode (:func:`superstat.enable_x64`): the theory is computed in float64.
     """
     from superstat._precision import enable_x64
+    from superstat.scenes import check_scene
 
     t0 = time.perf_counter()
+    check_scene(scene)
     scheme = as_scheme(scheme)
     q = check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
     rho = check_positive("rho", rho)

@@ -81,14 +81,35 @@ class BeckResult:
         return self.report.to_dict(self)
 
     def write_json(self, path) -> None:
-        """Write :meth:`to_dict` to ``path`` (its folder must exist)."""
+        """Write :meth:`to_dict` to ``path`` (a str or os.PathLike file path; its folder
+        must exist). A bad path is a ``ValueError`` naming it, before anything is written."""
+        path = _path("path", path)
+        if os.path.isdir(path):
+            raise ValueError(f"path {path!r} is a folder: give a file path such as out.json")
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise ValueError(f"path {path!r}: its folder {folder!r} does not exist")
         with open(path, "w") as fh:
             json.dump(self.to_dict(), fh, indent=2)
 
     def plot(self, outdir) -> list:
-        """Save the figures into ``outdir`` (created if needed); returns their paths."""
+        """Save the figures into ``outdir`` (a str or os.PathLike folder, created if
+        needed); returns their paths. A bad ``outdir`` is a ``ValueError`` naming it."""
+        outdir = _path("outdir", outdir)
+        if os.path.exists(outdir) and not os.path.isdir(outdir):
+            raise ValueError(f"outdir {outdir!r} is a file, not a folder")
         os.makedirs(outdir, exist_ok=True)
         return self.report.plot(self, outdir)
+
+
+def _path(name, value) -> str:
+    """``value`` as a path string: a non-empty str or os.PathLike, else ``ValueError``."""
+    if isinstance(value, bytes) or not isinstance(value, (str, os.PathLike)):
+        raise ValueError(f"{name} must be a path (a str or os.PathLike), got {value!r}")
+    text = os.fspath(value)
+    if not isinstance(text, str) or not text:
+        raise ValueError(f"{name} must be a non-empty path, got {value!r}")
+    return text
 
 
 def _settings(result: BeckResult) -> dict:
