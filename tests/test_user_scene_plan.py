@@ -90,6 +90,33 @@ def _same_plan(mine, gas):
     assert mine.detail == gas.detail  # the planner's full record: one call, one input
 
 
+def _plan_against_theory(p):
+    """The plan's values from the theory directly, not from another plan: the late-time
+    truth is Eq. (2)'s n = 3, sigma = 2 (exact scheme, r = 2 g - 1 = 0.5 from the scene's
+    gain); the value at the plan's t is the mean-field law's projection
+    (superstat.planning.estimands.pseudo_true at r = 0.5), to the path's stated accuracy
+    (PATH_ACCURACY, 3e-4: the planner refines the path, this call does not); the posterior
+    sd is the i.i.d. Fisher sd over sqrt(N E) (sqrt(q N E) for the tail); and the planned
+    t meets the bias rule (|bias| <= 0.2 sd) with these values."""
+    from superstat.planning import estimands as es
+    from superstat.planning.beck_plan import PATH_ACCURACY
+
+    (g,), = SCENE.gains
+    r = 2 * g - 1
+    assert r == 0.5
+    truth = {"n_velocities": 3.0, "n_beta": 3.0, "sigma_tail": 2.0}
+    e = es.pseudo_true(r, p.t, q=p.q)
+    f = es.fisher_sd(p.q)
+    npts = p.n_particles * p.n_ensembles
+    for k in QUANTITIES:
+        assert p.truth["grain"][k] == pytest.approx(truth[k], abs=1e-3)
+        assert abs(p.expected["grain"][k] - getattr(e, k)) <= PATH_ACCURACY, k
+        sd = f[k] / math.sqrt(npts * (p.q if k == "sigma_tail" else 1.0))
+        assert p.sd["grain"][k] == pytest.approx(sd, rel=1e-12)
+        if "t" in p.chosen:
+            assert abs(getattr(e, k) - truth[k]) <= 0.2 * sd + PATH_ACCURACY + 1e-3, k
+
+
 @pytest.mark.parametrize("kw", [dict(SMALL, t=20.0), {}], ids=["given", "planned"])
 def test_plan_is_the_pure_gas_plan_of_the_same_gain(kw):
     """``plan(Grains(m=2, e=0.5))`` has the settings and values of ``plan(PureGas(0.5))``
@@ -101,6 +128,7 @@ def test_plan_is_the_pure_gas_plan_of_the_same_gain(kw):
     mine = superstat.plan(SCENE, **kw)
     gas = superstat.plan(superstat.PureGas(0.5), **kw)
     _same_plan(mine, gas)
+    _plan_against_theory(mine)
     assert mine.scene == SCENE and mine.species == ("grain",)
     assert mine.planned_as == superstat.PureGas(0.5) and gas.planned_as is None
     d = mine.to_dict()

@@ -187,10 +187,30 @@ def test_one_compilation_for_many_stops():
 
 @pytest.mark.slow
 def test_sweep_over_restitution():
+    """One member per restitution, each cooling by its own exact finite-N law: between
+    stops the ratio Y = T(t_(i+1))/T(t_i)/factor^units, factor = 1 - K (1 - r^2)/(N - 1)
+    per step of K pairs (1 pair per exact-scheme event), has mean 1 given the past
+    (tests/collisions/conftest.py, cooling_martingale_z); over 40 intervals the mean of
+    the Y_i - 1 in units of its standard error is compared with Student-t's 39-dof
+    two-sided 5e-5 quantile, for r = 0 and 0.5 (total false-alarm rate 1e-4). A sweep
+    that gave every member the same r fails this (at t = 2, r = 0 and 0.5 differ by
+    a factor e^0.75 in T). The elastic member keeps T to round-off."""
+    from scipy import stats
+
     rs = np.array([0.0, 0.5, 1.0])
-    run = simulate(KEY, PureGas(r=rs), n_particles=512, times=[0.0, 2.0], n_ensembles=3)
-    assert run.log_temperature[2, 1] == pytest.approx(0.0, abs=1e-10)  # elastic
-    assert run.log_temperature[0, 1] < run.log_temperature[1, 1] < 0
+    n = 512
+    run = simulate(KEY, PureGas(r=rs), n_particles=n, times=np.linspace(0.0, 2.0, 41),
+                   n_ensembles=3)
+    lt = np.asarray(run.log_temperature, np.float64)
+    assert np.all(np.abs(lt[2]) < 1e-10)  # elastic
+    cfg = run.config
+    units = np.round(np.asarray(run.times, np.float64) * cfg.units_per_t)
+    k = cfg.n_pairs if cfg.method == "batch" else 1
+    bound = stats.t.isf(2.5e-5, units.size - 2)
+    for i, r in enumerate(rs[:2]):
+        y = np.exp(np.diff(lt[i]) - np.diff(units) * np.log1p(-k * (1 - r * r) / (n - 1)))
+        z = (y.mean() - 1) / (y.std(ddof=1) / np.sqrt(y.size))
+        assert abs(z) < bound, (r, z)
 
 
 @pytest.mark.parametrize("methods", ["batch", pytest.param("batch exact", marks=pytest.mark.slow)])

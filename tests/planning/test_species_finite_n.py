@@ -40,17 +40,28 @@ def test_unmeasured_scenes_have_no_prediction():
         assert sp.finite_n_measured(scene, dict.fromkeys(names, 5000), 8) is None
 
 
-def test_notes_name_the_quantity_and_what_more_particles_do():
+def test_notes_name_the_quantity_and_what_more_particles_do(monkeypatch):
     """A shift above half the sd gives one note naming the species and the quantity, its ratio
-    to the sd, and (exponent at most 1/2, the sd's own) that no particle number brings it
-    below; a shift below half the sd gives none."""
-    bias = {"n_velocities": 0.6, "n_beta": 0.1, "sigma_tail": 0.0}
+    to the sd, and what more particles do, by the measured exponent gamma of the shift
+    (N^-gamma against the sd's N^-1/2): gamma > 1/2, the factor (2 ratio)^(1/(gamma - 1/2))
+    that brings it to half the sd; 0 < gamma <= 1/2, no particle number does; gamma = 0,
+    it does not fall at all. A shift below half the sd gives none. Each branch is run:
+    the table's own exponents (1 for n_velocities, 0 for n_beta) and one set to 1/2."""
     sd = {"n_velocities": 1.0, "n_beta": 1.0, "sigma_tail": 1.0}
+    exps = TABLE["species"]["1"]["exponent"]
+    assert exps["n_velocities"] > 0.5 and exps["n_beta"] == 0.0
+    bias = {"n_velocities": 0.6, "n_beta": 0.1, "sigma_tail": 0.0}
     notes = sp._finite_n_notes(APPB, "1", bias, sd, 5000, 8, 30.0, 10000)
     assert len(notes) == 1
     assert "species 1, n_velocities" in notes[0] and "0.60 of the interval's sd" in notes[0]
-    if TABLE["species"]["1"]["exponent"]["n_velocities"] <= 0.5:
-        assert "no particle number" in notes[0]
+    grow = (2 * 0.6) ** (1.0 / (exps["n_velocities"] - 0.5))
+    assert f"at {grow:.3g} times the particles (n_particles = {10000 * grow:.3g}" in notes[0]
+    notes = sp._finite_n_notes(APPB, "1", dict(bias, n_beta=0.7), sd, 5000, 8, 30.0, 10000)
+    assert len(notes) == 2 and "species 1, n_beta" in notes[1]
+    assert "it does not fall with more particles" in notes[1]
+    monkeypatch.setitem(exps, "n_velocities", 0.5)
+    notes = sp._finite_n_notes(APPB, "1", bias, sd, 5000, 8, 30.0, 10000)
+    assert len(notes) == 1 and "it falls no faster than the sd" in notes[0]
 
 
 @pytest.mark.slow
