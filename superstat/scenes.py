@@ -53,7 +53,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from superstat._validation import check_each_range, is_concrete, is_inspectable
+from superstat._validation import check_each_range, is_concrete, is_inspectable, show
 
 __all__ = ["PureGas", "Mixture", "Impurity", "Scene", "SceneModel", "Channels",
            "scene_dataclass", "scene_theory", "impurity_mass_range", "check_scaling_state",
@@ -241,7 +241,7 @@ def check_scene(scene) -> None:
                              f"fractions and gains (docs/scenes.md) ({exc})") from None
         if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list, np.ndarray)):
             raise ValueError(f"{key} of {label} must be a tuple with one entry per species "
-                             f"({n}: {', '.join(species)}), got {value!r}")
+                             f"({n}: {', '.join(species)}), got {show(value)}")
         if len(value) != n:
             raise ValueError(f"{key} of {label} must have one entry per species ({n}: "
                              f"{', '.join(species)}), got {len(value)}")
@@ -333,7 +333,8 @@ def _field(obj, name, lo, hi, **kw):
     if not is_concrete(value) or isinstance(value, jax.ShapeDtypeStruct):
         return
     check_each_range(name, value, lo, hi, **kw)
-    if np.size(value) == 1 and np.ndim(value) > 0:  # a one-element list or array: a number
+    if np.size(value) == 1 and type(value) not in (int, float):
+        # a one-element list or array, or a numpy scalar: a plain number (it prints as one)
         object.__setattr__(obj, name, float(np.ravel(np.asarray(value))[0]))
     elif isinstance(value, (list, tuple)):
         object.__setattr__(obj, name, np.asarray(value, dtype=np.float64))

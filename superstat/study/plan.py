@@ -234,10 +234,9 @@ def plan(
     mode (:func:`superstat.enable_x64`): the theory is computed in float64.
     """
     from superstat._precision import enable_x64
-    from superstat.scenes import check_scene
 
     t0 = time.perf_counter()
-    check_scene(scene)
+    check_plannable(scene)
     scheme = as_scheme(scheme)
     q = check_range("q", q, 0.0, 1.0, lo_open=True, hi_open=True)
     rho = check_positive("rho", rho)
@@ -247,6 +246,31 @@ def plan(
                    n_impurities=n_impurities, t=t, q=q, rho=rho, budget_s=budget_s,
                    target_points=target_points, backend=backend)
     return dataclasses.replace(out, seconds=time.perf_counter() - t0)
+
+
+def check_plannable(scene) -> None:
+    """:func:`superstat.scenes.check_scene`, before any work; a one-species scene that it
+    refuses gets the planner's own, narrower message where that refuses it too (its
+    gain must be in ``[1/2, 1)``, its fractions ``(1,)``:
+    :func:`superstat.planning.beck_plan.pure_gas_of`)."""
+    from superstat.scenes import check_scene
+
+    try:
+        check_scene(scene)
+    except ValueError as exc:
+        narrower = None
+        if len(getattr(scene, "species", ())) == 1:
+            from superstat.planning.beck_plan import pure_gas_of
+
+            try:
+                pure_gas_of(scene)
+            except ValueError as mine:
+                narrower = mine
+            except Exception:  # a broken protocol: the generic message says what
+                pass
+        if narrower is not None:
+            raise narrower from None
+        raise exc from None
 
 
 def _species(scene, scheme, *, n_impurities, budget_s, backend, **kw) -> Plan:
