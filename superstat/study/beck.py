@@ -54,9 +54,9 @@ def beck_test(
     n_ensembles: int | None = None,
     n_impurities: int | None = None,
     t: float | None = None,
-    q: float = 0.1,
-    budget_s: float = 40.0,
-    backend: str = "auto",
+    q: float | None = None,
+    budget_s: float | None = None,
+    backend: str | None = None,
     inference: str = "auto",
     prior: str = "gamma",
     num_samples: int = 1000,
@@ -76,7 +76,8 @@ def beck_test(
         ``scheme``, the sizes, ``t``, ``q``, ``budget_s`` and ``backend`` come
         from it and must not be given.
       scheme, n_particles, n_ensembles, n_impurities, t, q, budget_s, backend:
-        passed to :func:`superstat.plan` (settings left out are planned).
+        passed to :func:`superstat.plan` (settings left out are planned; ``q``,
+        ``budget_s`` and ``backend`` default to 0.1, 40 s and ``"auto"``).
       inference: ``"auto"``, ``"nuts"`` or ``"binned"`` (:data:`INFERENCE`).
       prior: the prior of n, ``"gamma"`` or ``"pc"`` (penalised complexity).
       num_samples, num_warmup, num_chains: the posterior sampler's settings
@@ -84,9 +85,10 @@ def beck_test(
 
     Runs in float64 (calls :func:`superstat.enable_x64`). Returns a
     :class:`~superstat.study.result.BeckResult`. Every argument is checked
-    before anything is planned, compiled or simulated, and a plan whose chosen
-    settings cost more than its budget is refused before simulating
-    (:func:`check_before_run`: the message gives the cost and the settings).
+    before anything is planned, compiled or simulated, and a plan whose
+    settings, chosen or given, cost more than its budget is refused before
+    simulating (:func:`check_before_run`: the message gives the cost and the
+    settings, and ``budget_s`` overrides it).
     """
     import jax
 
@@ -94,22 +96,27 @@ def beck_test(
     from superstat.collisions import simulate
     from superstat.collisions.schemes import choose_backend
     from superstat.inference.pure_gas import check_beck_options
+    from superstat.study.plan import check_plannable
 
+    check_plannable(scene)
     seed = check_int("seed", seed, 0, 2**32 - 1)
     check_choice("inference", inference, INFERENCE)
+    given = {"scheme": scheme, "n_particles": n_particles, "n_ensembles": n_ensembles,
+             "n_impurities": n_impurities, "t": t, "q": q, "budget_s": budget_s,
+             "backend": backend}
+    if plan is not None:
+        _check_given_plan(plan, scene, given)
+    q = 0.1 if q is None else q
+    backend = "auto" if backend is None else backend
     check_choice("backend", backend, ("auto", "jax", "numba"))
     opts = {"method": inference, "prior": prior, "num_warmup": num_warmup,
             "num_samples": num_samples, "num_chains": num_chains, "seed": seed}
     if n_ensembles is not None:  # a plan's sizes are checked below, before simulating
         check_beck_options(n_ensembles, q=q, **opts)
-    given = {"scheme": scheme, "n_particles": n_particles, "n_ensembles": n_ensembles,
-             "n_impurities": n_impurities, "t": t}
     if plan is None:
         plan = make_plan(scene, scheme, n_particles=n_particles, n_ensembles=n_ensembles,
-                         n_impurities=n_impurities, t=t, q=q, budget_s=budget_s,
-                         backend=backend)
-    else:
-        _check_given_plan(plan, scene, given)
+                         n_impurities=n_impurities, t=t, q=q,
+                         budget_s=40.0 if budget_s is None else budget_s, backend=backend)
     check_before_run(plan, **opts)
     enable_x64()
     t0 = time.perf_counter()
@@ -128,9 +135,10 @@ def beck_test(
 def check_before_run(plan: Plan, **opts) -> None:
     """Refuse, before anything is simulated, a plan that cannot run as asked.
 
-    * The planner chose settings whose predicted simulation cost exceeds its
-      budget (``plan.within_budget`` False): the message gives the cost and the
-      settings the bias rule needs; raise ``budget_s`` or give the settings.
+    * The settings, chosen by the planner or given, have a predicted
+      simulation cost over the budget (``plan.within_budget`` False): the
+      message names the given settings, the cost and the settings the bias
+      rule needs; raise ``budget_s`` (``--budget``) to run them anyway.
     * The analysis cannot use the plan with ``opts`` (the options of
       :func:`superstat.inference.beck_analysis`): too few ensembles for the
       method, too few particles per ensemble for the per-ensemble fits, too
@@ -138,9 +146,16 @@ def check_before_run(plan: Plan, **opts) -> None:
     """
     from superstat.inference.pure_gas import MIN_PARTICLES, MIN_TAIL, check_beck_options
 
-    if plan.chosen and not plan.within_budget:
+    if not plan.within_budget:
         over = [p for p in plan.problems if "budget_s" in p]
-        raise ValueError("the plan is over its budget, nothing was simulated: "
+        given = [k for k in ("n_particles", "n_ensembles", "n_impurities", "t")
+                 if k not in plan.chosen and (k != "n_impurities" or plan.n_impurities)]
+        what = ""
+        if given:
+            what = (" the given settings " + ", ".join(
+                f"{k} = {getattr(plan, k):g}" for k in given)
+                + f" are predicted to cost {plan.predicted_seconds:.3g} s of simulation;")
+        raise ValueError("the plan is over its budget, nothing was simulated:" + what + " "
                          + "; ".join(over or plan.problems))
 
     check_beck_options(plan.n_ensembles, q=plan.q, **opts)
