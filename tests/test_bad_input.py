@@ -10,6 +10,7 @@ refused.
 """
 
 import math
+import re
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +19,7 @@ import pytest
 
 from superstat.collisions import simulate
 from superstat.collisions.driver import advance
+from superstat.collisions.schemes import Batch
 from superstat.inference.verdict import beck_verdict
 from superstat.langevin import (
     BeckChiSquare,
@@ -48,11 +50,24 @@ NAN = float("nan")
 INF = float("inf")
 
 
-def _raises_naming(fn, name):
-    with pytest.raises(ValueError) as info:
+def _names(message, name) -> bool:
+    """Whether ``message`` names ``name`` as a word (``r`` is not named by ``r11`` or
+    ``during``)."""
+    return re.search(rf"(?<![\w]){re.escape(name)}(?![\w])", message) is not None
+
+
+def _raises_naming(fn, name, error=ValueError):
+    with pytest.raises(error) as info:
         fn()
-    assert name in str(info.value), f"{name!r} not named in: {info.value}"
+    assert _names(str(info.value), name), f"{name!r} not named in: {info.value}"
     return str(info.value)
+
+
+def test_names_matches_whole_words_only():
+    assert _names("r must be in [0, 1], got 2", "r")
+    assert not _names("r11 must be in [0, 1], got 2", "r")
+    assert not _names("the number of particles", "n")
+    assert _names("gamma * dt = 3 overflows", "gamma * dt")
 
 
 # --------------------------------------------------------------------------- scenes
@@ -75,6 +90,14 @@ SCENE_CASES = [
     (lambda: Impurity(r=0.5, r0=0.5, mass_ratio=[-1.0]), "mass_ratio"),
     (lambda: Impurity(r=0.5, r0=1.01, mass_ratio=1.0), "r0"),
     (lambda: Impurity(r=[NAN], r0=0.5, mass_ratio=1.0), "r"),
+    # anything that is not a number or an array, at construction
+    (lambda: PureGas(r=None), "r"),
+    (lambda: PureGas(r=0.5 + 0j), "r"),
+    (lambda: PureGas(r=object()), "r"),
+    (lambda: PureGas(r={"r": 0.5}), "r"),
+    (lambda: Mixture(m1=1.0, m2=None, p=0.5, r11=0.9, r22=0.9, r12=0.9), "m2"),
+    (lambda: Impurity(r=0.5, r0=0.5, mass_ratio=object()), "mass_ratio"),
+    (lambda: PureGas(r=np.float32(np.inf)), "overflow"),
 ]
 
 
@@ -84,9 +107,23 @@ def test_scenes(i):
     _raises_naming(fn, name)
 
 
-def test_scene_list_fields_become_arrays():
+def test_scene_list_fields_become_arrays_and_one_element_a_number():
     assert isinstance(PureGas(r=[0.25, 0.5]).r, np.ndarray)
-    assert float(PureGas(r=[0.5]).r[0]) == 0.5
+    assert PureGas(r=[0.5]).r == 0.5 and isinstance(PureGas(r=[0.5]).r, float)
+    assert PureGas(r=np.array([0.5])) == PureGas(r=0.5)
+    assert Mixture(m1=[2.0], m2=1.0, p=np.array([0.5]), r11=0.9, r22=0.9, r12=0.9).p == 0.5
+    assert Batch([0.5]) == Batch(0.5) and Batch(np.array([0.25])).fraction == 0.25
+    # numpy scalars become plain numbers, so messages that show a scene print them as such
+    assert repr(PureGas(r=np.float64(0.5))) == "PureGas(r=0.5)"
+
+
+def test_rebuilding_a_scene_inside_jax_is_not_validated():
+    """JAX rebuilds scenes from placeholder leaves inside its transformations: only a
+    scene made by the user is refused."""
+    tree = jax.tree_util.tree_structure(PureGas(r=0.5))
+    assert jax.tree_util.tree_unflatten(tree, [None]).r is None
+    assert jax.tree_util.tree_map(lambda v: None, Mixture(1.0, 2.0, 0.5, 0.9, 0.9, 0.9)).m1 is None
+    assert float(jax.jit(lambda s: s.gain)(PureGas(r=0.5))) == 0.75
 
 
 # ------------------------------------------------------------------------- simulate
@@ -112,7 +149,16 @@ SIM_CASES = [
     (dict(scene=Mixture(p=0.001, **MIX), n_particles=256), "p"),
     (dict(scene=Mixture(**{k: np.array([v, v]) for k, v in MIX.items()}, p=np.array([0.5, 0.0])),
           n_ensembles=2), "p"),
-    (dict(scene=Mixture(p=np.array([0.5, 0.25]), **MIX), n_ensembles=2), "scene fields"),
+    (dict(scene=Mixture(p=np.array([[0.5, 0.25]]), **MIX), n_ensembles=2), "scene fields"),
+    (dict(method="exact", fraction=0.1), "fraction"),
+    (dict(scheme=Batch(0.01)), "fraction"),  # 0.01 * 64 / 2 < 1 pair per step
+    (dict(method="euler"), "method"),
+    (dict(observe=5), "observe"),
+    (dict(observe=("velocities", 5)), "observe"),
+    (dict(checkpoint=5), "checkpoint"),
+    (dict(checkpoint=b"run.npz"), "checkpoint"),
+    (dict(scene=Mixture(p=0.5, m1=1.0, m2=1e40, r11=0.9, r22=0.9, r12=0.9), dtype="float32"),
+     "m2"),
     (dict(observe=("velocities", "ecf")), "ecf_k"),
     (dict(observe=("histogram",), hist_edges=[1.0, 0.0]), "hist_edges"),
     (dict(sharding="everywhere"), "sharding"),
@@ -131,24 +177,17 @@ def test_simulate(i):
     assert advance._cache_size() == before
 
 
-def test_checkpoint_folder_not_writable_is_refused_first(tmp_path):
-    folder = tmp_path / "ro"
-    folder.mkdir()
-    folder.chmod(0o500)
-    try:
-        import os
-
-        if os.access(folder, os.W_OK):  # running as root: permissions are not enforced
-            pytest.skip("permissions not enforced for this user")
-        before = advance._cache_size()
-        _raises_naming(
-            lambda: simulate(KEY, PureGas(r=0.5), n_particles=64, times=[1.0],
-                             checkpoint=folder / "x.npz"),
-            "checkpoint",
-        )
-        assert advance._cache_size() == before
-    finally:
-        folder.chmod(0o700)
+def test_checkpoint_folder_not_writable_is_refused_first():
+    """/proc takes no new file for any user, root included (permission bits would not
+    stop root), so the refusal is tested on every machine."""
+    before = advance._cache_size()
+    msg = _raises_naming(
+        lambda: simulate(KEY, PureGas(r=0.5), n_particles=64, times=[1.0],
+                         checkpoint="/proc/superstat-run.npz"),
+        "checkpoint",
+    )
+    assert "not writable" in msg
+    assert advance._cache_size() == before
 
 
 def test_checkpoint_that_is_a_folder_is_refused(tmp_path):
@@ -444,3 +483,270 @@ def test_propose_settings(i):
         raise AssertionError("throughput probed before validation")
 
     _raises_naming(lambda: propose_settings(args.pop("r"), throughput=no_probe, **args), name)
+
+
+# ------------------------------------------------------- a scene of one's own, checked
+from superstat.scenes import SceneModel, scene_dataclass  # noqa: E402
+
+
+@scene_dataclass
+class Own(SceneModel):
+    """Two species whose protocol members are given as they are (any shape, any value)."""
+
+    x: float = 1.0
+    masses_: object = ((1.0, 2.0),)
+    fractions_: object = ((0.5, 0.5),)
+    gains_: object = ((((0.75, 0.5), (0.8, 0.75)),),)
+
+    species = ("1", "2")
+
+    @property
+    def masses(self):
+        return self.masses_[0]
+
+    @property
+    def fractions(self):
+        return self.fractions_[0]
+
+    @property
+    def gains(self):
+        return self.gains_[0][0]
+
+
+def own(**kw):
+    """``Own`` with members replaced: ``masses=...`` and so on (wrapped so that they are not
+    pytree leaves, as a property computed from fields would be)."""
+    wrap = {"masses": lambda v: (v,), "fractions": lambda v: (v,), "gains": lambda v: ((v,),)}
+    return Own(**{k + "_": wrap[k](v) for k, v in kw.items()})
+
+
+@scene_dataclass
+class NoGains(SceneModel):
+    x: float = 1.0
+    species = ("1", "2")
+    masses = (1.0, 1.0)
+    fractions = (0.5, 0.5)
+
+
+@scene_dataclass
+class ThreeNames(SceneModel):
+    x: float = 1.0
+    species = ("1", "2", "3")
+    masses = (1.0, 1.0)
+    fractions = (0.5, 0.5)
+    gains = ((0.5, 0.5), (0.5, 0.5))
+
+
+OWN_CASES = [
+    (lambda: own(masses=(-1.0, 2.0)), "masses"),
+    (lambda: own(masses=(1.0, 0.0)), "masses"),
+    (lambda: own(masses=(1.0, NAN)), "masses"),
+    (lambda: own(masses=2.0), "masses"),  # a bare float
+    (lambda: own(masses=(1.0,)), "masses"),
+    (lambda: own(gains=((0.75, NAN), (0.8, 0.75))), "gains"),
+    (lambda: own(gains=((0.75, -0.5), (0.8, 0.75))), "gains"),
+    (lambda: own(gains=((0.75, 2.5), (0.8, 0.75))), "gains"),
+    (lambda: own(gains=((0.75,),)), "gains"),  # 1 x 1 for two species
+    (lambda: own(gains=((0.75, 0.5), (0.8,))), "gains"),  # ragged
+    (lambda: own(fractions=(0.3, 0.3)), "fractions"),
+    (lambda: own(fractions=(1.2, -0.2)), "fractions"),
+    (lambda: NoGains(), "gains"),
+    (lambda: ThreeNames(), "masses"),
+]
+
+
+@pytest.mark.parametrize("i", range(len(OWN_CASES)))
+def test_own_scene_is_checked_before_any_work(i, monkeypatch):
+    """simulate, plan and beck_test share one check of the scene protocol, before any work."""
+    import superstat
+    import superstat.collisions as col
+
+    make, name = OWN_CASES[i]
+    before = advance._cache_size()
+    _raises_naming(lambda: simulate(KEY, make(), n_particles=64, times=[1.0]), name)
+    assert advance._cache_size() == before
+
+    def boom(*a, **k):  # pragma: no cover - must not be reached
+        raise AssertionError("simulated before the scene was checked")
+
+    monkeypatch.setattr(col, "simulate", boom)
+    _raises_naming(lambda: superstat.plan(make()), name)
+    _raises_naming(lambda: superstat.beck_test(make()), name)
+
+
+def test_good_own_scene_passes_the_check():
+    from superstat.scenes import check_scene
+
+    check_scene(Own())
+    check_scene(Mixture(m1=2.0, m2=1.0, p=np.array([0.2, 0.7]), r11=0.9, r22=0.9, r12=0.9))
+
+
+def test_a_class_instead_of_a_scene_is_refused_clearly(monkeypatch):
+    import superstat
+    import superstat.collisions as col
+
+    monkeypatch.setattr(col, "simulate", lambda *a, **k: pytest.fail("simulated"))
+    for fn in (lambda: simulate(KEY, PureGas, n_particles=64, times=[1.0]),
+               lambda: superstat.plan(Mixture), lambda: superstat.beck_test(Own)):
+        msg = _raises_naming(fn, "scene", error=TypeError)
+        assert "the class" in msg and "instance" in msg
+
+
+# ------------------------------------------------------------- batch fraction, two routes
+def test_batch_default_fraction_is_one_rule_on_both_routes():
+    """``scheme=Batch()`` and ``method="batch"`` give the same configuration: the default
+    fraction raised to 2/N at N = 64; an exact-scheme fraction is refused on both."""
+    from superstat.collisions.config import make_config
+    from superstat.collisions.simulation import _scheme_arguments
+
+    cfgs = [make_config(PureGas(r=0.5), n_particles=64, method=m, fraction=f)
+            for m, f in (_scheme_arguments(Batch(), None, None),
+                         _scheme_arguments(None, "batch", None))]
+    assert cfgs[0] == cfgs[1] and cfgs[0].fraction == 2 / 64
+    assert _scheme_arguments(Batch(0.25), None, None) == _scheme_arguments(None, "batch", 0.25)
+    for route in ((None, "exact", 0.1), ("exact", None, 0.1)):
+        _raises_naming(lambda route=route: _scheme_arguments(*route), "fraction")
+
+
+def test_sweep_mixing_fixed_and_swept_fields_is_accepted(monkeypatch):
+    """docs/scenes.md: a sweep over some fields, the others fixed, runs (the fixed ones are
+    repeated per member) and reaches the simulation itself."""
+    from superstat.collisions import simulation
+    from superstat.scenes import sweep_of
+
+    sc = Mixture(p=np.array([0.5, 0.25]), **MIX)
+    full = sweep_of(sc, 2)
+    assert all(np.shape(getattr(full, k)) == (2,) for k in ("m1", "m2", "p", "r11"))
+    np.testing.assert_array_equal(full.m1, [2.0, 2.0])
+
+    class Reached(Exception):
+        pass
+
+    def reached(key, scene, *a, **k):
+        assert np.shape(scene.m1) == (2,)
+        raise Reached
+
+    monkeypatch.setattr(simulation, "init_ensemble", reached)
+    with pytest.raises(Reached):
+        simulate(KEY, sc, n_particles=64, n_ensembles=2, times=[1.0], backend="jax")
+
+
+# ------------------------------------------------------------------ plan and beck_test
+def _no_simulate(monkeypatch):
+    import superstat.collisions as col
+
+    monkeypatch.setattr(col, "simulate", lambda *a, **k: pytest.fail("simulated"))
+
+
+def test_given_settings_over_budget_are_refused_before_simulating(monkeypatch):
+    """The budget holds for settings the user gives as for planned ones."""
+    import superstat
+
+    _no_simulate(monkeypatch)
+    msg = _raises_naming(lambda: superstat.beck_test(PureGas(r=0.5), n_particles=2000,
+                                                     n_ensembles=2, t=1e9), "budget_s")
+    assert _names(msg, "n_particles") and _names(msg, "t") and "predicted to cost" in msg
+
+
+def test_settings_given_with_a_plan_are_refused(monkeypatch):
+    import superstat
+
+    _no_simulate(monkeypatch)
+    p = superstat.plan(PureGas(r=0.5), n_particles=2000, n_ensembles=4, t=20.0)
+    for kw, name in ((dict(q=0.3), "q"), (dict(budget_s=10.0), "budget_s"),
+                     (dict(backend="jax"), "backend")):
+        _raises_naming(lambda kw=kw: superstat.beck_test(PureGas(r=0.5), plan=p, **kw), name)
+
+
+def test_plan_takes_a_one_element_q():
+    import superstat
+
+    p = superstat.plan(PureGas(r=0.5), q=[0.1], n_particles=2000, n_ensembles=2, t=5.0)
+    assert p.q == 0.1
+
+
+def test_mixture_mass_ratio_beyond_float64_is_refused_quickly():
+    """m2/m1 = 1e300: refused naming the mass ratio and its range, not a NaN truth."""
+    import time
+
+    import superstat
+
+    t0 = time.perf_counter()
+    msg = _raises_naming(lambda: superstat.plan(Mixture(1.0, 1e300, 0.5, 0.5, 0.5, 0.5)), "m2")
+    assert "[1.49e-154, 6.7e+153]" in msg and time.perf_counter() - t0 < 5.0
+    _raises_naming(lambda: superstat.plan(Mixture(1e300, 1.0, 0.5, 0.5, 0.5, 0.5)), "m1")
+
+
+# ----------------------------------------------------------------------- result paths
+@pytest.mark.parametrize("bad", [5, None, b"out.json", ""])
+def test_result_paths_must_be_paths(bad, tmp_path):
+    from superstat.study.result import BeckResult
+
+    res = BeckResult(plan=None, info=None, report=None)  # the path is checked first
+    _raises_naming(lambda: res.write_json(bad), "path")
+    _raises_naming(lambda: res.plot(bad), "outdir")
+    _raises_naming(lambda: res.write_json(tmp_path), "path")
+    (tmp_path / "f").write_text("x")
+    _raises_naming(lambda: res.plot(tmp_path / "f"), "outdir")
+
+
+# -------------------------------------------------------------------------- checkpoints
+def test_checkpoint_of_another_n_particles_names_n_particles():
+    """The exact scheme counts time in events, N per unit of t: the times differ too, but
+    the setting named is the one the user changed."""
+    import json
+
+    from superstat.collisions import _checkpoint
+    from superstat.collisions.config import make_config
+
+    def fp(n):
+        cfg = make_config(PureGas(r=0.5), n_particles=n, method="exact")
+        return _checkpoint.fingerprint(cfg, PureGas(r=0.5), [n * 1, n * 2], 1,
+                                       np.zeros((1, 2), np.uint32), ("velocities",))
+
+    z = {"settings": np.array(json.dumps(fp(64).settings))}
+    with pytest.raises(_checkpoint._Bad) as info:
+        _checkpoint._compare_settings(z, fp(128))
+    assert "'n_particles'" in str(info.value) and "'times'" not in str(info.value)
+
+
+def test_text_file_as_checkpoint_is_not_a_checkpoint(tmp_path):
+    from superstat.collisions import _checkpoint
+
+    path = tmp_path / "notes.npz"
+    path.write_text("t,c\n1,2\n")
+    with pytest.raises(ValueError) as info:
+        _checkpoint.load(path, None, None, None, units=None, stops=None, big=None)
+    assert "not a checkpoint" in str(info.value) and "pickled" not in str(info.value)
+
+
+# ------------------------------------------------------------------ examples/beck_n3.py
+def _beck_n3():
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parents[1] / "examples" / "beck_n3.py"
+    spec = importlib.util.spec_from_file_location("beck_n3_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("args, flag", [
+    (["--json", "{tmp}"], "--json"),  # a folder
+    (["--json", "/proc/superstat.json"], "--json"),  # no file can be made there, even by root
+    (["--json", "{tmp}/missing/out.json"], "--json"),
+    (["--outdir", "/proc/x"], "--outdir"),
+    (["--outdir", "{tmp}/a_file"], "--outdir"),
+    (["--particles", "2000", "--ensembles", "2", "--t", "1e9", "--no-figures"], "--budget"),
+])
+def test_beck_n3_refuses_before_any_work(args, flag, tmp_path, capsys, monkeypatch):
+    """Exit 2 naming the flag, before anything is simulated (the outputs are checked first,
+    and given settings against the budget)."""
+    _no_simulate(monkeypatch)
+    (tmp_path / "a_file").write_text("x")
+    with pytest.raises(SystemExit) as info:
+        _beck_n3().main([a.format(tmp=tmp_path) for a in args])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert _names(err, flag), err

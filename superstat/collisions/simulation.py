@@ -38,9 +38,15 @@ from superstat.collisions._ensemble import (
 )
 from superstat.collisions._loop import host_states, jax_stepper, numba_stepper, run_loop
 from superstat.collisions._schedule import stop_schedule
-from superstat.collisions.config import DEFAULT_FRACTION, CollisionConfig, make_config
+from superstat.collisions.config import (
+    DEFAULT_FRACTION,
+    OBSERVABLES,
+    CollisionConfig,
+    make_config,
+)
 from superstat.collisions.rules import rules_for
 from superstat.collisions.schemes import choose_backend
+from superstat.scenes import check_scene, check_scene_dtype, sweep_of
 
 __all__ = ["GasRun", "simulate", "DEFAULT_FRACTION"]
 
@@ -123,6 +129,9 @@ def _load(path, states_like, obs_like, fp, *, units, stops, big):
 
 def _check_checkpoint_path(checkpoint):
     """The checkpoint's folder exists and is writable (checked before any work)."""
+    if isinstance(checkpoint, bytes) or not isinstance(checkpoint, (str, os.PathLike)):
+        raise ValueError(f"checkpoint must be a file path (a str or os.PathLike), got "
+                         f"{checkpoint!r}")
     path = os.fspath(checkpoint)
     if not isinstance(path, str) or not path:
         raise ValueError(f"checkpoint must be a file path, got {checkpoint!r}")
@@ -251,15 +260,26 @@ def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edge
 
 
 def _scheme_arguments(scheme, method, fraction):
-    """``(method, fraction)`` for the lower layers from a scheme object or a method name."""
-    if scheme is None:
-        return ("batch" if method is None else method), fraction
-    if method is not None:
+    """``(method, fraction)`` for the lower layers from a scheme object or a method name.
+
+    Both routes are one rule (:func:`~superstat.collisions.schemes.as_scheme`): a
+    fraction with the exact scheme is refused, and the batch scheme's default
+    fraction (``Batch()``, or ``method="batch"`` without one) is passed on as
+    ``None``, which :func:`~superstat.collisions.config.make_config` raises to
+    ``2/N`` (one pair per step) for small ``N``.
+    """
+    from superstat.collisions.schemes import SCHEMES, as_scheme
+
+    if scheme is not None and method is not None:
         raise ValueError(f"give scheme= or method=, not both (scheme={scheme!r}, "
                          f"method={method!r})")
-    from superstat.collisions.schemes import as_scheme
-
-    s = as_scheme(scheme, fraction=fraction)
+    if method is not None:
+        check_choice("method", method, tuple(sorted(SCHEMES)))
+    if scheme is None and method is None:
+        method = "batch"
+    s = as_scheme(scheme if method is None else method, fraction=fraction)
+    if s.discrete and s.fraction == DEFAULT_FRACTION:
+        return s.name, None
     return s.name, s.fraction
 
 
@@ -322,6 +342,11 @@ def simulate(
       fraction: ``f`` in (0, 1] for the batch scheme; ``None`` means
         ``DEFAULT_FRACTION`` (0.02; at least one pair per step), whose bias is
         below the noise of a 2.6e5-particle run (benchmarks/collisions.md).
+        One rule on both routes: the default fraction (``method="batch"``
+        without one, or ``Batch()``, equal to ``Batch(0.02)``) is raised to
+        ``2/N`` where it would pair nobody (``N < 100``, ``GasRun.fraction``
+        records it); any other fraction below ``2/N`` is refused, and a
+        fraction with the exact scheme too.
       n_impurities: test particles of an ``Impurity`` scene, or of the passive
         species of a scene of one's own (>= 1 there; 0 for any other scene).
       dtype: ``"float64"`` (needs JAX 64-bit mode) or ``"float32"``.
@@ -364,16 +389,24 @@ def simulate(
         >>> run.velocities.shape
         (1, 2, 1024)
     """
+    check_scene(scene)
+    if not isinstance(observe, str) and not (
+            isinstance(observe, (tuple, list)) and all(isinstance(o, str) for o in observe)):
+        raise ValueError(f"observe must be a name or a tuple of names, any of "
+                         f"{sorted(OBSERVABLES)}, got {observe!r}")
     method, fraction = _scheme_arguments(scheme, method, fraction)
     cfg = make_config(scene, n_particles=n_particles, method=method, fraction=fraction,
                       n_impurities=n_impurities, dtype=dtype, observe=observe)
+    check_scene_dtype(scene, cfg.dtype)
     names = (observe,) if isinstance(observe, str) else tuple(observe)
     n_e, backend, t_arr, ecf_k, hist_edges, checkpoint = _check_inputs(
         cfg, key, names, n_ensembles=n_ensembles, init_state=init_state, backend=backend,
         times=times, ecf_k=ecf_k, hist_edges=hist_edges, checkpoint=checkpoint,
         checkpoint_every=checkpoint_every, resume=resume,
     )
+    scene = sweep_of(scene, n_e)  # fixed fields of a sweep repeated for every member
     axis = scene_axis(scene, n_e)
+    _check_size(cfg, n_e, t_arr.size, names, ecf_k, hist_edges)  # before any table is built
     rules_for(scene).check(scene, cfg)
     if backend == "numba":  # what the compiled loops cannot take (a scene of > 3 species)
         from superstat.collisions.numba_exact import coefficient_tables
@@ -392,7 +425,6 @@ def simulate(
             backend=backend,
         )
     sharding = None if backend == "numba" else resolve_sharding(sharding, n_e)
-    _check_size(cfg, n_e, t_arr.size, names, ecf_k, hist_edges)
     sched = stop_schedule(cfg, t_arr, checkpoint_every=None if checkpoint is None
                           else checkpoint_every)
     ens = init_ensemble(key, scene, cfg, n_e, sharding, jax_stream=backend != "numba")
