@@ -69,7 +69,8 @@ def _parse(argv):
     a("--inference", default="auto", choices=["auto", "nuts", "binned"],
       help="auto: binned likelihood from 2e4 points on (same posterior, O(bins) cost)")
     a("--budget", type=number(0.0, None, lo_open=True), default=40.0,
-      help="seconds of simulation the planner may spend (nominal rate)")
+      help="seconds of simulation the run may take at the nominal rate: planned settings "
+           "fit it, given ones predicted to cost more are refused before any work")
     a("--samples", type=integer(1), default=1000, help="posterior draws per chain")
     a("--warmup", type=integer(1), default=400, help="warm-up iterations per chain")
     a("--chains", type=integer(2), default=2)

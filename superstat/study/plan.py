@@ -224,7 +224,9 @@ def plan(
       q: the fraction of the speeds in the tail fit, in (0, 1).
       rho: the bias rule, ``|expected bias| <= rho * sd``.
       budget_s: seconds of simulation the planner may spend (pure gas; at
-        the nominal rate of the backend).
+        the nominal rate of the backend); a plan over it, its settings chosen
+        or given, has ``within_budget`` False and :func:`superstat.beck_test`
+        refuses to run it.
       target_points: the number of velocities aimed at, ``E * N``.
       backend: ``"auto"``, ``"jax"`` or ``"numba"``, as in
         :func:`superstat.simulate`.
