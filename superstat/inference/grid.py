@@ -40,8 +40,8 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 from scipy import optimize
 
-__all__ = ["grid_posterior", "GridError", "DEFAULT_POINTS", "FACE_DROP", "MAX_DIMS", "NEWTON_TOL",
-           "CHUNK_ELEMENTS"]
+__all__ = ["grid_posterior", "laplace", "whitened_nodes", "grid_draws", "log_mass", "GridError",
+           "DEFAULT_POINTS", "FACE_DROP", "MAX_DIMS", "NEWTON_TOL", "CHUNK_ELEMENTS"]
 
 MAX_DIMS = 3
 DEFAULT_POINTS = {1: 401, 2: 81, 3: 41}
@@ -73,11 +73,12 @@ def _terms(obs) -> int:
     return int(np.size(obs))
 
 
-def _in_chunks(fn, u: np.ndarray, chunk: int) -> np.ndarray:
+def _in_chunks(fn, u: np.ndarray, chunk: int, *, fixed: bool = False) -> np.ndarray:
     """``fn`` (vectorised over rows) on the rows of ``u``, ``chunk`` rows at a time; the last
-    chunk is padded so that one compiled shape serves every call."""
+    chunk is padded so that one compiled shape serves every call (``fixed``: also a single
+    chunk, so that calls with any number of rows share it)."""
     n = u.shape[0]
-    if n <= chunk:
+    if n <= chunk and not fixed:
         return np.asarray(fn(jnp.asarray(u)), np.float64)
     pad = (-n) % chunk
     up = np.concatenate([u, np.repeat(u[-1:], pad, axis=0)]) if pad else u
@@ -150,6 +151,56 @@ def _mode(value_and_grad, u0):
     )
 
 
+def laplace(value_and_grad, u0):
+    """Step 1 of the module docstring: ``(u*, L, U(u*), decrement)``, the mode of ``U`` from
+    ``u0``, the Cholesky factor of the Hessian there (``H = L L^T``) and the Newton decrement
+    ``g^T H^-1 g``. ``value_and_grad(u)`` returns ``(U(u), grad U(u))``. Raises
+    :class:`GridError` when the Hessian is not positive definite or the decrement is not
+    below :data:`NEWTON_TOL`."""
+    res = _mode(value_and_grad, u0)
+    u_star = res.x
+    H = _fd_hessian(value_and_grad, u_star)
+    try:
+        L = np.linalg.cholesky(H)
+    except np.linalg.LinAlgError:
+        raise GridError(
+            "method='grid': the log posterior has no positive curvature at its mode "
+            f"(Hessian eigenvalues {np.linalg.eigvalsh(H)}); use 'nuts'"
+        ) from None
+    val, g = value_and_grad(jnp.asarray(u_star))
+    g = np.asarray(g, np.float64)
+    decrement = float(g @ np.linalg.solve(H, g))  # Newton decrement^2: U(u*) - min U, to 2nd order
+    if not decrement < NEWTON_TOL:
+        raise GridError(
+            f"method='grid': no mode found (Newton decrement^2 {decrement:.3g} after "
+            f"{res.nit} iterations: {res.message}); use 'nuts'"
+        )
+    return u_star, L, float(np.asarray(val)), decrement
+
+
+def whitened_nodes(m: int, span: float, d: int):
+    """Step 2: the tensor grid of ``m`` points per axis on ``[-span, span]^d`` (rows, in the
+    whitened coordinates) and the mask of the nodes on its faces."""
+    axis = np.linspace(-1.0, 1.0, m)
+    z = np.stack(np.meshgrid(*([axis * span] * d), indexing="ij"), -1).reshape(-1, d)
+    return z, np.any(np.abs(np.abs(z) - span) < 1e-12 * span, axis=1)
+
+
+def grid_draws(rng, w: np.ndarray, z: np.ndarray, h: float, n_draws: int) -> np.ndarray:
+    """Step 4: ``n_draws`` whitened points, a node with probability proportional to its
+    weight ``w`` and a uniform offset within its cell of width ``h``."""
+    idx = rng.choice(w.size, size=n_draws, p=w / float(w.sum()))
+    return z[idx] + rng.uniform(-0.5 * h, 0.5 * h, size=(n_draws, z.shape[1]))
+
+
+def log_mass(log_w: np.ndarray, h: float, L: np.ndarray) -> float:
+    """``log(sum_nodes exp(log_w) h^d / det L)``: the integral of ``exp(log_w)`` over the
+    grid, in the coordinates of ``U`` (the log evidence when ``log_w = -U``)."""
+    top = float(np.max(log_w))
+    return (top + float(np.log(np.sum(np.exp(log_w - top)))) + L.shape[0] * float(np.log(h))
+            - float(np.sum(np.log(np.diag(L)))))
+
+
 def grid_posterior(model, obs, kw, *, key, num_chains, num_samples, points=None, span=7.0,
                    max_doublings=2):
     """``(samples by chain, info)`` of ``model(obs, **kw)`` by grid quadrature (module docstring).
@@ -177,35 +228,16 @@ def grid_posterior(model, obs, kw, *, key, num_chains, num_samples, points=None,
         return potential(unravel(u))
 
     vg = jax.jit(jax.value_and_grad(U))
-    res = _mode(vg, flat0)
-    u_star = res.x
-    H = _fd_hessian(vg, u_star)
-    try:
-        L = np.linalg.cholesky(H)
-    except np.linalg.LinAlgError:
-        raise GridError(
-            "method='grid': the log posterior has no positive curvature at its mode "
-            f"(Hessian eigenvalues {np.linalg.eigvalsh(H)}); use 'nuts'"
-        ) from None
-    g = np.asarray(vg(jnp.asarray(u_star))[1], np.float64)
-    decrement = float(g @ np.linalg.solve(H, g))  # Newton decrement^2: U(u*) - min U, to 2nd order
-    if not decrement < NEWTON_TOL:
-        raise GridError(
-            f"method='grid': no mode found (Newton decrement^2 {decrement:.3g} after "
-            f"{res.nit} iterations: {res.message}); use 'nuts'"
-        )
+    u_star, L, u0, decrement = laplace(vg, flat0)
     Linv_T = np.linalg.inv(L.T)
     U_batch = jax.jit(jax.vmap(U))
     chunk = max(1, CHUNK_ELEMENTS // max(1, _terms(obs)))
-    u0 = float(np.asarray(vg(jnp.asarray(u_star))[0]))
-    axis = np.linspace(-1.0, 1.0, m)
     sp = float(span)
     for attempt in range(max_doublings + 1):
-        z = np.stack(np.meshgrid(*([axis * sp] * d), indexing="ij"), -1).reshape(-1, d)
+        z, on_face = whitened_nodes(m, sp, d)
         u = u_star[None, :] + z @ Linv_T.T
         Uz = _in_chunks(U_batch, u, chunk)
         Uz = np.where(np.isfinite(Uz), Uz, np.inf)
-        on_face = np.any(np.abs(np.abs(z) - sp) < 1e-12 * sp, axis=1)
         lo = min(u0, float(Uz.min()))
         if float(Uz[on_face].min()) - lo >= FACE_DROP:
             break
@@ -216,13 +248,10 @@ def grid_posterior(model, obs, kw, *, key, num_chains, num_samples, points=None,
             )
         sp *= 2.0
     h = 2.0 * sp / (m - 1)
-    w = np.exp(-(Uz - lo))
-    total = float(w.sum())
-    log_ev = -lo + np.log(total) + d * np.log(h) - float(np.sum(np.log(np.diag(L))))
+    log_ev = log_mass(-Uz, h, L)
     rng = np.random.default_rng(np.asarray(jax.random.key_data(k_draw)).ravel().astype(np.uint32))
     n_draws = num_chains * num_samples
-    idx = rng.choice(w.size, size=n_draws, p=w / total)
-    zd = z[idx] + rng.uniform(-0.5 * h, 0.5 * h, size=(n_draws, d))
+    zd = grid_draws(rng, np.exp(-(Uz - lo)), z, h, n_draws)
     ud = u_star[None, :] + zd @ Linv_T.T
     post = jax.jit(jax.vmap(lambda v: postprocess(unravel(v))))(jnp.asarray(ud))
     samples = {k: np.asarray(v).reshape((num_chains, num_samples) + np.shape(v)[1:])

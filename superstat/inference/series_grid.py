@@ -1,14 +1,17 @@
 """Fast posterior of the window-sum classes: grid quadrature with the data as arguments.
 
 The three classes of :mod:`superstat.models.window_sums` have two parameters
-each, so their posteriors are computed by quadrature on a grid, as in
-:mod:`superstat.inference.grid` (mode by Newton's method, a tensor grid in the
-whitened Laplace coordinates, i.i.d. draws from the gridded density; where
-the grid's faces hold mass, as for the skewed posterior of a short series,
-the grid is re-centred and re-whitened by the moments of the gridded density,
-then widened), but with the pointwise log density written once per class as
-a compiled function whose data (the window sums, padded to a power of two)
-and options (``k``, ``c``) are arguments. One compilation per class and size
+each, so their posteriors are computed by quadrature on a grid with the pieces
+of :mod:`superstat.inference.grid` (its tensor grid in the whitened Laplace
+coordinates, chunked evaluation, i.i.d. draws from the gridded density and
+log mass), after a mode by Newton's method on a finite-difference stencil;
+where the grid's faces hold mass, as for the skewed posterior of a short
+series, the grid is re-centred and re-whitened by the moments of the gridded
+density, then widened. The log prior and the pointwise log density are read
+from the class's model function (:func:`_terms`: numpyro's potential of its
+prior sites, and the law of its site ``Q``), traced once per class into a
+compiled function whose data (the window sums, padded to a power of two) and
+options (``k``, ``c``) are arguments. One compilation per class and size
 bucket is then shared by every series of that bucket, instead of one per fit.
 For more than 2048 windows the two quadrature classes tabulate their density
 at 1024 points in log Q and interpolate it (4-point Lagrange;
@@ -57,6 +60,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from superstat.inference.grid import (
+    FACE_DROP,
+    _in_chunks,
+    grid_draws,
+    log_mass,
+    whitened_nodes,
+)
+
 __all__ = ["CLASS_SITES", "GridFit", "grid_fit", "log_prior", "pointwise_loglik",
            "weight_nodes", "weight_stretch"]
 
@@ -66,7 +77,6 @@ POINTS = {"chi2": 81, "inv_chi2": 41, "lognormal": 41}
 the draws' variance exceeds the exact one by ``h^2/12``, 0.26% per axis. The two other
 classes (their 64-node quadrature costs 64 times more per window): 0.35 sd, 1.0%."""
 SPAN = 7.0
-FACE_DROP = 20.0
 WEIGHT_NODES = 64
 """Nodes of the law of the composite weight's relative error (quantile midpoints of
 chi-square(nu)/nu) when the posterior is integrated over it (:func:`grid_fit`'s
@@ -78,72 +88,69 @@ MAX_STRETCH = 4.0
 LOO_STRIDE = {"chi2": 2, "inv_chi2": 1, "lognormal": 1}
 """LOO uses every other node per axis of the chi-square grid, every node of the others
 (0.35 sd spacing: the trapezoid rule on a smooth integrand)."""
-_LOG_2PI = math.log(2.0 * math.pi)
 
 
-def _ll(cls, z, Q, k, c):
-    """Pointwise log density of the window sums at one node ``z`` (the models' own laws)."""
-    from superstat.models.window_sums import (
-        _inv_chi2_u,
-        _lognormal_u,
-        window_sum_chi2_logpdf,
-        window_sum_logpdf_quadrature,
-    )
+def _model(cls):
+    from superstat.models import window_sums as ws
 
-    if cls == "chi2":
-        return window_sum_chi2_logpdf(Q, k, jnp.exp(z[0]), jnp.exp(z[1]), c)
-    if cls == "inv_chi2":
-        law = _inv_chi2_u(jnp.exp(z[0]), jnp.exp(z[1]))
-    else:
-        law = _lognormal_u(z[0], jnp.exp(z[1]))
-    return window_sum_logpdf_quadrature(Q, k, *law, scale=c)
+    return {"chi2": ws.chi2_window_sums, "inv_chi2": ws.inv_chi2_window_sums,
+            "lognormal": ws.lognormal_window_sums}[cls]
 
 
-def _log_prior(cls, z, g):
-    """Log prior density in the unconstrained coordinates (Jacobian included)."""
-    lg = jnp.log(g)
-    normal = -0.5 * ((z[1 if cls != "lognormal" else 0] - lg) / 3.0) ** 2 - math.log(3.0) \
-        - 0.5 * _LOG_2PI
-    if cls == "lognormal":
-        s = jnp.exp(z[1])  # HalfNormal(3) in log s, Jacobian s
-        return normal + 0.5 * math.log(2.0 / math.pi) - math.log(3.0) - 0.5 * (s / 3.0) ** 2 \
-            + z[1]
-    n = jnp.exp(z[0])  # Gamma(2, rate 0.1) in log n, Jacobian n
-    return normal + 2.0 * math.log(0.1) + z[0] - 0.1 * n + z[0]
+def _prior(cls, z, g):
+    """Log prior density of the class's model function at the unconstrained node ``z``
+    (numpyro's coordinates, Jacobian included)."""
+    from numpyro import handlers
+    from numpyro.infer.util import potential_energy
+
+    model = handlers.block(_model(cls), hide=["Q"])
+    kw = {"k": 1.0, "beta_guess": g}
+    return -potential_energy(model, (jnp.ones(1),), kw, dict(zip(CLASS_SITES[cls], z, strict=True)))
+
+
+def _terms(cls, z, Q, k, c, g):
+    """``[log prior, pointwise log densities of Q]`` at the unconstrained node ``z``: both
+    read from the class's model function (:mod:`superstat.models.window_sums`), the one
+    definition of its priors and of its window-sum law."""
+    from numpyro import handlers
+    from numpyro.infer.util import constrain_fn
+
+    model = _model(cls)
+    kw = {"k": k, "scale": c, "beta_guess": g}
+    values = constrain_fn(model, (Q,), kw, dict(zip(CLASS_SITES[cls], z, strict=True)))
+    site = handlers.trace(handlers.substitute(model, data=values)).get_trace(Q, **kw)["Q"]
+    return jnp.concatenate([_prior(cls, z, g)[None], site["fn"].log_prob(Q)])
+
+
+@partial(jax.jit, static_argnames=("cls",))
+def _chunk(cls, Z, Q, k, c, g):
+    """:func:`_terms` at a chunk of nodes: shape (len(Z), 1 + len(Q))."""
+    return jax.vmap(lambda z: _terms(cls, z, Q, k, c, g))(Z)
+
+
+@partial(jax.jit, static_argnames=("cls",))
+def _chunk_table(cls, Z, Qt, idx, wts, k, c, g):
+    """As :func:`_chunk`, the density tabulated at ``Qt`` and interpolated (4-point Lagrange
+    in log Q) at the windows: ``idx`` the first of the 4 table points, ``wts`` their weights."""
+    F = jax.vmap(lambda z: _terms(cls, z, Qt, k, c, g))(Z)
+    ll = sum(F[:, 1 + idx + m] * wts[None, :, m] for m in range(4))
+    return jnp.concatenate([F[:, :1], ll], axis=1)
 
 
 def log_prior(cls, z, g):
     """Log prior density at nodes ``z`` (shape (..., 2)) in the unconstrained coordinates,
-    Jacobians included (numpy)."""
+    Jacobians included: the model function's (:func:`_terms`)."""
     z = np.asarray(z, np.float64)
-    lg = math.log(g)
-    loc = z[..., 0] if cls == "lognormal" else z[..., 1]
-    normal = -0.5 * ((loc - lg) / 3.0) ** 2 - math.log(3.0) - 0.5 * _LOG_2PI
-    if cls == "lognormal":
-        s = np.exp(z[..., 1])  # HalfNormal(3) in log s, Jacobian s
-        return (normal + 0.5 * math.log(2.0 / math.pi) - math.log(3.0) - 0.5 * (s / 3.0) ** 2
-                + z[..., 1])
-    n = np.exp(z[..., 0])  # Gamma(2, rate 0.1) in log n: n e^{-n/10} / 100 times n
-    return normal + 2.0 * math.log(0.1) + 2.0 * z[..., 0] - 0.1 * n
-
-
-@partial(jax.jit, static_argnames=("cls",))
-def _chunk(cls, Z, Q, k, c):
-    """Pointwise log densities at a chunk of nodes: shape (len(Z), len(Q))."""
-    return jax.vmap(lambda z: _ll(cls, z, Q, k, c))(Z)
-
-
-@partial(jax.jit, static_argnames=("cls",))
-def _chunk_table(cls, Z, Qt, idx, wts, k, c):
-    """As :func:`_chunk`, the density tabulated at ``Qt`` and interpolated (4-point Lagrange
-    in log Q) at the windows: ``idx`` the first of the 4 table points, ``wts`` their weights."""
-    F = jax.vmap(lambda z: _ll(cls, z, Qt, k, c))(Z)
-    return sum(F[:, idx + m] * wts[None, :, m] for m in range(4))
+    flat = z.reshape(-1, 2)
+    one = jnp.ones(1)
+    out = _in_chunks(lambda Z: _chunk(cls, Z, one, 1.0, 1.0, float(g))[:, 0], flat, 4096,
+                     fixed=True)
+    return out.reshape(z.shape[:-1])
 
 
 def pointwise_loglik(cls, Z, Q, k, c):
     """Unweighted pointwise log densities, shape ``(len(Z), len(Q))``."""
-    return np.asarray(_chunk(cls, jnp.asarray(Z), jnp.asarray(Q), float(k), float(c)))
+    return np.asarray(_chunk(cls, jnp.asarray(Z), jnp.asarray(Q), float(k), float(c), 1.0))[:, 1:]
 
 
 TABLE_POINTS = 1024
@@ -173,18 +180,20 @@ def _table(Q):
 
 
 def to_model(cls, Z):
-    """Grid coordinates to the model's unconstrained ones (numpy, shape (..., 2)).
+    """Grid coordinates to the model's unconstrained ones (shape (..., 2); numpy, or JAX
+    for a JAX array).
 
     The inverse chi-square class is gridded in ``(log n, log b)`` with ``b = n beta0 /
     (n + 2)`` the mode of its beta law: a shear of ``(log n, log beta0)`` with unit
     Jacobian that straightens the curved ridge of its posterior (at small n a larger
     beta0 keeps the same mode). Other classes: the identity.
     """
-    Z = np.asarray(Z, np.float64)
+    xp = jnp if isinstance(Z, jax.Array) else np
+    Z = xp.asarray(Z, np.float64) if xp is np else Z
     if cls != "inv_chi2":
         return Z
-    n = np.exp(Z[..., 0])
-    return np.stack([Z[..., 0], Z[..., 1] - np.log(n) + np.log(n + 2.0)], axis=-1)
+    n = xp.exp(Z[..., 0])
+    return xp.stack([Z[..., 0], Z[..., 1] - xp.log(n) + xp.log(n + 2.0)], axis=-1)
 
 
 class _Evaluator:
@@ -210,43 +219,42 @@ class _Evaluator:
             per_node = TABLE_POINTS * 64 + 8 * size
         self.B = int(max(4, min(256 if cls == "chi2" else 32, 2 ** 23 // per_node)))
 
+    def terms(self, Z):
+        """(len(Z),) log priors and (len(Z), M) unweighted pointwise log densities."""
+        if self.table is None:
+            fn = partial(_chunk, self.cls, Q=self.Qp, k=self.k, c=self.c, g=self.g)
+        else:
+            fn = partial(_chunk_table, self.cls, Qt=self.table[0], idx=self.table[1],
+                         wts=self.table[2], k=self.k, c=self.c, g=self.g)
+        out = _in_chunks(lambda Zc: fn(Zc), to_model(self.cls, Z), self.B, fixed=True)
+        return out[:, 0], out[:, 1:self.M + 1]
+
     def pointwise(self, Z):
         """(len(Z), M) unweighted pointwise log densities, chunk by chunk."""
-        Z = to_model(self.cls, Z)
-        out = np.empty((Z.shape[0], self.M))
-        for i in range(0, Z.shape[0], self.B):
-            part = Z[i:i + self.B]
-            pad = np.zeros((self.B, 2))
-            pad[: part.shape[0]] = part
-            pad[part.shape[0]:] = part[0]
-            if self.table is None:
-                ll = np.asarray(_chunk(self.cls, jnp.asarray(pad), self.Qp, self.k, self.c))
-            else:
-                ll = np.asarray(_chunk_table(self.cls, jnp.asarray(pad), *self.table, self.k,
-                                             self.c))
-            out[i:i + part.shape[0]] = ll[: part.shape[0], : self.M]
-        return out
+        return self.terms(np.asarray(Z, np.float64))[1]
 
     def joint(self, Z, loo_rows=None):
-        """Log joint at nodes ``Z``; with ``loo_rows`` (a boolean mask over ``Z``) also
-        ``logsumexp_j (log joint_j - ll_ij)`` over the marked nodes, for every window i."""
+        """Log joint and log prior at nodes ``Z``; with ``loo_rows`` (a boolean mask over
+        ``Z``) also ``logsumexp_j (log joint_j - ll_ij)`` over the marked nodes, for every
+        window i."""
         Z = np.asarray(Z, np.float64)
         lj = np.empty(Z.shape[0])
+        pr = np.empty(Z.shape[0])
         acc = np.full(self.M, -np.inf) if loo_rows is not None else None
         for i in range(0, Z.shape[0], self.B):
             part = Z[i:i + self.B]
-            ll = self.pointwise(part)
-            lj_part = (log_prior(self.cls, to_model(self.cls, part), self.g)
-                       + self.w * ll.sum(axis=1))
+            pr_part, ll = self.terms(part)
+            lj_part = pr_part + self.w * ll.sum(axis=1)
             lj_part = np.where(np.isfinite(lj_part), lj_part, -np.inf)
             lj[i:i + part.shape[0]] = lj_part
+            pr[i:i + part.shape[0]] = pr_part
             if acc is not None:
                 r = loo_rows[i:i + part.shape[0]] & np.isfinite(lj_part)
                 if np.any(r):
                     t = lj_part[r][:, None] - ll[r]
                     mx = np.max(t, axis=0)
                     acc = np.logaddexp(acc, mx + np.log(np.sum(np.exp(t - mx), axis=0)))
-        return lj, acc
+        return lj, acc, pr
 
 
 def _mode(ev, z0, scale0):
@@ -371,10 +379,11 @@ def weight_nodes(nu) -> np.ndarray:
     return 2.0 * gammaincinv(0.5 * float(nu), q) / float(nu)
 
 
-def _mixture_log_density(cls, nodes_model, lj, weight, nu, g):
+def _mixture_log_density(cls, nodes_model, lj, weight, nu, g, pr=None):
     """Log density (unnormalised) at the nodes of the posterior integrated over the noise of
-    the weight: ``log mean_j p_j``, ``p_j`` the normalised posterior of weight ``weight g_j``."""
-    pr = log_prior(cls, nodes_model, g)
+    the weight: ``log mean_j p_j``, ``p_j`` the normalised posterior of weight ``weight g_j``
+    (``pr``: the log prior at the nodes, when known)."""
+    pr = log_prior(cls, nodes_model, g) if pr is None else pr
     ok = np.isfinite(lj)
     wl = np.where(ok, lj - pr, 0.0)
     gj = weight_nodes(nu)
@@ -415,16 +424,9 @@ def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples
     sp = float(span)
     centre = z_star.copy()
     top0 = float(ev.joint(centre[None, :])[0][0])
-
-    def frame(m, sp):
-        axis = np.linspace(-1.0, 1.0, m)
-        zz = np.stack(np.meshgrid(axis * sp, axis * sp, indexing="ij"), -1).reshape(-1, 2)
-        on_face = np.any(np.abs(np.abs(zz) - sp) < 1e-12 * sp, axis=1)
-        return zz, on_face
-
     for attempt in range(5):
         # the faces first (4 (m - 1) nodes): is the frame wide enough?
-        zz, on_face = frame(points, sp)
+        zz, on_face = whitened_nodes(points, sp, 2)
         face_lj = ev.joint(centre[None, :] + zz[on_face] @ Linv_T.T)[0]
         if top0 - float(face_lj.max()) >= FACE_DROP:
             break
@@ -434,7 +436,7 @@ def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples
         if attempt < 2:
             # a skewed posterior (few effective windows): re-centre and re-whiten with the
             # moments of the density on a coarse grid of the present frame, widened by 1.5
-            zc, _ = frame(41, sp)
+            zc, _ = whitened_nodes(41, sp, 2)
             nc = centre[None, :] + zc @ Linv_T.T
             lc = ev.joint(nc)[0]
             top0 = max(top0, float(lc.max()))
@@ -451,17 +453,12 @@ def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples
     keep[::LOO_STRIDE[cls]] = True
     loo_rows = (keep[:, None] & keep[None, :]).ravel() if loo else None
     nodes = centre[None, :] + zz @ Linv_T.T
-    lj, acc = ev.joint(nodes, loo_rows)
-    top = float(lj.max())
+    lj, acc, pr = ev.joint(nodes, loo_rows)
     h = 2.0 * sp / (points - 1)
     lp = lj if stretch == 1.0 else _mixture_log_density(
-        cls, to_model(cls, nodes), lj, float(weight), float(weight_dof), float(beta_guess))
-    p = np.exp(lp - float(lp.max()))
-    total = float(p.sum())
+        cls, to_model(cls, nodes), lj, float(weight), float(weight_dof), float(beta_guess), pr)
     rng = np.random.default_rng([int(seed), 7])
-    n_draws = 2 * num_samples
-    idx = rng.choice(p.size, size=n_draws, p=p / total)
-    zd = zz[idx] + rng.uniform(-0.5 * h, 0.5 * h, size=(n_draws, 2))
+    zd = grid_draws(rng, np.exp(lp - float(lp.max())), zz, h, 2 * num_samples)
     ud = to_model(cls, centre[None, :] + zd @ Linv_T.T)
     a, b = ud[:, 0], ud[:, 1]
     if cls == "lognormal":
@@ -479,7 +476,5 @@ def grid_fit(cls, Q, *, k, c, weight, beta_guess, n_mle=3.0, seed=0, num_samples
         loo_i = -(acc - log_norm)
     info = {"mode": [float(v) for v in z_star], "span": sp, "points": points,
             "weight_dof": None if stretch == 1.0 else float(weight_dof), "stretch": stretch,
-            "evaluations": int(lj.size), "cell_sd": h, "log_evidence_grid":
-            top + math.log(float(np.sum(np.exp(lj - top)))) + 2 * math.log(h)
-            - float(np.sum(np.log(np.diag(L))))}
+            "evaluations": int(lj.size), "cell_sd": h, "log_evidence_grid": log_mass(lj, h, L)}
     return GridFit(cls, draws, loo_i, info)
