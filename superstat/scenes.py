@@ -239,7 +239,8 @@ def check_scene(scene) -> None:
         except AttributeError as exc:
             raise ValueError(f"{key} of {label} is missing: a scene provides species, masses, "
                              f"fractions and gains (docs/scenes.md) ({exc})") from None
-        if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list, np.ndarray)):
+        if (isinstance(value, (str, bytes)) or not isinstance(
+                value, (tuple, list, np.ndarray, jax.Array)) or np.ndim(value) == 0):
             raise ValueError(f"{key} of {label} must be a tuple with one entry per species "
                              f"({n}: {', '.join(species)}), got {show(value)}")
         if len(value) != n:
@@ -265,8 +266,9 @@ def check_scene(scene) -> None:
                          f"species), got a sum of {np.ravel(total).tolist()}")
     gains = member("gains")
     for a, row in zip(species, gains, strict=True):
-        if isinstance(row, (str, bytes)) or not isinstance(row, (tuple, list, np.ndarray)) \
-                or len(row) != n:
+        if (isinstance(row, (str, bytes)) or not isinstance(
+                row, (tuple, list, np.ndarray, jax.Array)) or np.ndim(row) == 0
+                or len(row) != n):
             raise ValueError(f"gains of {label} must be {n} rows of {n} (gains[a][b] = g_ab "
                              f"for species {', '.join(species)}), got the row {row!r} for "
                              f"species {a!r}")
