@@ -206,6 +206,10 @@ GAIN_RANGE = (0.0, 2.0)
 ``g_ab = (1 + r_ab) m_b / (m_a + m_b)`` with ``0 <= r_ab <= 1`` lies in ``[0, 2)``."""
 
 
+def _is_0d(value) -> bool:
+    return isinstance(value, (np.ndarray, jax.Array)) and value.ndim == 0
+
+
 def check_scene(scene) -> None:
     """Refuse, before anything is compiled or run, a scene whose protocol is broken.
 
@@ -240,7 +244,7 @@ def check_scene(scene) -> None:
             raise ValueError(f"{key} of {label} is missing: a scene provides species, masses, "
                              f"fractions and gains (docs/scenes.md) ({exc})") from None
         if (isinstance(value, (str, bytes)) or not isinstance(
-                value, (tuple, list, np.ndarray, jax.Array)) or np.ndim(value) == 0):
+                value, (tuple, list, np.ndarray, jax.Array)) or _is_0d(value)):
             raise ValueError(f"{key} of {label} must be a tuple with one entry per species "
                              f"({n}: {', '.join(species)}), got {show(value)}")
         if len(value) != n:
@@ -267,7 +271,7 @@ def check_scene(scene) -> None:
     gains = member("gains")
     for a, row in zip(species, gains, strict=True):
         if (isinstance(row, (str, bytes)) or not isinstance(
-                row, (tuple, list, np.ndarray, jax.Array)) or np.ndim(row) == 0
+                row, (tuple, list, np.ndarray, jax.Array)) or _is_0d(row)
                 or len(row) != n):
             raise ValueError(f"gains of {label} must be {n} rows of {n} (gains[a][b] = g_ab "
                              f"for species {', '.join(species)}), got the row {row!r} for "
