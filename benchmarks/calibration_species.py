@@ -116,7 +116,8 @@ def tail_check(scene, *, n_particles, n_ensembles, t, qs, seed):
     from superstat.inference.ensemble_fit import fit_ensembles
     from superstat.inference.pure_gas import ensemble_tail
     from superstat.inference.species import species_arrays
-    from superstat.planning.species_plan import pseudo_true_species, scene_theory
+    from superstat.planning.species_plan import pseudo_true_species
+    from superstat.scenes import scene_theory
 
     t0 = time.perf_counter()
     run = simulate(
@@ -161,8 +162,8 @@ def tail_check(scene, *, n_particles, n_ensembles, t, qs, seed):
 
 def extreme_theory(ts):
     """The extreme mixture p = 1/2, r = 0.95, m2/m1 = 1000: theory only (no simulation)."""
-    from superstat.planning.species_plan import pseudo_true_species, scene_theory
-    from superstat.scenes import Mixture
+    from superstat.planning.species_plan import pseudo_true_species
+    from superstat.scenes import Mixture, scene_theory
 
     sc = Mixture(1.0, 1000.0, 0.5, 0.95, 0.95, 0.95)
     th = scene_theory(sc)

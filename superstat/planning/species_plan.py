@@ -67,27 +67,23 @@ from typing import NamedTuple
 from superstat._validation import check_choice, check_int, check_positive, check_range
 from superstat.planning import cf_ode
 from superstat.planning import estimands as es
+from superstat.planning.beck_plan import NOMINAL_RATE
 from superstat.planning.species_calibration import OFFSET, calibration_for
 from superstat.planning.species_cf import species_cf
+from superstat.scenes import scene_theory
 from superstat.theory.mixture import SpeciesTheory
 
 __all__ = [
     "SpeciesTheory",
     "SpeciesPlan",
-    "scene_theory",
     "plan_species_run",
     "stationary_values",
     "pseudo_true_species",
-    "NOMINAL_RATE",
     "STATIONARY_TOL",
     "FINITE_N_MEASURED",
     "finite_n_measured",
 ]
 
-NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7, "batch-numba": 1.5e7}
-"""Collisions per second of ``simulate`` (pairs, plus impurity events), measured on 2 CPU
-cores; ``*-numba``: the compiled CPU backend (as in
-:data:`superstat.planning.beck_plan.NOMINAL_RATE`)."""
 STATIONARY_TOL = 2e-4
 KEYS = ("n_velocities", "n_beta", "sigma_tail")
 FINITE_N_MEASURED = {
@@ -139,14 +135,6 @@ class _Settings(NamedTuple):
     n_ensembles: int
     t: float
     q: float
-
-
-def scene_theory(scene) -> dict:
-    """``{species name: SpeciesTheory}``: the scene's own ``theory()``, else derived from its
-    channels (:func:`superstat.scenes.scene_theory`)."""
-    from superstat.scenes import scene_theory as own
-
-    return own(scene)
 
 
 @functools.lru_cache(maxsize=1024)

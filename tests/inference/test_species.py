@@ -21,8 +21,8 @@ from superstat.inference.species import exceedance_ratio_theory, species_arrays
 from superstat.planning import estimands as es
 from superstat.planning.predict import _median_abs_from_cf
 from superstat.planning.species_cf import species_cf
-from superstat.planning.species_plan import plan_species_run, scene_theory
-from superstat.scenes import Impurity, Mixture, PureGas
+from superstat.planning.species_plan import plan_species_run
+from superstat.scenes import Impurity, Mixture, PureGas, scene_theory
 
 ROOT = Path(__file__).resolve().parents[2]
 ALPHA = 1e-4

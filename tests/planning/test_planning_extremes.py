@@ -10,8 +10,8 @@ import math
 import pytest
 
 from superstat.planning import beck_plan, cf_ode, plan_beck_run
-from superstat.planning.species_plan import plan_species_run, scene_theory
-from superstat.scenes import Impurity, Mixture
+from superstat.planning.species_plan import plan_species_run
+from superstat.scenes import Impurity, Mixture, scene_theory
 
 
 @pytest.fixture
