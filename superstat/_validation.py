@@ -29,7 +29,6 @@ __all__ = [
     "check_choice",
     "values_of",
     "check_each_range",
-    "check_each_positive",
     "check_in_dtype",
     "check_key",
     "check_memory",
@@ -258,11 +257,6 @@ def check_each_range(name, value, lo=None, hi=None, *, lo_open=False, hi_open=Fa
                 + why
             )
     return value
-
-
-def check_each_positive(name, value):
-    """Every element finite and > 0."""
-    return check_each_range(name, value, 0.0, None, lo_open=True)
 
 
 def check_in_dtype(name, value, dtype, *, allow_zero=False):

@@ -35,13 +35,12 @@ OBSERVABLES = ("velocities", "S", "temperature", "counts", "ecf", "histogram")
 class CollisionConfig:
     """Static description of the kernel built for one scene.
 
-    Attributes: ``kind`` ("pure", "mixture", "impurity"), ``method``,
-    ``n_particles`` (fluid particles N), ``n_impurities``, ``n_pairs`` (K per
-    batch step), ``n_candidates`` (fresh candidate events per exact step),
-    ``fraction``, ``track_S``, ``track_counts``, ``dtype`` (a string).
+    Attributes: ``method``, ``n_particles`` (fluid particles N),
+    ``n_impurities``, ``n_pairs`` (K per batch step), ``n_candidates`` (fresh
+    candidate events per exact step), ``fraction``, ``track_S``,
+    ``track_counts``, ``dtype`` (a string).
     """
 
-    kind: str
     method: str
     n_particles: int
     n_impurities: int
@@ -73,11 +72,6 @@ class CollisionConfig:
         return max(1, int(math.floor(self.units_per_t)))
 
 
-def scene_kind(scene) -> str:
-    """The ``kind`` of the scene's rules (:mod:`superstat.collisions.rules`), or ValueError."""
-    return rules_for(scene).kind
-
-
 def make_config(
     scene,
     *,
@@ -97,7 +91,6 @@ def make_config(
     without a passive species, none in a scene with one.
     """
     rules = rules_for(scene)
-    kind = rules.kind
     n = check_int("n_particles", n_particles, 2, 2**30)
     check_choice("method", method, METHODS)
     if fraction is None:  # the default, but at least one pair per step
@@ -116,7 +109,6 @@ def make_config(
     SCHEMES[method].check_pairs(k, n, f)
     kc = max(4, int(math.ceil(1.2 * math.sqrt(n + n_imp))))
     return CollisionConfig(
-        kind=kind,
         method=method,
         n_particles=n,
         n_impurities=n_imp,

@@ -97,7 +97,6 @@ from superstat.theory.quadrature import (
     superstat_marginal_pdf,
 )
 from superstat.theory.scaling import (
-    collision_weights,
     flatness,
     scaling_cf,
     scaling_logpdf,
@@ -132,7 +131,6 @@ __all__ = [
     "scaling_pdf",
     "scaling_logpdf",
     "scaling_cf",
-    "collision_weights",
     "temperature_decay_rate",
     "temperature",
     "flatness",

@@ -18,7 +18,6 @@ __all__ = [
     "scaling_pdf",
     "scaling_logpdf",
     "scaling_cf",
-    "collision_weights",
     "temperature_decay_rate",
     "temperature",
     "flatness",
@@ -51,13 +50,6 @@ def scaling_cf(k):
     """Characteristic function of Eq. (2): ``(1 + |k|) exp(-|k|)``."""
     k = jnp.abs(jnp.asarray(k, dtype=jnp.result_type(float, k)))
     return (1.0 + k) * jnp.exp(-k)
-
-
-def collision_weights(r):
-    """``(p, q) = ((1 - r)/2, (1 + r)/2)``: ``v_i' = p v_i + q v_j`` (docs/theory.md §2.1)."""
-    check_range_all("r", r, 0.0, 1.0)
-    r = jnp.asarray(r, dtype=jnp.result_type(float, r))
-    return (1.0 - r) / 2.0, (1.0 + r) / 2.0
 
 
 def temperature_decay_rate(r):
