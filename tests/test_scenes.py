@@ -48,3 +48,30 @@ def test_vmap_and_jit_over_scene_fields():
     np.testing.assert_allclose(out, [0.5, 0.375, 0.0])
     assert float(jax.jit(cooling)(PureGas(r=0.5))) == pytest.approx(0.375)
     assert float(jax.jit(lambda s: s.mass_ratio)(Impurity(r=0.1, r0=0.2, mass_ratio=3.0))) == 3.0
+
+
+def test_mass_ratio_range_is_where_squared_variances_stay_normal_float64():
+    """The planned mass ratios: the variance ratio 1/M and its square stay normal float64
+    numbers at both ends, and a mixture just outside is refused naming m2/m1."""
+    from superstat.scenes import MASS_RATIO_RANGE
+
+    tiny = np.finfo(np.float64).tiny
+    lo, hi = MASS_RATIO_RANGE
+    assert (1.0 / hi) ** 2 >= tiny and lo**2 >= tiny
+    assert (1.0 / (4 * hi)) ** 2 < tiny and (lo / 4) ** 2 < tiny
+    Mixture(1.0, hi, 0.5, 0.5, 0.5, 0.5).check_mean_field()
+    Mixture(1.0, lo, 0.5, 0.5, 0.5, 0.5).check_mean_field()
+    for m2 in (2 * hi, lo / 2):
+        with pytest.raises(ValueError,
+                           match=r"mass ratio m2/m1 must be in \[1\.49e-154, 6\.7e\+153\]"):
+            Mixture(1.0, m2, 0.5, 0.5, 0.5, 0.5).check_mean_field()
+
+
+def test_scene_fields_beyond_float32_are_an_overflow():
+    from superstat.scenes import check_scene_dtype
+
+    check_scene_dtype(Mixture(1.0, 1e30, 0.5, 0.5, 0.5, 0.5), "float32")
+    with pytest.raises(ValueError, match=r"^m2 = 1e\+40 is out of the range of float32 \(it would "
+                                         r"overflow to inf\)"):
+        check_scene_dtype(Mixture(1.0, 1e40, 0.5, 0.5, 0.5, 0.5), "float32")
+    check_scene_dtype(Mixture(1.0, 1e40, 0.5, 0.5, 0.5, 0.5), "float64")
