@@ -27,6 +27,17 @@ tables are written between ``<!-- BEGIN bench_collisions -->`` and
 ``<!-- END bench_collisions -->`` in benchmarks/collisions.md (``--out``), with
 the command and machine load inside the block.
 
+``--default-route``: what a user gets from ``superstat.simulate`` with no
+backend given (``backend="auto"``), for both schemes (exact, batch f = 0.02),
+against the same numba loop peer, at N = 2^20 (``--sizes`` for others), float64,
+observing S: each entry is the whole ``simulate`` call to the time giving
+``--work`` collisions (the initial draw, the loop, the observation and the
+result's assembly; compilation excluded), with the explicit JAX route of each
+scheme beside it; ``--repeats`` (default 3; 5 is better) interleaved repeats,
+the ratio to the peer per paired repeat. Written to the block
+``bench_collisions_default`` of benchmarks/collisions.md, raw results in
+benchmarks/collisions_default.json.
+
 ``--gpu``: float32 and float64, N = 2^20 .. 2^26, batch (f = 0.02) and exact
 (JAX backend), on JAX's default accelerator, written to the block
 ``bench_collisions_gpu`` of benchmarks/collisions_gpu.md. Without an
@@ -37,6 +48,7 @@ figures to report).
     python benchmarks/bench_collisions.py            # N = 2^16, 2^20, 2^22
     python benchmarks/bench_collisions.py --quick    # N = 2^12, 2^16 (work 2e6: a smoke run)
     python benchmarks/bench_collisions.py --gpu      # on an accelerator
+    python benchmarks/bench_collisions.py --default-route --repeats 5   # simulate() vs peer
 """
 
 from __future__ import annotations
@@ -114,6 +126,9 @@ def main(argv=None):
     )
     ap.add_argument("--quick", action="store_true", help="small sizes only")
     ap.add_argument("--gpu", action="store_true", help="accelerator table (float32/64, 2^20..2^26)")
+    ap.add_argument("--default-route", action="store_true",
+                    help="only simulate()'s default route (both schemes) against the numba "
+                    "loop peer, N = 2^20 unless --sizes")
     ap.add_argument("--sizes", type=int, nargs="*", help="log2 N values")
     ap.add_argument("--devices", type=int, default=1, help="host devices (ensemble sharding)")
     ap.add_argument("--ensembles", type=int, default=1)
@@ -130,8 +145,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.from_json:
         with open(args.from_json) as fh:
-            write_block_text(args.out or os.path.join(HERE, "collisions.md"), NAME,
-                             block(json.load(fh)), "")
+            stored = json.load(fh)
+        write_block_text(args.out or os.path.join(HERE, "collisions.md"),
+                         DEFAULT_NAME if stored.get("default_route") else NAME, block(stored), "")
         return 0
     if args.quick and args.work == MIN_WORK:
         args.work = 2e6
@@ -148,6 +164,8 @@ def main(argv=None):
     jax.config.update("jax_enable_x64", True)
     if args.gpu:
         return main_gpu(args, argv)
+    if args.default_route:
+        return main_default(args, argv)
     return main_cpu(args, argv)
 
 
@@ -185,12 +203,139 @@ def ns_driver(scene, n, method, f, e, work, dtype="float64", n_candidates=None):
     return once
 
 
+def ns_simulate(n, method, backend, work):
+    """once() -> (collisions, seconds) of one whole ``simulate`` call (backend None: the
+    default) of one member to the time giving about ``work`` pair collisions, observing S."""
+    import jax
+
+    from superstat.collisions import simulate
+    from superstat.scenes import PureGas
+
+    kw = dict(n_particles=n, method=method, observe=("S",), dtype="float64")
+    if backend is not None:
+        kw["backend"] = backend
+    t = 2.0 * work / n  # N t / 2 pair collisions
+
+    def run(tt):
+        return simulate(jax.random.key(1), PureGas(r=0.5), times=[tt], **kw)
+
+    run(min(t, 2.0))  # compile (and numba's first call)
+
+    def once():
+        t0 = time.perf_counter()
+        res = run(t)
+        dt = time.perf_counter() - t0
+        return n * float(res.times[-1]) / 2.0, dt  # the collisions of the time reached
+
+    return once
+
+
+def ns_peer(n, work):
+    """once() of the plain numba loop of the exact process (benchmarks/peers/numba_exact.py)."""
+    import numpy as np
+
+    from benchmarks.peers import numba_exact
+
+    if numba_exact.numba is None:
+        return None
+    numba_exact.warm_up()
+    n_coll = round(work)
+    rng = np.random.default_rng(0)
+    c0, s0 = rng.standard_normal(n), np.ones(n)
+
+    def once():
+        c, s = c0.copy(), s0.copy()
+        t0 = time.perf_counter()
+        numba_exact.loop_numba_exact(c, s, 0.5, n_coll)
+        return n_coll, time.perf_counter() - t0
+
+    return once
+
+
+DEFAULT_ENTRIES = {  # label -> (method, backend); backend None: simulate's default
+    "simulate() default, exact": ("exact", None),
+    "simulate() default, batch f=0.02": ("batch", None),
+    "simulate() backend=jax, exact": ("exact", "jax"),
+    "simulate() backend=jax, batch f=0.02": ("batch", "jax"),
+}
+DEFAULT_NAME = "bench_collisions_default"
+TARGET = 4.0  # the default route at >= 4x the peer
+
+
+def main_default(args, argv):
+    """The default route of ``simulate`` against the peer (module docstring)."""
+    import jax
+
+    from superstat.collisions import simulate
+    from superstat.scenes import PureGas
+
+    out = args.out or os.path.join(HERE, "collisions.md")
+    sizes = args.sizes or ([12] if args.quick else [20])
+    rec = start_record("bench_collisions.py", argv)
+    probe = simulate(jax.random.key(0), PureGas(r=0.5), n_particles=64, times=[0.0])
+    rows = []
+    for lg in sizes:
+        n = 2**lg
+        entries = {name: ns_simulate(n, m, b, args.work)
+                   for name, (m, b) in DEFAULT_ENTRIES.items()}
+        entries[PEER] = ns_peer(n, args.work)
+        row = {"N": f"2^{lg}", **interleaved(entries, args.repeats)}
+        rows.append(row)
+        print({k: v if k == "N" else [round(x, 1) for x in v] for k, v in row.items()}, flush=True)
+    stored = roundtrip({
+        "default_route": True, "run": finish_record(rec), "repeats": args.repeats,
+        "work": args.work, "jax": jax.__version__, "auto_backend": probe.backend,
+        "auto_reason": probe.backend_reason, "rows": rows})
+    dump_json(args.json or os.path.join(os.path.dirname(os.path.abspath(out)),
+                                        "collisions_default.json"), stored)
+    write_block_text(out, DEFAULT_NAME, block(stored), "")
+    print("\n".join(render_default(stored)))
+    return 0
+
+
+def _ratios(row, name):
+    """Peer time over the entry's, per paired repeat (repeat i of both ran back to back)."""
+    return [p / x for p, x in zip(row[PEER], row[name], strict=True)]
+
+
+def render_default(stored):
+    """The lines of the default-route block from its stored timings."""
+    names = list(DEFAULT_ENTRIES)
+    lines = [
+        f"ns per pair collision of the whole `simulate` call, median [min, max] of "
+        f"{stored['repeats']} interleaved repeats, each on {stored['work']:.2g} collisions "
+        "(pure gas, r = 0.5, float64, one member, observing S; initial draw, observation and "
+        f"assembly included, compilation excluded); the default backend here is "
+        f"`{stored['auto_backend']}` ({stored['auto_reason']}):",
+        "",
+        *table([{k: row[k] for k in ["N", *names, PEER]} for row in stored["rows"]]),
+        "",
+        "Speed relative to the numba loop peer, per paired repeat, median [min, max] "
+        f"(> 1 is faster; the target is the default route at {TARGET:g}x or more):",
+        "",
+        "| N | " + " | ".join(names) + " |",
+        "|" + "---|" * (len(names) + 1),
+    ]
+    verdicts = []
+    for row in stored["rows"]:
+        cells = []
+        for name in names:
+            r = _ratios(row, name)
+            cells.append(f"{statistics.median(r):.2f}x [{min(r):.2f}, {max(r):.2f}]")
+        lines.append("| " + row["N"] + " | " + " | ".join(cells) + " |")
+        for name in names[:2]:
+            med = statistics.median(_ratios(row, name))
+            verdicts.append(f"{name} at N = {row['N']}: {med:.2f}x, "
+                            f"{'meets' if med >= TARGET else 'BELOW'} the {TARGET:g}x target")
+    return lines + ["", *[f"- {v}" for v in verdicts]]
+
+
 def main_cpu(args, argv):
     import jax
     import jax.numpy as jnp
     import numpy as np
 
-    from benchmarks.peers import numba_exact, numpy_batch
+    from benchmarks.peers import numpy_batch
     from superstat.collisions import init, make_config
     from superstat.collisions import numba_batch as host_batch
     from superstat.collisions import numba_exact as host_exact
@@ -274,22 +419,6 @@ def main_cpu(args, argv):
 
         return once
 
-    def ns_numba(n):
-        if numba_exact.numba is None:
-            return None
-        numba_exact.warm_up()
-        n_coll = round(args.work)
-        rng = np.random.default_rng(0)
-        c0, s0 = rng.standard_normal(n), np.ones(n)
-
-        def once():
-            c, s = c0.copy(), s0.copy()
-            t0 = time.perf_counter()
-            numba_exact.loop_numba_exact(c, s, 0.5, n_coll)
-            return n_coll, time.perf_counter() - t0
-
-        return once
-
     for lg in sizes:
         n = 2**lg
         entries = {}
@@ -306,7 +435,7 @@ def main_cpu(args, argv):
         entries["batch f=0.02 backend=numba"] = ns_host(n, e, "batch", 0.02)
         entries["batch f=0.02 backend=numba, 2 members"] = ns_host(n, 2 * e, "batch", 0.02)
         entries["numpy batch f=0.02"] = ns_numpy(n, 0.02)
-        entries["numba exact loop (peer, 1 core)"] = ns_numba(n)
+        entries[PEER] = ns_peer(n, args.work)
         row = {"N": f"2^{lg}", **interleaved(entries, args.repeats)}
         rows.append(row)
         print({k: v if k == "N" else [round(x, 1) for x in v] for k, v in row.items()}, flush=True)
@@ -372,7 +501,13 @@ def note(stored):
 
 
 def block(stored):
-    """The generated block (markers included) for the stored json ``stored``."""
+    """The generated block (markers included) for the stored json ``stored`` (the
+    default-route block for a json of ``--default-route``)."""
+    if stored.get("default_route"):
+        return stored_block(DEFAULT_NAME, stored["run"], load_note(stored["run"])
+                            + "; raw results (every repeat of every entry) in "
+                            "benchmarks/collisions_default.json (`--from-json` rebuilds this "
+                            "block)", render_default(stored))
     return stored_block(NAME, stored["run"], note(stored), render(stored))
 
 

@@ -46,6 +46,7 @@ __all__ = [
     "as_scheme",
     "SCHEMES",
     "DEFAULT_FRACTION",
+    "DEFAULT_SCHEME",
     "scheme",
     "scheme_of",
     "is_discrete",
@@ -164,7 +165,7 @@ class Batch(Scheme):
     fraction: float = DEFAULT_FRACTION
     name: ClassVar[str] = "batch"
     discrete: ClassVar[bool] = True
-    compiled_by_default: ClassVar[bool] = False
+    compiled_by_default: ClassVar[bool] = True
 
     def __post_init__(self):
         f = check_range("fraction", self.fraction, 0.0, 1.0, lo_open=True)
@@ -213,16 +214,26 @@ class Batch(Scheme):
 SCHEMES = {"exact": Exact, "batch": Batch}
 """Short names of the schemes (for the command line)."""
 
+DEFAULT_SCHEME = Exact()
+"""The scheme of :func:`~superstat.collisions.simulate`, :func:`superstat.plan` and
+:func:`superstat.beck_test` when none is given: the continuous-time process."""
+
 
 def as_scheme(scheme=None, *, fraction=None) -> Scheme:
-    """A :class:`Scheme` from a scheme object, a short name or ``None`` (:class:`Exact`).
+    """A :class:`Scheme` from a scheme object, a short name or ``None`` (:data:`DEFAULT_SCHEME`).
 
     ``fraction`` applies only to the batch scheme given by name (a
     :class:`Batch` object carries its own); with the exact scheme it is
     refused rather than ignored.
     """
     if scheme is None:
-        scheme = "exact"
+        scheme = DEFAULT_SCHEME
+        if fraction is not None:
+            raise ValueError(
+                f"fraction={fraction!r} applies only to the batch scheme, and the default "
+                f"scheme is {DEFAULT_SCHEME.name!r}: give scheme=Batch(fraction=...) or "
+                "method='batch'"
+            )
     if isinstance(scheme, Scheme):
         if fraction is not None and fraction != scheme.fraction:
             raise ValueError(
@@ -250,8 +261,10 @@ def choose_backend(backend: str, method: str) -> str:
     """``"jax"`` or ``"numba"`` for a requested ``backend`` (``"auto"``, ``"jax"``, ``"numba"``).
 
     ``"auto"`` is ``"numba"`` for a scheme whose ``compiled_by_default`` is set
-    (the exact scheme) when numba is installed and JAX's default device is the
-    CPU, ``"jax"`` otherwise (the rule of :func:`superstat.collisions.simulate`).
+    (both built-in schemes: their compiled loops are several times faster per
+    collision than the JAX route on a CPU, benchmarks/collisions.md) when numba
+    is installed and JAX's default device is the CPU, ``"jax"`` otherwise (on an
+    accelerator); the rule of :func:`superstat.collisions.simulate`.
     """
     if backend != "auto":
         return backend

@@ -75,6 +75,8 @@ class GasRun:
         particle so far.
     ecf: (n_ensembles, n_times, n_k) ``mean_i cos(k c_i)`` at ``ecf_k``.
     histogram: (n_ensembles, n_times, n_bins) counts of c in ``hist_edges``.
+    backend: the backend that ran, ``"jax"`` or ``"numba"``; backend_reason:
+        why (the rule of ``backend="auto"``, or the option that needed JAX).
     """
 
     times: np.ndarray
@@ -98,6 +100,7 @@ class GasRun:
     histogram: np.ndarray | None = None
     hist_edges: np.ndarray | None = None
     backend: str = "jax"
+    backend_reason: str = ""
 
     @property
     def scheme(self):
@@ -152,24 +155,50 @@ def _check_checkpoint_path(checkpoint):
 
 
 def _resolve_backend(backend, cfg):
-    """``"jax"`` or ``"numba"`` from the user's choice (see :func:`simulate`)."""
+    """``(backend, reason)``: ``"jax"`` or ``"numba"`` from the user's choice, and why
+    (see :func:`simulate`)."""
     check_choice("backend", backend, ("jax", "numba", "auto"))
     from superstat.collisions import numba_exact
 
     if backend == "auto":
-        return choose_backend(backend, cfg.method)
+        chosen = choose_backend(backend, cfg.method)
+        if chosen == "numba":
+            return chosen, "backend='auto': the compiled CPU loop (numba installed, JAX on the CPU)"
+        why = ("numba is not installed" if not numba_exact.available()
+               else f"JAX's default device is {jax.default_backend()!r}, not the CPU")
+        return chosen, f"backend='auto': JAX, since {why}"
     if backend == "numba":
         if not numba_exact.available():
             raise ValueError("backend='numba' needs numba (pip install numba); use backend='jax'")
-    return backend
+    return backend, f"backend={backend!r} given"
+
+
+def _numba_or_fallback(backend, reason, requested, scene, cfg, n_e, sharding):
+    """``(backend, reason)`` once the scene and ``sharding`` are known: the compiled
+    loops take scenes of at most 3 species and run on the host, so under
+    ``backend="auto"`` a larger scene or a given ``jax.sharding.Sharding`` runs on
+    JAX (the reason says which); under ``backend="numba"`` the scene is refused."""
+    if backend != "numba":
+        return backend, reason
+    from superstat.collisions.numba_exact import coefficient_tables
+
+    if requested == "auto" and sharding not in ("auto", None):
+        return "jax", "backend='auto': JAX, since a sharding was given (numba runs on the host)"
+    try:
+        coefficient_tables(scene, cfg, n_e)
+    except ValueError as exc:
+        if requested != "auto":
+            raise
+        return "jax", f"backend='auto': JAX, since the compiled loop cannot run it ({exc})"
+    return backend, reason
 
 
 def _check_inputs(cfg, key, names, *, n_ensembles, init_state, backend, times, ecf_k,
                   hist_edges, checkpoint, checkpoint_every, resume):
     """Validate :func:`simulate`'s arguments before any work.
 
-    Returns ``(n_ensembles, backend, times, ecf_k, hist_edges, checkpoint)``
-    as checked arrays, the resolved backend and the checkpoint path.
+    Returns ``(n_ensembles, (backend, reason), times, ecf_k, hist_edges, checkpoint)``
+    as checked arrays, the resolved backend with why, and the checkpoint path.
     """
     check_key("key", key)
     n_e = check_int("n_ensembles", n_ensembles, 1, 2**31 - 1)
@@ -231,7 +260,8 @@ def _resume(checkpoint, ens, observer, fp, sched, sharding):
     return states, done, obs
 
 
-def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edges) -> GasRun:
+def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edges,
+              backend_reason="") -> GasRun:
     """The :class:`GasRun` of the snapshots ``obs`` (name -> list over times of (members, ...))."""
 
     def stacked(name):
@@ -255,6 +285,7 @@ def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edge
         ecf_k=None if ecf_k is None else np.asarray(ecf_k),
         hist_edges=None if hist_edges is None else np.asarray(hist_edges),
         backend=backend,
+        backend_reason=backend_reason,
         **{name: stacked(name) for name in fields},
     )
 
@@ -275,8 +306,6 @@ def _scheme_arguments(scheme, method, fraction):
                          f"method={method!r})")
     if method is not None:
         check_choice("method", method, tuple(sorted(SCHEMES)))
-    if scheme is None and method is None:
-        method = "batch"
     s = as_scheme(scheme if method is None else method, fraction=fraction)
     if s.discrete and s.fraction == DEFAULT_FRACTION:
         return s.name, None
@@ -304,7 +333,7 @@ def simulate(
     checkpoint_every: float = 10.0,
     resume: bool = False,
     sharding="auto",
-    backend: str = "jax",
+    backend: str = "auto",
     processes: str = "auto",
 ) -> GasRun:
     """Simulate ``n_ensembles`` independent gases of ``n_particles`` (seed Eq. (1)).
@@ -337,8 +366,11 @@ def simulate(
         (the continuous-time process, exactly) or
         :class:`~superstat.collisions.schemes.Batch` (a fraction ``f`` of the
         particles per step; the seed's scheme); give it or ``method``, not both.
-      method: the scheme by its short name, ``"batch"`` (the default when
-        neither is given) or ``"exact"``, with ``fraction``.
+        Neither given: :data:`~superstat.collisions.schemes.DEFAULT_SCHEME`
+        (``Exact()``, the default of :func:`superstat.plan` and
+        :func:`superstat.beck_test` too).
+      method: the scheme by its short name, ``"exact"`` or ``"batch"`` (with
+        ``fraction``).
       fraction: ``f`` in (0, 1] for the batch scheme; ``None`` means
         ``DEFAULT_FRACTION`` (0.02; at least one pair per step), whose bias is
         below the noise of a 2.6e5-particle run (benchmarks/collisions.md).
@@ -365,15 +397,20 @@ def simulate(
         ``resume=True`` and no file a ``UserWarning`` says the run starts at 0.
       sharding: ``"auto"`` places the ensemble axis over ``jax.devices()``
         when it divides evenly; ``None`` or a ``jax.sharding.Sharding``.
-      backend: ``"jax"`` (default; any device) or ``"numba"``: a compiled
-        loop on the host CPU, members in parallel over the cores, each member
-        sequential (:mod:`superstat.collisions.numba_exact` for the exact
+      backend: ``"auto"`` (default), ``"jax"`` (any device) or ``"numba"``: a
+        compiled loop on the host CPU, members in parallel over the cores, each
+        member sequential (:mod:`superstat.collisions.numba_exact` for the exact
         scheme, :mod:`superstat.collisions.numba_batch` for the batch scheme;
         needs numba). The same process, exactly, but its own random stream:
         seeded results differ from the JAX backend's (equal in law). ``"auto"``
-        picks ``"numba"`` for the exact scheme when numba is installed and
-        JAX's default backend is the CPU, else ``"jax"``. ``sharding`` does
-        not apply to the numba backend.
+        picks ``"numba"`` for both schemes when numba is installed and JAX's
+        default backend is the CPU (several times faster per collision there,
+        benchmarks/collisions.md), else ``"jax"`` (an accelerator); it runs JAX
+        where an option needs it, a scene of more than 3 species or a given
+        ``jax.sharding.Sharding``. ``GasRun.backend`` says which ran and
+        ``GasRun.backend_reason`` why. ``sharding`` does not apply to the numba
+        backend. A checkpoint resumes only on the backend that wrote it (the
+        streams differ; another backend's file is refused, naming the setting).
       processes: ``"auto"``: in a ``jax.distributed`` job of several
         processes, each runs its share of the members and every process
         returns the whole run, member results as in a one-process run
@@ -399,7 +436,8 @@ def simulate(
                       n_impurities=n_impurities, dtype=dtype, observe=observe)
     check_scene_dtype(scene, cfg.dtype)
     names = (observe,) if isinstance(observe, str) else tuple(observe)
-    n_e, backend, t_arr, ecf_k, hist_edges, checkpoint = _check_inputs(
+    requested = backend
+    n_e, (backend, reason), t_arr, ecf_k, hist_edges, checkpoint = _check_inputs(
         cfg, key, names, n_ensembles=n_ensembles, init_state=init_state, backend=backend,
         times=times, ecf_k=ecf_k, hist_edges=hist_edges, checkpoint=checkpoint,
         checkpoint_every=checkpoint_every, resume=resume,
@@ -408,10 +446,8 @@ def simulate(
     axis = scene_axis(scene, n_e)
     _check_size(cfg, n_e, t_arr.size, names, ecf_k, hist_edges)  # before any table is built
     rules_for(scene).check(scene, cfg)
-    if backend == "numba":  # what the compiled loops cannot take (a scene of > 3 species)
-        from superstat.collisions.numba_exact import coefficient_tables
-
-        coefficient_tables(scene, cfg, n_e)
+    # what the compiled loops cannot take (a scene of > 3 species, a given sharding)
+    backend, reason = _numba_or_fallback(backend, reason, requested, scene, cfg, n_e, sharding)
     check_choice("processes", processes, ("auto", "local"))
     if processes == "auto" and jax.process_count() > 1:
         from superstat.collisions.multiprocess import simulate_across_processes
@@ -446,4 +482,4 @@ def simulate(
     _, obs = run_loop(states, step_to, observer, ens.scene, sched, done=done, obs=obs,
                       save=save, progress=progress)
     return _assemble(obs, sched, cfg, scene, ens.scene_axis, method=method, backend=backend,
-                     ecf_k=ecf_k, hist_edges=hist_edges)
+                     ecf_k=ecf_k, hist_edges=hist_edges, backend_reason=reason)

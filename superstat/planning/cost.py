@@ -11,7 +11,7 @@ run the slower), the long run's wall time over its collisions is taken, an
 upper bound on the marginal cost.
 
 The backend is part of the setting: ``backend="numba"`` (or ``"auto"`` on a
-CPU with numba, for the exact scheme) measures the compiled loops of
+CPU with numba, for either scheme) measures the compiled loops of
 :mod:`superstat.collisions.numba_exact` and
 :mod:`superstat.collisions.numba_batch`, several times faster per collision
 than the JAX schemes on a CPU (benchmarks/collisions.md), so a planner given

@@ -44,12 +44,11 @@ class Settings(NamedTuple):
     backend: str = "jax"
 
     def simulate_kwargs(self) -> dict:
+        """The arguments of ``simulate``, the backend the setting was costed at included."""
         kw = dict(method=self.method, n_particles=self.n_particles, n_ensembles=self.n_ensembles,
-                  times=[self.t])
+                  times=[self.t], backend=self.backend)
         if is_discrete(self.method):
             kw["fraction"] = self.fraction
-        elif self.backend != "jax":
-            kw["backend"] = self.backend
         return kw
 
 

@@ -94,7 +94,6 @@ def beck_test(
 
     from superstat._precision import enable_x64
     from superstat.collisions import simulate
-    from superstat.collisions.schemes import choose_backend
     from superstat.inference.pure_gas import check_beck_options
     from superstat.study.plan import check_plannable
 
@@ -126,7 +125,7 @@ def beck_test(
     report, n_vel = _analyse(scene, run, plan, opts)
     t_plan = plan.seconds
     runtime = t_plan + time.perf_counter() - t0
-    info = RunInfo(backend=choose_backend(plan.backend, plan.scheme.name), n_velocities=n_vel,
+    info = RunInfo(backend=run.backend, n_velocities=n_vel,
                    num_samples=num_samples, num_warmup=num_warmup, num_chains=num_chains,
                    prior=prior, seed=seed, plan_s=t_plan, simulate_s=t_sim, runtime_s=runtime)
     return BeckResult(plan=plan, info=info, report=report)

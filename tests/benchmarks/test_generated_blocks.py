@@ -33,6 +33,8 @@ OTHERS = {"calibration_timeseries.md", "appendix_b.md"}
 FROM_JSON = {
     ("langevin.md", "bench_langevin"): ("bench_langevin", "langevin.json"),
     ("collisions.md", "bench_collisions"): ("bench_collisions", "collisions.json"),
+    ("collisions.md", "bench_collisions_default"):
+        ("bench_collisions", "collisions_default.json"),
     ("finite_n.md", "finite_n r=0.5"): ("finite_n", "finite_n_r0.5.json"),
     ("finite_n.md", "finite_n r=0"): ("finite_n", "finite_n_r0.json"),
     ("finite_n.md", "finite_n r=0.9"): ("finite_n", "finite_n_r0.9.json"),

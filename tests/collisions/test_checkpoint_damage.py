@@ -25,7 +25,8 @@ from superstat.scenes import Mixture, PureGas
 
 KEY = jax.random.key(0)
 GAS = PureGas(r=0.5)
-KW = dict(n_particles=128, times=[1.0, 3.0], n_ensembles=2, checkpoint_every=1.0)
+KW = dict(n_particles=128, times=[1.0, 3.0], n_ensembles=2, checkpoint_every=1.0,
+          method="batch", backend="jax")  # the JAX route's checkpoints (numba's: test_*numba*)
 
 
 @pytest.fixture(scope="module")
@@ -324,8 +325,8 @@ def test_member_alone_equals_member_in_a_batch_to_rounding(scene, dtype):
     (Slow: four compilations; the default suite tests the same promise at a smaller
     size in tests/collisions/test_collisions_api.py.)
     """
-    kw = dict(n_particles=300, times=[0.0, 2.0, 20.0], dtype=dtype,
-              observe=("velocities", "S", "temperature", "counts"))
+    kw = dict(n_particles=300, times=[0.0, 2.0, 20.0], dtype=dtype, method="batch",
+              backend="jax", observe=("velocities", "S", "temperature", "counts"))
     keys = jax.random.split(jax.random.key(3), 4)
     many = simulate(keys, scene, n_ensembles=4, **kw)
     alone = simulate(keys[1:2], scene, n_ensembles=1, **kw)
@@ -339,7 +340,7 @@ def test_member_alone_equals_member_in_a_batch_to_rounding(scene, dtype):
 
 
 def test_same_call_is_bit_identical_with_and_without_progress():
-    kw = dict(n_particles=128, times=[0.0, 2.0], n_ensembles=2,
+    kw = dict(n_particles=128, times=[0.0, 2.0], n_ensembles=2, method="batch", backend="jax",
               observe=("velocities", "S", "temperature"))
     a = simulate(jax.random.key(3), MIX, **kw)
     b = simulate(jax.random.key(3), MIX, **kw, progress=True)

@@ -1,5 +1,6 @@
 """simulate(): input validation, shapes, reproducibility, checkpoints, sharding."""
 
+import functools
 import os
 import subprocess
 import sys
@@ -9,9 +10,13 @@ import jax
 import numpy as np
 import pytest
 
-from superstat.collisions import simulate
+from superstat.collisions import simulate as _simulate
 from superstat.collisions.driver import advance
 from superstat.scenes import Impurity, Mixture, PureGas
+
+# what this file tests is the JAX route (its compilation, sharding and checkpoints), on the
+# batch scheme unless a test names one (simulate's own defaults: test_simulate_defaults)
+simulate = functools.partial(_simulate, backend="jax", method="batch")
 
 KEY = jax.random.key(0)
 GAS = PureGas(r=0.5)
@@ -224,7 +229,8 @@ def test_sharded_run_equals_unsharded(methods):
         from superstat.collisions import simulate
         from superstat.scenes import PureGas
         for method in METHODS.split():
-            kw = dict(n_particles=128, times=[1.0, 3.0], n_ensembles=4, method=method)
+            kw = dict(n_particles=128, times=[1.0, 3.0], n_ensembles=4, method=method,
+                      backend="jax")
             a = simulate(jax.random.key(1), PureGas(r=0.5), sharding="auto", **kw)
             b = simulate(jax.random.key(1), PureGas(r=0.5), sharding=None, **kw)
             np.testing.assert_allclose(a.velocities, b.velocities, rtol=1e-13, atol=1e-13)

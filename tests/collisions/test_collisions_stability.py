@@ -30,7 +30,9 @@ def test_long_runs_at_r_0_and_1(dtype, r, long_stops, z_max, cooling_martingale_
         PureGas(r=r),
         n_particles=n,
         times=long_stops,
+        method="batch",
         fraction=0.5,
+        backend="jax",
         dtype=dtype,
         observe=("velocities", "S", "temperature"),
     )

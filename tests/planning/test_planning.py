@@ -268,7 +268,7 @@ def test_cost_model_measures_the_chosen_backend():
         thr, n_particles=256, n_ensembles=1, t=200.0) < 10.0
     s = Settings("exact", 0.0, 256, 2, 10.0, "numba")
     assert s.simulate_kwargs()["backend"] == "numba"
-    assert "backend" not in Settings("batch", 0.02, 256, 2, 10.0).simulate_kwargs()
+    assert Settings("batch", 0.02, 256, 2, 10.0).simulate_kwargs()["backend"] == "jax"
     assert choose_backend("auto", "exact") == "numba"
     numba = measure_throughput(0.5, n_particles=256, method="exact", backend="numba",
                                t_probe=2.0)
