@@ -115,8 +115,6 @@ def _from_rows(rows, path, column, linenos, *, blank_rows_missing=False):
 
     ``blank_rows_missing``: a blank row after the first non-blank one is a blank cell
     of the column, counted as dropped (a CSV); otherwise blank rows are skipped."""
-    import numpy as np
-
     full = [any(c.strip() for c in r) for r in rows]
     pairs = [(r, n) for r, n, f in zip(rows, linenos, full, strict=True) if f]
     if not pairs:
@@ -147,6 +145,8 @@ def _from_rows(rows, path, column, linenos, *, blank_rows_missing=False):
         else:
             vals.append(v)
     n_read = len(rows) + blank_rows
+    import numpy as np  # only now: a refused file costs no numpy import
+
     return LoadedSeries(np.asarray(vals, np.float64), path, str(name), n_read, dropped)
 
 
