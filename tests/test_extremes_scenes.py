@@ -94,9 +94,14 @@ def test_scenes_with_a_scaling_state_pass(scene):
 
 
 def test_scaling_state_message_names_the_range():
+    """The bound in the message from the theory: the impurity has a scaling state while
+    Q = 1 - (1 + r0)/(1 + M/m) < Q_c = sqrt((1 + r^2)/2) (theta diverges at Q_c), i.e.
+    M/m < (1 + r0)/(1 - Q_c) - 1, printed to 6 significant digits."""
+    r, r0 = 0.5, 0.5
+    bound = (1 + r0) / (1 - math.sqrt((1 + r * r) / 2)) - 1
     with pytest.raises(ValueError) as info:
-        check_scaling_state(Impurity(0.5, 0.5, 1e3))
-    assert "mass_ratio must be in (0, 6.16228) at r = 0.5, r0 = 0.5" in str(info.value)
+        check_scaling_state(Impurity(r, r0, 1e3))
+    assert f"mass_ratio must be in (0, {bound:.6g}) at r = 0.5, r0 = 0.5" in str(info.value)
 
 
 # ----------------------------------------------- mixtures at the extremes: right answers

@@ -29,9 +29,40 @@ def _script():
     return mod
 
 
+def _tail_exponent_and_ratio(m1, m2, p, r11, r22, r12):
+    """(s, T1/T2) written out from the formulas alone (the shared reference sheet, §2;
+    NumPy and scipy, not the package): gains g_ab = (1 + r_ab) m_b/(m_a + m_b), the rates
+    a_ij, R the positive root of a21 R^2 + (a11 - a22) R - a12 = 0, the cooling rate
+    lambda = a11 - a12/R, and s the first root above 2 of rho(K(s)) = 1 - s lambda/2 with
+    K(s)_ab = delta_ab sum_c x_c |1 - g_ac|^s + x_b g_ab^s (rho the largest eigenvalue),
+    bracketed on a grid of 20000 points up to 200 and solved by brentq to 1e-13. Both this
+    and the package's bisection converge far below the 1e-10 relative the test allows."""
+    from scipy import optimize
+
+    m, x, r = (m1, m2), (p, 1 - p), ((r11, r12), (r12, r22))
+    g = [[(1 + r[a][b]) * m[b] / (m[a] + m[b]) for b in range(2)] for a in range(2)]
+    a11 = p * (1 - r11**2) / 2 + (1 - p) * g[0][1] * (2 - g[0][1])
+    a12 = (1 - p) * g[0][1] ** 2 * m1 / m2
+    a22 = (1 - p) * (1 - r22**2) / 2 + p * g[1][0] * (2 - g[1][0])
+    a21 = p * g[1][0] ** 2 * m2 / m1
+    R = (-(a11 - a22) + math.sqrt((a11 - a22) ** 2 + 4 * a21 * a12)) / (2 * a21)
+    lam = a11 - a12 / R
+
+    def h(s):
+        K = np.array([[(a == b) * sum(x[c] * abs(1 - g[a][c]) ** s for c in range(2))
+                       + x[b] * g[a][b] ** s for b in range(2)] for a in range(2)])
+        return max(np.linalg.eigvals(K).real) - (1 - s * lam / 2)
+
+    grid = np.linspace(2.0 + 1e-6, 200.0, 20000)
+    hs = np.array([h(s) for s in grid])
+    i = int(np.flatnonzero(np.sign(hs[:-1]) != np.sign(hs[1:]))[0])
+    return optimize.brentq(h, grid[i], grid[i + 1], xtol=1e-13, rtol=1e-15), R
+
+
 def test_theory_values_of_the_scene():
-    """``s`` and the late-time ``T1/T2`` at m2/m1 = 10, 100, 1000 (independent closed form of
-    the ratio: the positive root of ``a21 R^2 + (a11 - a22) R - a12 = 0``), and the exact
+    """``s`` and the late-time ``T1/T2`` at m2/m1 = 10, 100, 1000 against the formulas written
+    out independently (:func:`_tail_exponent_and_ratio`; the ratio also against the package's
+    rates: the positive root of ``a21 R^2 + (a11 - a22) R - a12 = 0``), and the exact
     mean-field ratio at t tends to it (its approach is ``exp(-(mu2 - mu1) t)``, below 1e-12
     of it by t = 2000 at m2/m1 = 1000, rate 0.049)."""
     import superstat
@@ -39,13 +70,11 @@ def test_theory_values_of_the_scene():
 
     superstat.enable_x64()
     mod = _script()
-    # quoted values, to half a unit of their last digit
-    want = {10.0: (32.93, 0.005, 0.881099), 100.0: (17.21, 0.005, 0.343908),
-            1000.0: (3.246, 0.0005, 0.038941)}
-    for m2, (s, ds, ratio) in want.items():
+    for m2 in (10.0, 100.0, 1000.0):
         th = mod.theory(m2)
-        assert abs(th["s"] - s) <= ds
-        assert abs(th["T_ratio"] - ratio) <= 5e-7
+        s_ref, ratio_ref = _tail_exponent_and_ratio(1.0, m2, 0.5, 0.95, 0.95, 0.95)
+        assert abs(th["s"] - s_ref) <= 1e-10 * s_ref
+        assert abs(th["T_ratio"] - ratio_ref) <= 1e-12 * ratio_ref
         a11, a12, a21, a22 = (float(x) for x in mixture_rates(1.0, m2, 0.5, 0.95, 0.95, 0.95))
         root = (-(a11 - a22) + math.sqrt((a11 - a22) ** 2 + 4 * a21 * a12)) / (2 * a21)
         assert abs(th["T_ratio"] - root) < 1e-12 * root

@@ -35,7 +35,13 @@ def test_pipeline_coverage_pure_gas():
     diagnostics failed counts as not covering. The mean posterior sd lies within
     the two-sided ALPHA / 8 band of sqrt(19 / chi2_19) times the scatter of the
     posterior means over replicas: an interval far too wide fails as well as one
-    too narrow. 8 checks, ALPHA = 1e-4 in all."""
+    too narrow. 8 checks, ALPHA = 1e-4 in all.
+
+    Power, stated: with 20 replicas a coverage floor at 1e-4/8 cannot see a small
+    miscalibration: intervals covering 90% fall below 13 of 20 with probability 4e-4,
+    80% with probability 0.03; the sd-ratio band (about [0.57, 2.6]) catches a posterior
+    sd off by a factor of 2.6. The coverage over replicas themselves is measured, with
+    its binomial band, in benchmarks/calibration.md."""
     import os
     import sys
 

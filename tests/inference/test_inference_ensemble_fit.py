@@ -53,7 +53,9 @@ def test_two_stage_is_calibrated_on_iid_ensembles():
     (the floor is computed: the smallest k with P(Bin(40, 0.95) < k) <= 5e-5;
     31 here), and the mean posterior sd within the two-sided 5e-5 band of
     sqrt(39 / chi2_39) times the scatter of the posterior means ([0.68, 1.74]):
-    1e-4 in all."""
+    1e-4 in all. Power, stated: intervals covering 90% fall below the floor with
+    probability 0.005, 80% with probability 0.27; 40 replicas at 1e-4 do not resolve
+    a few per cent of coverage."""
     cover, means, sds = 0, [], []
     for rep in range(40):
         rng = np.random.default_rng(100 + rep)

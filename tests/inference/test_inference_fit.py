@@ -37,10 +37,12 @@ def test_light_calibration(n_true):
 
 def test_float32_sum_is_too_coarse_for_large_n():
     """Why large data need float64: the float32 log-likelihood of 10^6 points
-    (about -1.8e6 nat) is resolved only to its float32 spacing, 0.125 nat, and is
-    off by a few tenths of a nat (measured 0.34), the size of the energy errors
-    NUTS accepts or rejects on; the float64 one is exact to < 1e-6 nat
-    (reference: math.fsum)."""
+    (about -1.8e6 nat) is resolved only to its float32 spacing, 0.125 nat, the size
+    of the energy errors NUTS accepts or rejects on, whatever the order of the sum;
+    the float64 sum is within (N - 1) u64 sum|l_i| of math.fsum of the float64
+    terms (exact to one rounding): Higham's bound for any order of summation,
+    2e-4 nat here, far below that scale. A sum done in float32 anywhere would be
+    off by more (its own spacing is 0.125 nat)."""
     import math
 
     import jax.numpy as jnp
@@ -51,8 +53,10 @@ def test_float32_sum_is_too_coarse_for_large_n():
     lp32 = float(jnp.sum(dist.StudentT(jnp.float32(3.0)).log_prob(jnp.asarray(v, jnp.float32))))
     lp64 = float(jnp.sum(dist.StudentT(3.0).log_prob(jnp.asarray(v, jnp.float64))))
     assert abs(np.spacing(np.float32(lp32))) >= 0.1
-    assert abs(lp32 - exact) > 0.05
-    assert abs(lp64 - exact) < 1e-6
+    l_abs = math.fsum(np.abs(np.asarray(dist.StudentT(3.0).log_prob(jnp.asarray(v)))))
+    bound64 = (v.size - 1) * np.finfo(np.float64).eps / 2 * l_abs
+    assert bound64 < 1e-3  # the scale the docstring states
+    assert abs(lp64 - exact) <= bound64
 
 
 @pytest.mark.slow

@@ -85,12 +85,21 @@ def test_domain_errors_and_critical_mass():
 
 
 def test_truncation_rule():
-    """N* is the last n with a positive Eq. (B3) denominator: about 1/(P(1-P)) - 1 for small Q."""
+    """N* is the last n before the first n whose Eq. (B3) denominator 1 - Q^n - n P(1-P)
+    is not positive (a plain loop here), and for 0 <= Q < 1 it is bracketed by the
+    denominator's bounds 1 - Q - n P(1-P) <= den(n) < 1 - n P(1-P):
+    ceil((1 - Q)/(P(1-P))) - 1 <= N* <= ceil(1/(P(1-P))) - 1."""
+    import math
+
     P, Q = impurity_PQ(0.95, 0.95, 3.0)
     N = int(impurity_truncation(60, P, Q))
-    den = lambda n: 1 - float(Q) ** n - n * float(P) * (1 - float(P))  # noqa: E731
-    assert den(N) > 0 and den(N + 1) <= 0
-    assert 30 <= N <= 41
+    P, Q = float(P), float(Q)
+    den = lambda n: 1 - Q ** n - n * P * (1 - P)  # noqa: E731
+    first_bad = next(n for n in range(1, 61) if den(n) <= 0)
+    assert N == first_bad - 1
+    assert 0 <= Q < 1
+    w = P * (1 - P)
+    assert math.ceil((1 - Q) / w) - 1 <= N <= math.ceil(1 / w) - 1
 
 
 def test_tail_amplitude_equals_B2_for_nonnegative_Q_and_appendix_b_values():
