@@ -59,3 +59,23 @@ def test_smoke_bench_collisions_gpu_flag(tmp_path):
                              cwd=ROOT, timeout=300)
         assert res.returncode == 0 and "No accelerator present" in res.stdout
         assert not out2.exists()
+
+
+@pytest.mark.slow
+def test_smoke_gaussian_not_fixed_point_example(tmp_path):
+    """examples/gaussian_not_fixed_point.py with tiny settings writes its JSON and plot
+    (its law at these settings has no exact reference; the K0 law of one generation is
+    tested in tests/langevin/test_langevin_superstat.py)."""
+    import importlib.util
+    import json
+    import pathlib
+
+    path = pathlib.Path(ROOT) / "examples" / "gaussian_not_fixed_point.py"
+    spec = importlib.util.spec_from_file_location("gaussian_not_fixed_point", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = mod.main(["--n-paths", "500", "--steps-per-tau", "10", "--n-tau", "2",
+                    "--json", str(tmp_path / "o.json"), "--plot", str(tmp_path / "p.png")])
+    assert json.loads((tmp_path / "o.json").read_text())["n_paths"] == 500
+    assert (tmp_path / "p.png").stat().st_size > 0
+    assert out["ks_vs_gaussian"]["statistic"] > out["ks_vs_k0"]["statistic"]

@@ -250,24 +250,6 @@ def test_from_collision_run_builds_the_right_pools():
     assert np.allclose(f[..., :2], 1.9 * 2 / 4) and np.allclose(f[..., 2:], 1.7 * 1 / 3)
 
 
-@pytest.mark.slow
-def test_example_gaussian_not_fixed_point_tiny(tmp_path):
-    """The example runs with tiny settings and writes its JSON and plot."""
-    import importlib.util
-    import json
-    import pathlib
-
-    path = pathlib.Path(__file__).parents[2] / "examples" / "gaussian_not_fixed_point.py"
-    spec = importlib.util.spec_from_file_location("gaussian_not_fixed_point", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    out = mod.main(["--n-paths", "500", "--steps-per-tau", "10", "--n-tau", "2",
-                    "--json", str(tmp_path / "o.json"), "--plot", str(tmp_path / "p.png")])
-    assert json.loads((tmp_path / "o.json").read_text())["n_paths"] == 500
-    assert (tmp_path / "p.png").stat().st_size > 0
-    assert out["ks_vs_gaussian"]["statistic"] > out["ks_vs_k0"]["statistic"]
-
-
 def test_reference_laws_match_the_theory_module():
     """The scipy forms used above agree with superstat.theory:
     Eq. (12) as a Student-t, Eq. (20) with a = sqrt(2 beta0)."""

@@ -18,4 +18,18 @@ def test_theory_tour_runs(tmp_path):
     assert png.stat().st_size > 1000
     saved = json.loads(js.read_text())
     assert saved["appendixB_theta"] == out["appendixB_theta"]
+    # the printed theory against the closed forms written out here (the reference sheet):
+    # theta = (1 - Q)^2 / (1 - Q^2 - 2 P (1 - P)) at the tour's P = 0.025, Q = -0.95, and the
+    # mixture's late-time T1/T2, the positive root of a21 R^2 + (a11 - a22) R - a12 = 0
+    P, Q = 0.025, -0.95
+    assert out["appendixB_theta"] == pytest.approx((1 - Q) ** 2 / (1 - Q**2 - 2 * P * (1 - P)),
+                                                   rel=1e-12)
+    m1, m2, p, r = 1e3, 1.0, 0.5, 0.95
+    g12, g21 = (1 + r) * m2 / (m1 + m2), (1 + r) * m1 / (m1 + m2)
+    a11 = p * (1 - r * r) / 2 + (1 - p) * g12 * (2 - g12)
+    a12 = (1 - p) * g12**2 * m1 / m2
+    a22 = (1 - p) * (1 - r * r) / 2 + p * g21 * (2 - g21)
+    a21 = p * g21**2 * m2 / m1
+    root = (-(a11 - a22) + ((a11 - a22) ** 2 + 4 * a21 * a12) ** 0.5) / (2 * a21)
+    assert out["mixture_T1/T2_m1/m2=1000_p=0.5_r=0.95"] == pytest.approx(root, rel=1e-10)
     assert abs(saved["batch_velocity_tail_exponent_r0.5"]["f=0.5"] - 5.0) < 1e-9
