@@ -606,6 +606,8 @@ def test_batch_default_fraction_is_one_rule_on_both_routes():
     assert _scheme_arguments(Batch(0.25), None, None) == _scheme_arguments(None, "batch", 0.25)
     for route in ((None, "exact", 0.1), ("exact", None, 0.1)):
         _raises_naming(lambda route=route: _scheme_arguments(*route), "fraction")
+    msg = _raises_naming(lambda: _scheme_arguments(None, "exact", np.float64(0.1)), "fraction")
+    assert "fraction=0.1 " in msg  # a plain number, not np.float64(0.1)
 
 
 def test_sweep_mixing_fixed_and_swept_fields_is_accepted(monkeypatch):

@@ -32,7 +32,7 @@ from __future__ import annotations
 import dataclasses
 from typing import ClassVar
 
-from superstat._validation import check_range
+from superstat._validation import check_range, show
 from superstat.collisions import batch as _batch
 from superstat.collisions import exact as _exact
 
@@ -230,14 +230,14 @@ def as_scheme(scheme=None, *, fraction=None) -> Scheme:
         scheme = DEFAULT_SCHEME
         if fraction is not None:
             raise ValueError(
-                f"fraction={fraction!r} applies only to the batch scheme, and the default "
+                f"fraction={show(fraction)} applies only to the batch scheme, and the default "
                 f"scheme is {DEFAULT_SCHEME.name!r}: give scheme=Batch(fraction=...) or "
                 "method='batch'"
             )
     if isinstance(scheme, Scheme):
         if fraction is not None and fraction != scheme.fraction:
             raise ValueError(
-                f"fraction={fraction!r} given with the scheme object {scheme!r}: "
+                f"fraction={show(fraction)} given with the scheme object {scheme!r}: "
                 "set the fraction on the object, Batch(fraction=...)"
             )
         return scheme
@@ -247,7 +247,7 @@ def as_scheme(scheme=None, *, fraction=None) -> Scheme:
             return Batch(DEFAULT_FRACTION if fraction is None else fraction)
         if fraction is not None:
             raise ValueError(
-                f"fraction={fraction!r} applies only to the batch scheme; "
+                f"fraction={show(fraction)} applies only to the batch scheme; "
                 f"scheme {scheme!r} has no fraction"
             )
         return cls()
