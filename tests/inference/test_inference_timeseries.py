@@ -364,30 +364,32 @@ def test_coverage_of_n_over_replicas():
     holding times each, the whole pipeline (kurtosis T, window sums, weight,
     grid posterior).
 
-    Coverage: if the 95% intervals were exact the number covering n = 3 is
-    Binomial(20, 0.95); P(X <= 12) = 2.9e-6, so ``covered >= 13`` fails by
-    chance with probability 2.9e-6. Width: each posterior mean standardised by
-    its own posterior sd (the posterior is integrated over the noise of the
-    composite weight, a t-like law, so its sd is not the sd of the point
-    estimate); for calibrated posteriors the sum of squares of these z about
-    their mean is chi-square(19), and its two-sided 5e-5 quantiles give the
-    bounds (false-alarm rate 5e-5). Diagnostics: the grid's 2000 draws are i.i.d.;
-    their ESS is below 400 only if the ESS estimator errs by a factor of 5, far
-    beyond its sd of a few per cent, probability below 1e-6. Total false-alarm
-    rate below 6e-5.
+    Each posterior mean standardised by its own posterior sd, z = (mean - 3)/sd (the
+    posterior is integrated over the noise of the composite weight, a t-like law, so
+    its sd is not the sd of the point estimate). Location and width: for calibrated
+    posteriors the sum of squares of the z about n = 3 is chi-square(20), bounded by
+    its two-sided 5e-5 quantiles (2.5e-5 each side); width alone: their sum of
+    squares about their own mean is chi-square(19), bounded the same way. This
+    replaces a coverage floor (13 of 20), which intervals covering 90% instead of
+    95% pass with probability 0.9996. Power, stated: intervals covering 90% (sd too
+    small by 1.645/1.96) fail the first sum with probability 0.005; 20 replicas at
+    1e-4 resolve an sd off by a factor of two or a bias of a posterior sd, not a
+    few per cent of coverage. Diagnostics: the grid's 2000 draws are i.i.d.; their
+    ESS is below 400 only if the ESS estimator errs by a factor of 5, far beyond its
+    sd of a few per cent, probability below 1e-6. Total false-alarm rate below
+    1.01e-4.
     """
-    covered, means, sds, failed = 0, [], [], 0
+    means, sds, failed = [], [], 0
     for rep in range(20):
         rng = np.random.default_rng(1000 + rep)
         u, _ = chi2_beta_series(rng, n=3.0, beta0=2.0, n_windows=100, window=1000)
         res = analyze_series(u, seed=rep, classes=("chi2",), num_samples=1000)
-        lo, hi = res.n["hdi95"]
-        covered += lo <= 3.0 <= hi
         means.append(res.n["mean"])
         sds.append(res.n["sd"])
         failed += res.n["ess"] < 400
-    assert covered >= 13, covered
     z = (np.array(means) - 3.0) / np.array(sds)
+    s0 = float(np.sum(z**2))
+    assert st.chi2.ppf(2.5e-5, 20) < s0 < st.chi2.isf(2.5e-5, 20), (s0, means, sds)
     ss = float(np.sum((z - z.mean()) ** 2))
     lo_q, hi_q = st.chi2.ppf([2.5e-5, 1 - 2.5e-5], 19)
     assert lo_q < ss < hi_q, (ss, means, sds)
