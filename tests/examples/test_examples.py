@@ -68,7 +68,7 @@ def test_beck_n3_default_scene(tmp_path):
     """The default scene (everything planned): no bias warning, diagnostics
     pass, and each of the four posterior means lies within z posterior sd of
     its truth moved by the planner's expected bias (time + finite N, which the
-    job reports and does not remove), z = norm.isf(1.25e-5) = 4.22: 2.5e-5
+    job reports and does not remove), z = norm.isf(1.25e-5) = 4.21: 2.5e-5
     two-sided each for a calibrated posterior, Bonferroni total 1e-4 for the
     four. The posterior sd is read off the 95% HDI (width / 3.92, a near-normal
     posterior); benchmarks/calibration.md finds the posterior sd at or above

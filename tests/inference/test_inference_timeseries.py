@@ -193,7 +193,7 @@ def test_window_autocorrelation():
     spread of the per-window ratios over the 2000 windows (batch means: the
     windows are independent but for O(tau/T) at their edges, and the scale mixture
     drops out of each ratio), plus the O(tau^2/T^2) = 4e-4 (tau = 4) remainder;
-    two-sided 2.5e-5 each (z = 4.22). Total false-alarm rate 8.2e-5."""
+    two-sided 2.5e-5 each (z = 4.21). Total false-alarm rate 8.2e-5."""
     rng = np.random.default_rng(4)
     iid = rng.standard_normal(400_000) * np.repeat(rng.gamma(1.5, 1, 2000), 200)
     assert list(window_autocorrelation(iid, 100)) == [1.0]
