@@ -587,7 +587,8 @@ def test_a_class_instead_of_a_scene_is_refused_clearly(monkeypatch):
 
     monkeypatch.setattr(col, "simulate", lambda *a, **k: pytest.fail("simulated"))
     for fn in (lambda: simulate(KEY, PureGas, n_particles=64, times=[1.0]),
-               lambda: superstat.plan(Mixture), lambda: superstat.beck_test(Own)):
+               lambda: superstat.plan(Mixture), lambda: superstat.beck_test(Own),
+               lambda: FromCollisions(KEY, PureGas, n_particles=64, times=[1.0], tau=1.0)):
         msg = _raises_naming(fn, "scene", error=TypeError)
         assert "the class" in msg and "instance" in msg
 

@@ -68,6 +68,9 @@ def from_collision_run(run, scene, *, tau, species=None, keep=None, scale=None, 
 
 
 def _check_before_run(scene, times, *, tau, species, keep, scale, gamma):
+    from superstat.scenes import check_scene
+
+    check_scene(scene)  # the one check of a scene, as simulate makes it
     positive_if_number("tau", tau)
     if tau is None or isinstance(tau, str):
         raise ValueError(f"tau must be a positive number, got {tau!r}")
