@@ -42,6 +42,13 @@ the rates add up and the docstring says the total.
 
 import os
 
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # An xdist worker is one of as many test processes as cores: a second OpenBLAS thread
+    # per worker only contends for a core (OpenBLAS threads spin while they wait), which
+    # made the mean-field solver's LU steps several times slower with both cores busy.
+    # Read when numpy loads BLAS, so set before the first numpy import.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 import pytest
 from scipy import stats

@@ -181,14 +181,15 @@ def test_extreme_mixture_temperatures_follow_the_moment_equations(ratio, p, rs):
 # ------------------------------------------------------------ float32 over long times
 @pytest.mark.parametrize("method", ["exact", pytest.param("batch", marks=pytest.mark.slow)])
 def test_float32_elastic_gas_drifts_by_rounding_only(method):
-    """r = 1 in float32 to t = 2000 (1e6 collisions at N = 1024): log T must stay 0
+    """r = 1 in float32 to t = 2000 (1e6 collisions at N = 1024, on the compiled loop:
+    the float32 arithmetic is tested, not the backend): log T must stay 0
     up to the rounding of the velocities. A collision changes sum v^2 by the rounding
     of two velocities, at most about 2 eps32 (v_i^2 + v_j^2); with N/2 collisions per
     unit t and E(v_i^2 + v_j^2) = 2T, log T moves by at most about 2 eps32 per unit t:
     |log T(t)| < 2 eps32 t = 4.8e-4. The scaled velocities keep <c^2> = 1."""
     t = 2000.0
     run = simulate(KEY, PureGas(1.0), n_particles=1024, times=[0.0, t], method=method,
-                   dtype="float32", observe=("velocities", "temperature"))
+                   dtype="float32", observe=("velocities", "temperature"), backend="numba")
     lt = np.asarray(run.log_temperature, np.float64)
     eps = float(np.finfo(np.float32).eps)
     assert np.all(np.isfinite(lt)) and abs(lt[0, -1]) < 2 * eps * t, lt
@@ -197,7 +198,8 @@ def test_float32_elastic_gas_drifts_by_rounding_only(method):
 
 
 def test_float32_sticky_gas_cools_at_the_exact_rate():
-    """r = 0 in float32 from t = 1000 to 1400: T falls by about exp(-700), far below
+    """r = 0 in float32 from t = 1000 to 1400 (on the compiled loop: the float32 tracking
+    of log T is tested, not the backend): T falls by about exp(-700), far below
     float32's range (the log is tracked). With zero momentum (kept by the
     renormalisation) E[T(s + 1) / T(s) | T(s)] = exp(-(1 - r^2)/2 * N/(N - 1)) exactly
     (each collision loses (1 - r^2)(v_i - v_j)^2/2, and a random pair has
@@ -206,7 +208,7 @@ def test_float32_sticky_gas_cools_at_the_exact_rate():
     N = 1024
     times = np.arange(1000.0, 1401.0)
     run = simulate(KEY, PureGas(0.0), n_particles=N, times=times, method="exact",
-                   dtype="float32", observe=("temperature",))
+                   dtype="float32", observe=("temperature",), backend="numba")
     lt = np.asarray(run.log_temperature, np.float64)[0]
     assert np.all(np.isfinite(lt)) and lt[-1] < -600
     x = np.exp(np.diff(lt))

@@ -27,6 +27,10 @@ from scipy import linalg, stats
 import superstat
 from superstat.scenes import SceneModel, scene_dataclass
 
+# The cached run of the scene is shared: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("user_scene")
+
 
 @scene_dataclass
 class Superelastic(SceneModel):

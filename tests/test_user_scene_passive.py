@@ -38,6 +38,10 @@ from scipy import linalg, stats
 import superstat
 from superstat.scenes import SceneModel, scene_dataclass
 
+# The cached runs of the scene are shared: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("user_scene_passive")
+
 
 @scene_dataclass
 class ImpurityCopy(SceneModel):

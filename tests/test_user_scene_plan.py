@@ -30,6 +30,10 @@ from superstat.planning.beck_plan import pure_gas_of
 from superstat.scenes import SceneModel, scene_dataclass
 from superstat.study import QUANTITIES
 
+# The cached Beck test of the scene is shared: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("user_scene_plan")
+
 
 @scene_dataclass
 class Grains(SceneModel):

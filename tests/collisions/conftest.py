@@ -59,8 +59,23 @@ def z_max():
 
 @pytest.fixture
 def long_stops():
-    """Stops of a long run: t = 0 to 1e4 collisions per particle, every 10 units of t."""
-    return np.linspace(0.0, T_LONG, 1001)
+    """Stops of a long run: t = 0 to 1e4 collisions per particle, every 50 units of t
+    (t = 1e3 is a stop).
+
+    200 intervals give :func:`cooling_martingale_z` the power of 1000 (a run of 1001
+    stops costs more at every stop; the run is the same: the renormalisation points do not
+    depend on the stops, so the 201-stop run is bit for bit the 1001-stop run read at
+    every fifth stop). Power: a per-unit cooling factor off by a relative ``eps`` gives
+    ``E[Y_i] = (1 + eps)^u_i ~ 1 + u_i eps`` over an interval of ``u_i`` units, so the
+    statistic's mean moves by ``delta = eps U / (sqrt(M) sd(Y))`` (U the run's units, M
+    intervals). The log-temperature increments add up over an interval (martingale
+    differences), so ``sd(Y)`` grows like ``sqrt(u) = sqrt(U/M)`` and delta does not
+    depend on M. Measured over 8 seeds of the tests' runs (r = 0, float64; mean +- its
+    standard error over the seeds): delta/eps = 1900 +- 140 at M = 200 against
+    2010 +- 75 at M = 1000 (batch, f = 0.5, N = 256), 3310 +- 240 against 3480 +- 140
+    (N = 1024), 2.35e5 +- 0.20e5 against 2.27e5 +- 0.12e5 (exact, N = 512): the same
+    within the seed-to-seed error, so the threshold 4.42 keeps its power."""
+    return np.linspace(0.0, T_LONG, 201)
 
 
 @pytest.fixture
@@ -73,8 +88,10 @@ def cooling_martingale_z():
     collision by ``1 - (1 - r^2)/(N - 1)``). So between successive stops the
     ratio ``Y_i = T(t_(i+1)) / T(t_i) / factor^(units)`` has ``E[Y_i | past] = 1``:
     the ``Y_i - 1`` are martingale differences (uncorrelated, bounded at r = 0),
-    and their mean over the 1000 intervals of the run, in units of its standard
-    error, is asymptotically N(0, 1) (martingale central limit theorem). This
+    and their mean over the intervals of the run (200 with ``long_stops``), in units of
+    its standard error, is asymptotically N(0, 1) (martingale central limit theorem; the
+    test is two-sided, so the skewness term of the studentised mean, O(1/sqrt(M)) in each
+    tail with opposite signs, cancels in the rate). This
     tests the whole 10^4 collisions per particle at finite N, exactly, where
     ``log T(t)`` itself has no closed-form mean (E[log T] < log E[T]).
     """

@@ -23,6 +23,10 @@ import pytest
 from superstat.collisions import _checkpoint, simulate
 from superstat.scenes import Mixture, PureGas
 
+# The module fixture's uninterrupted run is shared: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("checkpoint_damage")
+
 KEY = jax.random.key(0)
 GAS = PureGas(r=0.5)
 KW = dict(n_particles=128, times=[1.0, 3.0], n_ensembles=2, checkpoint_every=1.0,

@@ -233,6 +233,7 @@ def test_pure_gas_approaches_eq2_and_chi_square_3(t_bound, z_score):
         times=[10.0, 40.0],
         n_ensembles=m,
         method="exact",
+        backend="numba",  # the law is tested, not the backend (the compiled loop is faster)
         observe=("velocities", "S"),
     )
     dphi, b1, b2 = _scale_free(run, 1)

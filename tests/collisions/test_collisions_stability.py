@@ -40,7 +40,8 @@ def test_long_runs_at_r_0_and_1(dtype, r, long_stops, z_max, cooling_martingale_
     assert np.isfinite(c).all() and np.isfinite(run.S).all() and np.isfinite(run.log_v0).all()
     assert (run.S > 0).all()
     assert renormalised(c, dtype)
-    assert same_law(run.velocities[0, 100], c)  # no collapse: law at t = 1e4 = law at 1e3
+    early = int(np.searchsorted(run.times, 1e3))
+    assert same_law(run.velocities[0, early], c)  # no collapse: law at t = 1e4 = law at 1e3
     lt = float(run.log_temperature[0, -1])
     if r == 1.0:
         # elastic: each step conserves sum c^2 exactly in real arithmetic; in floating
@@ -86,7 +87,8 @@ def test_exact_long_run_r0(dtype, long_stops, z_max, cooling_martingale_z, renor
     c = run.velocities[0, -1].astype(np.float64)
     assert np.isfinite(c).all() and np.isfinite(run.S).all()
     assert renormalised(c, dtype)
-    assert same_law(run.velocities[0, 100], c)  # no collapse: law at t = 1e4 = law at 1e3
+    early = int(np.searchsorted(run.times, 1e3))
+    assert same_law(run.velocities[0, early], c)  # no collapse: law at t = 1e4 = law at 1e3
     z = cooling_martingale_z(run, 0.0)
     assert abs(z) < z_max, z
 

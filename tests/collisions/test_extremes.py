@@ -62,7 +62,7 @@ def test_ten_thousand_collisions_per_particle(dtype, long_stops, z_max, cooling_
     """10^4 collisions per particle at r = 0: no underflow, no collapse onto the centre of mass.
 
     The cooling follows the exact finite-N law over the whole run: the mean of
-    the 1000 per-interval factors T(t + 10)/T(t) over their exact conditional
+    the 200 per-interval factors T(t + 50)/T(t) over their exact conditional
     mean, in units of its standard error (martingale differences; see
     tests/collisions/conftest.py::cooling_martingale_z), |z| < 4.42
     (two-sided false alarm 1e-5 per dtype). The scaled state is renormalised to
@@ -76,7 +76,7 @@ def test_ten_thousand_collisions_per_particle(dtype, long_stops, z_max, cooling_
     assert _finite(c, run.log_temperature)
     assert renormalised(c, dtype)
     # not collapsed: the state at 10^4 collisions per particle has the law it had at 10^3
-    assert same_law(run.velocities[0, 100], c)
+    assert same_law(run.velocities[0, int(np.searchsorted(run.times, 1e3))], c)
     z = cooling_martingale_z(run, 0.0)
     assert abs(z) < z_max, z
 

@@ -1,5 +1,6 @@
 """The examples run with tiny settings and write the promised JSON."""
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -18,6 +19,18 @@ def _run(script, args, tmp_path, timeout=600):
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp_path)
     assert p.returncode == 0, p.stdout + p.stderr
     return json.loads(out.read_text()), p.stdout
+
+
+def _refusal(script, argv, capsys):
+    """Run the example's ``main(argv)`` in this process (no interpreter start-up and imports
+    per case); return the exit status and stderr of the argparse refusal."""
+    spec = importlib.util.spec_from_file_location(f"example_{Path(script).stem}", EX / script)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:
+        mod.main(argv)
+    return e.value.code, capsys.readouterr().err
 
 
 def test_beck_n3_tiny(tmp_path):
@@ -55,12 +68,12 @@ def test_beck_n3_tiny(tmp_path):
      ("--t", "-3", "> 0"), ("--ensembles", "0", ">= 1"), ("--tail-q", "1.5", "(0, 1)"),
      ("--backend", "gpu", "auto")],
 )
-def test_beck_n3_bad_flags(flag, value, words):
-    """Bad flags get an argparse error naming the flag and its range, before any work."""
-    p = subprocess.run([sys.executable, str(EX / "beck_n3.py"), flag, value], capture_output=True,
-                       text=True, timeout=120)
-    assert p.returncode == 2
-    assert flag in p.stderr and words in p.stderr, p.stderr
+def test_beck_n3_bad_flags(flag, value, words, capsys):
+    """Bad flags get an argparse error naming the flag and its range, before any work
+    (the script's ``main`` in this process, as the command line calls it)."""
+    code, err = _refusal("beck_n3.py", [flag, value], capsys)
+    assert code == 2
+    assert flag in err and words in err, err
 
 
 @pytest.mark.slow
@@ -132,7 +145,7 @@ def test_beck_n3_compilation_cache(tmp_path):
 
 
 @pytest.mark.slow
-def test_impurity_tiny(tmp_path):
+def test_impurity_tiny(tmp_path, capsys):
     """The planned species pipeline on a tiny impurity run: the promised JSON per mass ratio,
     the impurity flagged as having no Student-t law, and a bad mass ratio refused by name."""
     res, stdout = _run(
@@ -151,9 +164,8 @@ def test_impurity_tiny(tmp_path):
     assert row["species"]["fluid"]["student_t_law"] is True
     assert row["species"]["impurity"]["student_t_law"] is False
     assert "NO STUDENT-T LAW" in stdout
-    bad = subprocess.run([sys.executable, str(EX / "impurity.py"), "--mass-ratios", "0"],
-                         capture_output=True, text=True)
-    assert bad.returncode == 2 and "--mass-ratios" in bad.stderr
+    code, err = _refusal("impurity.py", ["--mass-ratios", "0"], capsys)
+    assert code == 2 and "--mass-ratios" in err
 
 
 @pytest.mark.slow
@@ -197,10 +209,10 @@ def test_langevin_superstat_tiny(tmp_path):
      ("gaussian_not_fixed_point.py", "--n-paths", "0", ">= 1"),
      ("theory_tour.py", "--num", "-3", ">= 1")],
 )
-def test_examples_reject_bad_flags(script, flag, value, words):
+def test_examples_reject_bad_flags(script, flag, value, words, capsys):
     """Every example's flags go through superstat.reporting's validators: argparse
-    exits with 2 and names the flag and its range, before any work."""
-    p = subprocess.run([sys.executable, str(EX / script), flag, value], capture_output=True,
-                       text=True, timeout=300)
-    assert p.returncode == 2
-    assert flag in p.stderr and words in p.stderr, p.stderr
+    exits with 2 and names the flag and its range, before any work (each script's
+    ``main`` in this process, as its command line calls it)."""
+    code, err = _refusal(script, [flag, value], capsys)
+    assert code == 2
+    assert flag in err and words in err, err

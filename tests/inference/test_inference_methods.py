@@ -70,6 +70,10 @@ from scipy import optimize, stats
 from superstat.inference import BinnedNUTS, GridQuadrature, SubsampleHMC, fit
 from superstat.models import beck_marginal, chi2_beta, make_binned
 
+# The NUTS reference fits are cached for the module's comparisons: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("inference_methods")
+
 # two-sided normal quantile at 2.5e-5 per comparison: four per test, 1e-4 in all (4.21)
 Z = float(stats.norm.isf(1e-4 / 4 / 2))
 N = 2000

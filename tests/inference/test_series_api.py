@@ -16,6 +16,10 @@ from superstat.inference.series_grid import log_prior, pointwise_loglik, to_mode
 from superstat.inference.series_result import SeriesAnalysis
 from superstat.inference.timeseries import loo_weights
 
+# The module fixture's series analysis is shared: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("series_api")
+
 
 @pytest.fixture(scope="module")
 def small():

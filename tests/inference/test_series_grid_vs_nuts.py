@@ -16,6 +16,10 @@ import pytest
 
 from superstat.inference import analyze_series, chi2_beta_series
 
+# The module fixture's grid and NUTS analyses are shared: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("series_grid_vs_nuts")
+
 Z = 4.5  # two-sided normal tail 6.8e-6 per check
 
 

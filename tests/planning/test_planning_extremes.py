@@ -161,6 +161,7 @@ def test_batch_scheme_beyond_the_table_gets_a_plan(r):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("appendix_b_plan")  # one worker plans the scene for the group
 def test_appendix_b_mixture_states_its_cost():
     """Mixture(1, 1000, 1/2, 0.95, 0.95, 0.95): the late-time state is located on the
     continuous-time path (no budget on the planner's own work), and a plan at the JAX

@@ -103,6 +103,7 @@ def test_species_analysis_moves_the_joint_intervals():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("appendix_b_plan")  # one worker plans the scene for the group
 def test_planner_finds_the_calibration_of_its_own_plan():
     """The species planner's default plan of the Appendix B scene is the measured one: it
     carries the table's shifts, gives them in value units as ``bias_finite_n`` and says, in

@@ -65,6 +65,7 @@ def test_notes_name_the_quantity_and_what_more_particles_do(monkeypatch):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("appendix_b_plan")  # one worker plans the scene for the group
 def test_plan_of_the_measured_scene_carries_the_law():
     """plan_species_run on the Appendix B scene at sizes other than the planner's own (where
     no replica calibration applies, superstat.planning.species_calibration) reports, per

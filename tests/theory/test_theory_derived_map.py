@@ -23,6 +23,10 @@ from superstat.theory import (
     relative_velocity_logpdf,
 )
 
+# The module fixture's compiled step is shared: one xdist worker
+# runs the module (--dist loadgroup in pyproject.toml).
+pytestmark = pytest.mark.xdist_group("theory_derived_map")
+
 GRID = LogGrid()
 V = np.asarray(GRID.v)
 
