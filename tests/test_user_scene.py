@@ -292,6 +292,16 @@ def test_plan_and_beck_test_of_user_scene():
         for k in superstat.study.QUANTITIES:
             assert mine.truth[a][k] == pytest.approx(builtin.truth[a][k], rel=1e-9)
             assert mine.expected[a][k] == pytest.approx(builtin.expected[a][k], rel=1e-9)
+    # and against the closed-form theory, not another plan: the common tail exponent s of
+    # Mixture(*args) (root of rho(K(s)) = 1 - s lambda/2), n_theory = s, sigma = (s + 1)/2
+    from superstat import theory as th
+
+    s_exp = float(th.mixture_tail_exponent(*args))
+    for a in ("1", "2"):
+        d = mine.detail.species[a]
+        assert d["tail_exponent"] == pytest.approx(s_exp, rel=1e-9)
+        assert d["n_theory"] == pytest.approx(s_exp, rel=1e-9)
+        assert d["sigma_theory"] == pytest.approx((s_exp + 1) / 2, rel=1e-9)
 
     res = superstat.beck_test(SCENE, seed=0, plan=plan, num_samples=200, num_warmup=200)
     d = res.to_dict()

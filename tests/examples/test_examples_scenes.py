@@ -1,6 +1,5 @@
 """``examples/beck_n3.py --scene mixture|impurity`` with tiny settings writes the promised JSON."""
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -20,18 +19,6 @@ def _run(args, tmp_path, timeout=600):
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp_path)
     assert p.returncode == 0, p.stdout + p.stderr
     return json.loads(out.read_text()), p.stdout
-
-
-def _run_here(args, tmp_path, capsys):
-    """The job's ``main(argv)`` in this process, as its command line calls it (so the
-    planner's in-process values are shared with the other tests of its xdist group)."""
-    spec = importlib.util.spec_from_file_location("beck_n3_here", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    out = tmp_path / "out.json"
-    capsys.readouterr()
-    mod.main([*args, "--json", str(out)])
-    return json.loads(out.read_text()), capsys.readouterr().out
 
 
 def _check_species(res, names):
@@ -102,19 +89,35 @@ def tiny(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("examples_scenes_tiny")  # one worker runs the shared fixture
 def test_mixture_tiny(tiny):
-    """A mixture species has no Student-t law: the JSON and the printout say so."""
+    """A mixture species has no Student-t law: the JSON and the printout say so; and the
+    theory it reports is the closed form, written out here from the reference sheet
+    (gains g_ab = (1 + r) m_b/(m_a + m_b), rates a_ij, T1/T2 the positive root of
+    a21 R^2 + (a11 - a22) R - a12 = 0, cooling rate a11 - a12/R) at m2/m1 = 3, p = 1/2,
+    r = 0.2, to round-off."""
     res, stdout = tiny["mixture"]
     _check_species(res, ("1", "2"))
     assert res["student_t_law"] == {"1": False, "2": False}
     assert "NO STUDENT-T LAW" in stdout
     assert res["scene"]["kind"] == "Mixture" and res["scene"]["m2"] == 3.0
     assert "log_T1_over_T2" in res["measured"]
+    m1, m2, p, r = 1.0, 3.0, 0.5, 0.2
+    g12, g21 = (1 + r) * m2 / (m1 + m2), (1 + r) * m1 / (m1 + m2)
+    a11 = p * (1 - r * r) / 2 + (1 - p) * g12 * (2 - g12)
+    a12 = (1 - p) * g12**2 * m1 / m2
+    a22 = (1 - p) * (1 - r * r) / 2 + p * g21 * (2 - g21)
+    a21 = p * g21**2 * m2 / m1
+    R = (-(a11 - a22) + ((a11 - a22) ** 2 + 4 * a21 * a12) ** 0.5) / (2 * a21)
+    assert res["theory"]["temperature_ratio_T1_over_T2"] == pytest.approx(R, rel=1e-12)
+    assert res["theory"]["cooling_rate"] == pytest.approx(a11 - a12 / R, rel=1e-12)
 
 
 @pytest.mark.slow
 def test_impurity_tiny(tiny):
+    """The impurity scene's JSON, and its theory against the closed forms of the reference
+    sheet (Ben-Naim and Krapivsky) at r = 0.2, r0 = 0.5, M/m = 2: P = (1 - r)/2,
+    Q = 1 - (1 + r0)/(1 + M/m), theta = (1 - Q)^2/(1 - Q^2 - 2P(1-P)), and for Q >= 0 the
+    c^-4 amplitude B^(2) = (1 - Q)^3/(1 - Q^3 - 3P(1-P)), to round-off."""
     res, stdout = tiny["impurity"]
     _check_species(res, ("fluid", "impurity"))
     assert res["student_t_law"] == {"fluid": True, "impurity": False}
@@ -122,12 +125,19 @@ def test_impurity_tiny(tiny):
     assert {"theta", "theta_theory", "exceedance_ratio", "tail_amplitude_theory"} <= set(
         res["measured"]
     )
+    P, Q = (1 - 0.2) / 2, 1 - (1 + 0.5) / (1 + 2.0)
+    theta = (1 - Q) ** 2 / (1 - Q**2 - 2 * P * (1 - P))
+    assert res["theory"]["P"] == pytest.approx(P, rel=1e-12)
+    assert res["theory"]["Q"] == pytest.approx(Q, rel=1e-12)
+    assert res["theory"]["theta"] == pytest.approx(theta, rel=1e-12)
+    assert res["measured"]["theta_theory"] == pytest.approx(theta, rel=1e-12)
+    assert res["theory"]["tail_amplitude"] == pytest.approx(
+        (1 - Q) ** 3 / (1 - Q**3 - 3 * P * (1 - P)), rel=1e-12)
 
 
 @pytest.mark.slow
 def test_mixture_planned_covers_pseudo_true(tmp_path):
     """Planned run at m2/m1 = 4, r = 0.5 (8 x 10^4 velocities): the planner's t meets its
-@pytest.mark.xdist_group("examples_scenes_tiny")  # one worker runs the shared fixture
     bias rule, and each of the six posterior means lies within z posterior sd (width of the
     95% HDI / 3.92) of the mean-field value at the planned time (the late-time pseudo-true
     value plus the planner's expected finite-time bias).
@@ -186,16 +196,15 @@ def test_impurity_negative_Q_planned(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("appendix_b_plan")  # one worker plans the scene for the group
-def test_appendix_b_mixture_planned_and_calibrated(tmp_path, capsys):
+def test_appendix_b_mixture_planned_and_calibrated(tmp_path):
     """The seed's Appendix B scene as the main job plans it (m2/m1 = 1000, p = 1/2,
     r = 0.95; 8 gases of 10^4 particles), at a seed outside those the calibration was
     measured on (benchmarks/species_replicas.md: seeds 1000-1120): the intervals are
     moved by the measured finite-N shifts, and at least 3 of the 6 cover the late-time
     pseudo-true values. With calibrated 95% intervals, 4 or more misses out of 6 happen
     with probability about 1e-4 (independent intervals; 15 * 0.05^4)."""
-    res, out = _run_here(["--scene", "mixture", "--mass-ratio", "1000", "--r", "0.95", "--p",
-                          "0.5", "--seed", "7", "--no-figures"], tmp_path, capsys)
+    res, out = _run(["--scene", "mixture", "--mass-ratio", "1000", "--r", "0.95", "--p", "0.5",
+                     "--seed", "7", "--no-figures"], tmp_path, timeout=1200)
     for a in ("1", "2"):
         cal = res["species"][a]["calibrated"]
         assert cal is not None and set(cal) == set(KEYS)
