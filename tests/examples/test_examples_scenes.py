@@ -1,5 +1,6 @@
 """``examples/beck_n3.py --scene mixture|impurity`` with tiny settings writes the promised JSON."""
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -19,6 +20,18 @@ def _run(args, tmp_path, timeout=600):
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp_path)
     assert p.returncode == 0, p.stdout + p.stderr
     return json.loads(out.read_text()), p.stdout
+
+
+def _run_here(args, tmp_path, capsys):
+    """The job's ``main(argv)`` in this process, as its command line calls it (so the
+    planner's in-process values are shared with the other tests of its xdist group)."""
+    spec = importlib.util.spec_from_file_location("beck_n3_here", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "out.json"
+    capsys.readouterr()
+    mod.main([*args, "--json", str(out)])
+    return json.loads(out.read_text()), capsys.readouterr().out
 
 
 def _check_species(res, names):
@@ -89,6 +102,7 @@ def tiny(tmp_path_factory):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("examples_scenes_tiny")  # one worker runs the shared fixture
 def test_mixture_tiny(tiny):
     """A mixture species has no Student-t law: the JSON and the printout say so; and the
     theory it reports is the closed form, written out here from the reference sheet
@@ -113,6 +127,7 @@ def test_mixture_tiny(tiny):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("examples_scenes_tiny")  # one worker runs the shared fixture
 def test_impurity_tiny(tiny):
     """The impurity scene's JSON, and its theory against the closed forms of the reference
     sheet (Ben-Naim and Krapivsky) at r = 0.2, r0 = 0.5, M/m = 2: P = (1 - r)/2,
@@ -196,15 +211,16 @@ def test_impurity_negative_Q_planned(tmp_path):
 
 
 @pytest.mark.slow
-def test_appendix_b_mixture_planned_and_calibrated(tmp_path):
+@pytest.mark.xdist_group("appendix_b_plan")  # one worker plans the scene for the group
+def test_appendix_b_mixture_planned_and_calibrated(tmp_path, capsys):
     """The seed's Appendix B scene as the main job plans it (m2/m1 = 1000, p = 1/2,
     r = 0.95; 8 gases of 10^4 particles), at a seed outside those the calibration was
     measured on (benchmarks/species_replicas.md: seeds 1000-1120): the intervals are
     moved by the measured finite-N shifts, and at least 3 of the 6 cover the late-time
     pseudo-true values. With calibrated 95% intervals, 4 or more misses out of 6 happen
     with probability about 1e-4 (independent intervals; 15 * 0.05^4)."""
-    res, out = _run(["--scene", "mixture", "--mass-ratio", "1000", "--r", "0.95", "--p", "0.5",
-                     "--seed", "7", "--no-figures"], tmp_path, timeout=1200)
+    res, out = _run_here(["--scene", "mixture", "--mass-ratio", "1000", "--r", "0.95", "--p",
+                          "0.5", "--seed", "7", "--no-figures"], tmp_path, capsys)
     for a in ("1", "2"):
         cal = res["species"][a]["calibrated"]
         assert cal is not None and set(cal) == set(KEYS)
