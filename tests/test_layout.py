@@ -127,7 +127,8 @@ def test_each_scheme_has_its_own_state():
     from superstat.collisions import BatchState, ExactState, init, make_config
     from superstat.scenes import PureGas
 
-    assert set(BatchState._fields) == {"x", "log_v0", "block", "within", "n_steps", "counts"}
+    assert set(BatchState._fields) == {"x", "log_v0", "block", "within", "n_steps", "counts",
+                                       "S_exp"}
     assert set(ExactState._fields) == set(BatchState._fields) | {"pending", "table"}
     key = jax.random.key(3)
     sb = init(key, PureGas(r=0.5), make_config(PureGas(r=0.5), n_particles=64, method="batch"))

@@ -46,6 +46,8 @@ class BatchState(NamedTuple):
     n_steps: int32, steps taken (the per-step key is ``fold_in(key, n_steps)``).
     counts: (N + n_imp,) int32 collisions per particle, or shape (0,) when
         ``cfg.track_counts`` is off (a fixed pytree whatever the options).
+    S_exp: int32, the stored S are ``2^-S_exp`` times S in units of ``v0(t)^2``
+        (:mod:`superstat.collisions.state`).
     """
 
     x: jax.Array
@@ -54,6 +56,7 @@ class BatchState(NamedTuple):
     within: jax.Array
     n_steps: jax.Array
     counts: jax.Array
+    S_exp: jax.Array
 
 
 def init(key, scene, cfg, *, jax_stream: bool = True) -> BatchState:

@@ -50,6 +50,8 @@ class ExactState(NamedTuple):
         ``cfg.track_counts`` is off.
     pending: (2,) int32, the event deferred from the last step (applied first next).
     table: (N + n_imp,) int32 conflict table (``SENTINEL`` between steps).
+    S_exp: int32, the stored S are ``2^-S_exp`` times S in units of ``v0(t)^2``
+        (:mod:`superstat.collisions.state`).
     """
 
     x: jax.Array
@@ -60,6 +62,7 @@ class ExactState(NamedTuple):
     counts: jax.Array
     pending: jax.Array
     table: jax.Array
+    S_exp: jax.Array
 
 
 def init(key, scene, cfg, *, jax_stream: bool = True) -> ExactState:

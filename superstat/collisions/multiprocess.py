@@ -32,7 +32,7 @@ __all__ = ["share", "simulate_across_processes"]
 
 # GasRun fields with a leading member axis
 _MEMBER_FIELDS = ("log_v0", "velocities", "S", "log_temperature", "impurity_velocities",
-                  "impurity_S", "collision_counts", "ecf", "histogram")
+                  "impurity_S", "log_S_scale", "collision_counts", "ecf", "histogram")
 
 
 def share(n_ensembles: int, n_processes: int, index: int) -> tuple[int, int, int]:

@@ -149,8 +149,8 @@ if numba is not None:
         return out
 
     @numba.njit(nogil=True, cache=True)
-    def _advance(e0, e1, x, counts, log_v0, block, within, n_steps, seeds, target, big, n, k,
-                 n_imp, kind, codes, gab, gba, mass, track_s, track_counts):
+    def _advance(e0, e1, x, counts, log_v0, s_exp, block, within, n_steps, seeds, target, big,
+                 n, k, n_imp, kind, codes, gab, gba, mass, track_s, track_counts):
         p_hit = 2.0 * k / n
         for e in range(e0, e1):
             ring = np.empty(LOOKAHEAD, np.int64)
@@ -168,8 +168,9 @@ if numba is not None:
                           gab[e], gba[e], track_s, track_counts, ring, out)
                     s += 1
                 wit = stop
-                log_v0[e] += _renormalise(xe, n, 1 if kind == 1 else 0, codes[e], mass[e],
-                                          track_s)
+                dl, ks = _renormalise(xe, n, 1 if kind == 1 else 0, codes[e], mass[e], track_s)
+                log_v0[e] += dl
+                s_exp[e] += ks
                 if wit >= big:
                     blk += 1
                     wit = 0
@@ -210,7 +211,7 @@ def advance_host(states, seeds, tables, target: int, cfg):
     """
     counts, codes, kind, coeffs = numba_exact.host_arguments(states, tables, cfg)
     numba_exact.run_members(
-        _advance, states.x.shape[0], states.x, counts, states.log_v0, states.block,
+        _advance, states.x.shape[0], states.x, counts, states.log_v0, states.S_exp, states.block,
         states.within, states.n_steps, seeds,
         np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
         np.int64(cfg.n_pairs), np.int64(cfg.n_impurities), kind, codes, *coeffs,

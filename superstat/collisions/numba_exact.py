@@ -41,9 +41,12 @@ Example::
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+
+from superstat.collisions.state import S_SPAN
 
 __all__ = [
     "available", "need_numba", "host_arguments", "advance_host", "events",
@@ -233,28 +236,37 @@ if numba is not None:
 
     @numba.njit(inline="always")
     def _renormalise(x, n, kind, codes, mass, track_s):
+        """As :func:`superstat.collisions.state.renormalise`; returns ``(log(T)/2, k)``,
+        ``k`` the power of two taken out of S (0 unless S left ``2^+-S_SPAN``)."""
         sm = 0.0
         s1 = 0.0
         s2 = 0.0
+        ms = 0.0
         for p in range(n):
             m = mass[codes[p]] if kind == 1 else 1.0
             c = x[p, 0]
             sm += m
             s1 += m * c
             s2 += m * c * c
+            if track_s:
+                ms += m * x[p, 1]
         u = s1 / sm
         t = (s2 - u * s1) / n
         s = 1.0 / np.sqrt(t)
         us = u * s
+        k = 0
         if track_s:
-            s_sq = s * s
+            level = np.log2(ms / n) - np.log2(t)
+            if abs(level) > S_SPAN and np.isfinite(level):
+                k = int(np.round(level))
+            s_sq = math.ldexp(s * s, -k)
             for p in range(x.shape[0]):
                 x[p, 0] = x[p, 0] * s - us
                 x[p, 1] = x[p, 1] * s_sq
         else:
             for p in range(x.shape[0]):
                 x[p, 0] = x[p, 0] * s - us
-        return 0.5 * np.log(t)
+        return 0.5 * np.log(t), k
 
     @numba.njit(inline="always")
     def _run(x, counts, seed, u0, u1, n, n_imp, p_imp, kind, codes, gab, gba, track_s,
@@ -292,8 +304,8 @@ if numba is not None:
                 counts[b] += 1
 
     @numba.njit(nogil=True, cache=True)
-    def _advance(e0, e1, x, counts, log_v0, block, within, seeds, target, big, n, n_imp, kind,
-                 codes, gab, gba, mass, track_s, track_counts):
+    def _advance(e0, e1, x, counts, log_v0, s_exp, block, within, seeds, target, big, n, n_imp,
+                 kind, codes, gab, gba, mass, track_s, track_counts):
         p_imp = n_imp / (n / 2.0 + n_imp)
         for e in range(e0, e1):
             ring = np.empty((LOOKAHEAD, 2), np.int64)
@@ -307,8 +319,9 @@ if numba is not None:
                 _run(xe, ce, seeds[e], blk * big + wit, blk * big + stop, n, n_imp, p_imp, ke,
                      codes[e], gab[e], gba[e], track_s, track_counts, ring)
                 wit = stop
-                log_v0[e] += _renormalise(xe, n, 1 if ke == 1 else 0, codes[e], mass[e],
-                                          track_s)
+                dl, k = _renormalise(xe, n, 1 if ke == 1 else 0, codes[e], mass[e], track_s)
+                log_v0[e] += dl
+                s_exp[e] += k
                 if wit >= big:
                     blk += 1
                     wit = 0
@@ -328,7 +341,7 @@ def advance_host(states, seeds, tables, target: int, cfg):
     counts, codes, kind, coeffs = host_arguments(states, tables, cfg)
     run_members(
         _advance, states.x.shape[0],
-        states.x, counts, states.log_v0, states.block, states.within,
+        states.x, counts, states.log_v0, states.S_exp, states.block, states.within,
         seeds, np.int64(target), np.int64(cfg.units_per_block), np.int64(cfg.n_particles),
         np.int64(cfg.n_impurities), kind, codes, *coeffs, cfg.track_S, cfg.track_counts,
     )

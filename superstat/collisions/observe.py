@@ -1,7 +1,9 @@
 """Observables of one member, computed on the fly at the requested times.
 
 All in the units of :mod:`superstat.collisions.state`: velocities scaled by
-``v0(t)`` and temperatures in units of the initial temperature ``T0``.
+``v0(t)``, conditional variances S by ``v0(t)^2 exp(log_S_scale)``
+(``log_S_scale`` 0 unless S had to be kept in range) and temperatures in
+units of the initial temperature ``T0``.
 Species temperatures are ``T_a = m_a <v_a^2>`` (docs/theory.md §3.1); for
 the Impurity scene the two "species" are the fluid and the impurities
 (``T_imp = M <w^2>``); each scene's measurement is in its module of
@@ -10,6 +12,8 @@ to 0 or N) is refused by :func:`~superstat.collisions.simulate` before it runs.
 """
 
 from __future__ import annotations
+
+import math
 
 import jax.numpy as jnp
 
@@ -29,6 +33,7 @@ def observe_member(state, scene, cfg, names, ecf_k, hist_edges):
             out["impurity_velocities"] = state.x[n:, 0]
     if "S" in names:
         out["S"] = state.x[:n, 1]
+        out["log_S_scale"] = state.S_exp * jnp.asarray(math.log(2.0), state.x.dtype)
         if cfg.n_impurities:
             out["impurity_S"] = state.x[n:, 1]
     if "temperature" in names:

@@ -58,7 +58,11 @@ class GasRun:
     times: (n_times,) the times reached (requested times rounded to the
         scheme's grid: ``dt = 2K/N`` per batch step, ``1/(N/2 + n_imp)`` per event).
     velocities, S: (n_ensembles, n_times, N) scaled velocities and conditional
-        variances (units of ``v0(t)`` and ``v0(t)^2``).
+        variances (units of ``v0(t)`` and ``v0(t)^2 exp(log_S_scale)``).
+    log_S_scale: (n_ensembles, n_times) with ``S``: 0 at ordinary settings; in a
+        long run at small N (the mean-field S outgrows the sample temperature,
+        docs/theory.md §2.7) a multiple of ``log 2`` that keeps S in range, so S
+        in units of ``v0(t)^2`` is ``S * exp(log_S_scale)`` (impurity_S alike).
     log_v0: (n_ensembles, n_times).
     log_temperature, temperature: (n_ensembles, n_times) for the pure gas,
         (n_ensembles, n_times, 2) per species for a mixture (species 1, 2) and
@@ -94,6 +98,7 @@ class GasRun:
     species: np.ndarray | None = None
     impurity_velocities: np.ndarray | None = None
     impurity_S: np.ndarray | None = None
+    log_S_scale: np.ndarray | None = None
     collision_counts: np.ndarray | None = None
     ecf: np.ndarray | None = None
     ecf_k: np.ndarray | None = None
@@ -113,7 +118,8 @@ class GasRun:
 
     @property
     def beta(self):
-        """Beck's fluctuating inverse temperature ``1/S`` (units of ``1/v0^2``)."""
+        """Beck's fluctuating inverse temperature ``1/S`` (units of
+        ``exp(-log_S_scale) / v0^2``)."""
         return None if self.S is None else 1.0 / self.S
 
     @property
@@ -271,7 +277,7 @@ def _assemble(obs, sched, cfg, scene, axis, *, method, backend, ecf_k, hist_edge
 
     species = rules_for(scene).species(scene, cfg) if axis is None else None
     fields = ("log_v0", "velocities", "S", "log_temperature", "impurity_velocities",
-              "impurity_S", "collision_counts", "ecf", "histogram")
+              "impurity_S", "log_S_scale", "collision_counts", "ecf", "histogram")
     return GasRun(
         times=np.array([u / sched.per_t for u in sched.units]),
         scene=scene,

@@ -47,7 +47,7 @@ def test_compiled_loop_equals_one_at_a_time_application(kind, pair_coefficients,
         x=np.stack([c0, s0], 1)[None].copy(), log_v0=np.zeros(1), block=np.zeros(1, np.int32),
         within=np.zeros(1, np.int32), n_steps=np.zeros(1, np.int32),
         counts=np.zeros((1, 0), np.int32), pending=np.zeros((1, 2), np.int32),
-        table=np.zeros((1, 0), np.int32),
+        table=np.zeros((1, 0), np.int32), S_exp=np.zeros(1, np.int32),
     )
     tables = numba_exact.coefficient_tables(scene, cfg, 1)
     numba_exact.advance_host(st, np.array([seed], np.uint64), tables, target, cfg)

@@ -37,7 +37,7 @@ def _host_state(x):
     m = x.shape[0]
     return BatchState(x=x.copy(), log_v0=np.zeros(m), block=np.zeros(m, np.int32),
                       within=np.zeros(m, np.int32), n_steps=np.zeros(m, np.int32),
-                      counts=np.zeros((m, 0), np.int32))
+                      counts=np.zeros((m, 0), np.int32), S_exp=np.zeros(m, np.int32))
 
 
 @pytest.mark.parametrize("kind", ["pure", "mixture", "impurity"])

@@ -148,3 +148,85 @@ def test_mixture_p_at_0_and_1_is_refused(p, empty):
             method="exact",
             observe=("velocities", "temperature"),
         )
+
+
+def _check_S_in_range(run):
+    """Every S finite and > 0, beta = 1/S finite and > 0, the scale finite, and the
+    invariant itself: each member's mean S (pure gas, unit masses) within a factor
+    ``2^(S_SPAN + 1/2)`` of 1 (a rescaling rounds log2 of the mean to an integer)."""
+    from superstat.collisions.state import S_SPAN
+
+    S = np.asarray(run.S, np.float64)
+    beta = np.asarray(run.beta, np.float64)
+    assert np.all(np.isfinite(S)) and np.all(S > 0), (S.min(), S.max())
+    assert np.all(np.isfinite(beta)) and np.all(beta > 0), (beta.min(), beta.max())
+    assert np.all(np.isfinite(run.log_S_scale))
+    assert np.all(np.abs(np.log2(S.mean(axis=-1))) <= S_SPAN + 0.5), S.mean(axis=-1)
+    return S
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("method", ["exact", "batch"])
+def test_S_stays_in_range_at_N_64_to_t_1e6(method, dtype):
+    """The mean-field S outgrows the sample temperature of a small gas without bound
+    (docs/theory.md §2.7; unscaled, the median S at N = 64 passes 1e97 by t = 2e4 and
+    overflows by t = 1e5): S keeps its own power-of-two scale, ``log_S_scale``,
+    which has grown past 1e4 by t = 1e6 (S by more than e^10000 in units of v0^2).
+    Compiled loops (the JAX variants: the next tests)."""
+    pytest.importorskip("numba")
+    run = simulate(jax.random.key(3), PureGas(r=0.5), n_particles=64, times=[2e4, 1e6],
+                   method=method, backend="numba", dtype=dtype, observe=("S",))
+    _check_S_in_range(run)
+    assert np.all(run.log_S_scale[:, -1] > 1e4), run.log_S_scale
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("method", ["exact", "batch"])
+def test_S_stays_in_range_jax_small_gas(method, dtype):
+    """The JAX steps at N = 8 to t = 2e4, where unscaled S would pass 1e308 (float64's
+    range: the log scale grows by about 0.1 per unit t at N = 8) and 1e38 far sooner."""
+    run = simulate(jax.random.key(4), PureGas(r=0.5), n_particles=8, times=[2e4],
+                   method=method, backend="jax", dtype=dtype, observe=("S",))
+    _check_S_in_range(run)
+    assert np.all(run.log_S_scale[:, -1] > np.log(np.finfo(np.float64).max)), run.log_S_scale
+
+
+@pytest.mark.slow  # minutes: 2e6 batch steps, 3e6 exact events on JAX's vectorised step
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+@pytest.mark.parametrize("method,t", [("batch", 1e6), ("exact", 1e5)])
+def test_S_stays_in_range_jax_at_N_64(method, t, dtype):
+    """The JAX steps at N = 64: batch (f = 0.5) to t = 1e6; exact to t = 1e5, where
+    unscaled every S is inf (t = 1e6 takes 3e7 events one short run at a time)."""
+    kw = {"fraction": 0.5} if method == "batch" else {}
+    run = simulate(jax.random.key(3), PureGas(r=0.5), n_particles=64, times=[t],
+                   method=method, backend="jax", dtype=dtype, observe=("S",), **kw)
+    _check_S_in_range(run)
+    assert np.all(run.log_S_scale[:, -1] > np.log(np.finfo(np.float64).max)), run.log_S_scale
+
+
+def test_S_rescaling_is_exact():
+    """S is rescaled by powers of two only, and the S map is linear, so a run whose S
+    is kept in range is bit for bit the run without it: at N = 8, t = 1500 (S near
+    e^150 in units of v0^2, representable in float64) the same seed with the rescaling
+    off (``S_SPAN`` beyond any drift) has identical velocities, and its S equals
+    ``ldexp(S, S_exp)`` of the rescaled run exactly, with ``S_exp > 0``."""
+    from superstat.collisions import state
+
+    def go():
+        return simulate(jax.random.key(6), PureGas(r=0.5), n_particles=8, times=[500.0, 1500.0],
+                        method="exact", backend="jax", dtype="float64",
+                        observe=("velocities", "S"))
+
+    kept = go()
+    old = state.S_SPAN
+    try:
+        state.S_SPAN = 100000
+        jax.clear_caches()
+        free = go()
+    finally:
+        state.S_SPAN = old
+        jax.clear_caches()
+    k = np.rint(kept.log_S_scale / np.log(2.0)).astype(int)
+    assert np.all(free.log_S_scale == 0) and k[0, -1] > 0, k
+    np.testing.assert_array_equal(kept.velocities, free.velocities)
+    np.testing.assert_array_equal(np.ldexp(kept.S, k[..., None]), free.S)
