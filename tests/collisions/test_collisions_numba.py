@@ -149,7 +149,8 @@ def test_result_does_not_depend_on_the_thread_count(monkeypatch, method):
     """Members split over 1, 2 or 5 threads (run_members) give the same bits."""
     import numba
 
-    kw = dict(n_particles=200, times=[2.0], n_ensembles=5, method=method, fraction=0.1,
+    kw = dict(n_particles=200, times=[2.0], n_ensembles=5, method=method,
+              fraction=0.1 if method == "batch" else None,
               backend="numba", observe=("velocities", "S"))
     runs = []
     for threads in (1, 2, 5):

@@ -87,7 +87,7 @@ def test_pure_gas_cooling_rate(method, t_bound, z_score):
         times=times,
         n_ensembles=m,
         method=method,
-        fraction=0.25,
+        fraction=0.25 if method == "batch" else None,
         observe=("temperature",),
     )
     cfg = run.config

@@ -6,9 +6,8 @@ key and value by value (the timings apart), which is what makes the printed
 and saved results of the main job the library's own.
 """
 
+import importlib.util
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -130,20 +129,27 @@ def test_beck_test_refuses_before_work(monkeypatch):
         superstat.beck_test(PureGas(0.5), plan=poor)
 
 
-def _script_json(tmp_path, args):
+def _script_json(tmp_path, args, capsys):
+    """The script's ``main(argv)`` run in this process, as its command line calls it.
+
+    In-process, so that both sides share one BLAS and one XLA configuration (an xdist
+    worker runs OpenBLAS on one thread, a fresh interpreter on every core, and a sum
+    reduced in another order differs in its last bits)."""
+    spec = importlib.util.spec_from_file_location("beck_n3_script", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
     out = tmp_path / "out.json"
-    r = subprocess.run([sys.executable, str(SCRIPT), *args, "--no-figures", "--json", str(out)],
-                       capture_output=True, text=True, timeout=900, cwd=tmp_path)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return json.loads(out.read_text()), r.stdout
+    capsys.readouterr()
+    mod.main([*args, "--no-figures", "--json", str(out)])
+    return json.loads(out.read_text()), capsys.readouterr().out
 
 
-def test_python_call_and_script_write_the_same_json(tmp_path):
+def test_python_call_and_script_write_the_same_json(tmp_path, capsys):
     """Pure gas, one seed: ``beck_test(...).to_dict()`` equals the script's JSON key by key
     (timings apart), and ``.table()`` is the script's printout."""
     sizes = ["--particles", "2000", "--ensembles", "4", "--t", "20", "--samples", "400",
              "--warmup", "200", "--seed", "5"]
-    from_script, stdout = _script_json(tmp_path, sizes)
+    from_script, stdout = _script_json(tmp_path, sizes, capsys)
     res = superstat.beck_test(PureGas(0.5), seed=5, n_particles=2000, n_ensembles=4, t=20.0,
                               num_samples=400, num_warmup=200)
     _compare(res.to_dict(), from_script)
@@ -164,11 +170,11 @@ def test_python_call_and_script_write_the_same_json(tmp_path):
     (["--scene", "impurity", "--r", "0.5", "--r0", "0.5", "--impurity-mass", "3"],
      Impurity(0.5, 0.5, 3.0)),
 ])
-def test_python_call_and_script_agree_on_species_scenes(tmp_path, scene_args, scene):
+def test_python_call_and_script_agree_on_species_scenes(tmp_path, scene_args, scene, capsys):
     """Mixture and impurity: the same JSON from the Python call and the script."""
     sizes = ["--particles", "3000", "--ensembles", "4", "--t", "20", "--samples", "400",
              "--warmup", "200", "--seed", "2"]
-    from_script, _ = _script_json(tmp_path, scene_args + sizes)
+    from_script, _ = _script_json(tmp_path, scene_args + sizes, capsys)
     res = superstat.beck_test(scene, seed=2, n_particles=3000, n_ensembles=4, t=20.0,
                               num_samples=400, num_warmup=200)
     _compare(res.to_dict(), from_script)
