@@ -30,8 +30,7 @@ in ``kappa`` at the left end and zero beyond the grid, and ``kappa E'`` a
 fifth-order upwind difference (upwind: the scaling term carries values from
 large to small ``kappa`` while the species cools). The resulting stiff system
 (``A x 2001`` unknowns, a sparse Jacobian given in closed form) is integrated by
-scipy's Radau IIA method for one species and its BDF method for several
-(:func:`_method`). Away from the initial transient the law changes slowly
+scipy's Radau IIA method (:class:`_Radau`). Away from the initial transient the law changes slowly
 (algebraically, docs/theory.md §2.4), so the step grows in proportion to
 ``t`` and the cost to reach ``t`` grows like ``log t``; the number of
 right-hand-side evaluations is reported (:func:`solve`).
@@ -332,7 +331,7 @@ def solve(weight, g, var0, times, *, rtol: float = RTOL, atol: float = ATOL,
     order = np.argsort(times)
     ts = times[order]
     sol = integrate.solve_ivp(sys_.rhs, (0.0, float(ts[-1])), np.zeros(A * num),
-                              method=_method(A),
+                              method=_Radau,
                               t_eval=ts, jac=sys_.jac, rtol=rtol, atol=atol)
     if not sol.success:
         raise RuntimeError(f"the mean-field equations did not integrate: {sol.message}")
@@ -346,23 +345,40 @@ def solve(weight, g, var0, times, *, rtol: float = RTOL, atol: float = ATOL,
     return Solution(times, E, var, int(sys_.nfev), int(sys_.njev))
 
 
-def _method(n_species: int) -> str:
-    """The integrator: Radau IIA for one species; BDF for several.
+class _Radau(integrate.Radau):
+    """scipy's Radau IIA with its complex sparse LU done as a real one of twice the size.
 
-    Radau factors a complex matrix at every step, and SuperLU's complex
-    factorisation of the several-species Jacobians (partner arguments
-    ``g sqrt(rho) kappa`` with ``g > 1`` as well as ``< 1``, hence much fill)
-    took 70 times the real one at the same fill (2.0 s against 0.03 s, on a
-    2-core x86 machine): nearly all of a plan's time. BDF factors real
-    matrices only: the Superelastic scene of docs/scenes.md to ``HORIZON`` in
-    2.0 s against Radau's 14.4 s (with its complex LU done as a real one of
-    twice the size; 100 s and more with it complex), the two laws equal to
-    ``7e-9`` in ``E`` (``|E| <= 0.05``), within the tolerances ``RTOL``, ``ATOL``.
-    The pseudo-true tail exponents at t = 20 of that scene move by up to 3.3e-4
-    (3.82691 to 3.82659; Radau at 100 times tighter tolerances: 3.82690), well
-    inside the planner's late-time tolerance there (1.2e-3, ``species_plan``).
+    Each step factors ``MU_REAL/h I - J`` and the complex ``MU_COMPLEX/h I - J``;
+    SuperLU's complex factorisation of a two-species Jacobian took 70 times the
+    real one at the same fill (2.0 s against 0.03 s, 2-core x86 machine) and was
+    nearly all of a species plan's time. ``(a + ib) I - J`` acting on ``x + iy``
+    is the real system ``[[a I - J, -b I], [b I, a I - J]]``, whose LU took 0.2 s;
+    the solution is the same to round-off (residual 1e-12). (BDF, real only, was
+    7 times faster still for the Superelastic scene of docs/scenes.md but more than
+    3 times slower for an impurity, and less accurate in the tail.)
     """
-    return "Radau" if n_species == 1 else "BDF"
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        if sparse.issparse(self.J):
+            self.lu, self.solve_lu = self._lu, self._solve_lu
+
+    def _lu(self, A):
+        from scipy.sparse.linalg import splu
+
+        self.nlu += 1
+        if not np.iscomplexobj(A.data):
+            return splu(A)
+        re, im = sparse.csc_matrix(A.real), sparse.csc_matrix(A.imag)
+        return ("2n", splu(sparse.bmat([[re, -im], [im, re]], format="csc")))
+
+    @staticmethod
+    def _solve_lu(lu, b):
+        if not isinstance(lu, tuple):
+            return lu.solve(b)
+        x = lu[1].solve(np.concatenate([b.real, b.imag]))
+        n = b.shape[0]
+        return x[:n] + 1j * x[n:]
 
 
 HORIZON = 1.0e7
@@ -376,7 +392,7 @@ def _dense(weight, g, var0, horizon, rtol, atol, step):
     num = int(round(K_ODE / dk)) + 1
     sys_ = _System(weight, g, var0, num, dk)
     sol = integrate.solve_ivp(sys_.rhs, (0.0, horizon), np.zeros(sys_.A * num),
-                              method=_method(sys_.A),
+                              method=_Radau,
                               dense_output=True, jac=sys_.jac, rtol=rtol, atol=atol)
     if not sol.success:
         raise RuntimeError(f"the mean-field equations did not integrate: {sol.message}")
@@ -390,7 +406,7 @@ def law(weight, g, var0, t: float, *, rtol: float = RTOL, atol: float = ATOL,
 
     One integration per scene (to ``HORIZON``, or beyond it to the first
     ``21^j HORIZON >= 2 t``; cached) serves every
-    ``t`` by the solver's dense output (:func:`_method`). Arguments as in :func:`solve`
+    ``t`` by the dense output of the Radau method. Arguments as in :func:`solve`
     (``weight``, ``g`` and ``var0`` as tuples).
     """
     t = float(t)
