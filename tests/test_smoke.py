@@ -79,3 +79,48 @@ def test_smoke_gaussian_not_fixed_point_example(tmp_path):
     assert json.loads((tmp_path / "o.json").read_text())["n_paths"] == 500
     assert (tmp_path / "p.png").stat().st_size > 0
     assert out["ks_vs_gaussian"]["statistic"] > out["ks_vs_k0"]["statistic"]
+
+
+def _run_example(script, args, tmp_path, timeout=600):
+    """Run ``examples/<script>`` with ``--json`` in a fresh interpreter; return its JSON."""
+    out = tmp_path / "out.json"
+    cmd = [sys.executable, os.path.join(ROOT, "examples", script), *args, "--json", str(out)]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return json.loads(out.read_text()), p.stdout
+
+
+@pytest.mark.slow
+def test_smoke_appendix_b_example(tmp_path):
+    """examples/appendix_b.py with tiny arguments writes the fitted Lorentzian-sum
+    coefficients and both tail exponents."""
+    res, _ = _run_example(
+        "appendix_b.py",
+        [
+            "--particles",
+            "2000",
+            "--impurities",
+            "2000",
+            "--ensembles",
+            "1",
+            "--t",
+            "20",
+            "--samples",
+            "200",
+            "--warmup",
+            "200",
+        ],
+        tmp_path,
+    )
+    assert {"B2", "B3", "sigma_lorentzian", "sigma_tail"} <= set(res)
+
+
+@pytest.mark.slow
+def test_smoke_langevin_superstat_example(tmp_path):
+    """examples/langevin_superstat.py with tiny arguments writes its chi-square fit."""
+    res, _ = _run_example(
+        "langevin_superstat.py",
+        ["--steps", "100000", "--gamma-tau", "100", "--samples", "300", "--warmup", "300"],
+        tmp_path,
+    )
+    assert "n_chi2" in res

@@ -168,39 +168,6 @@ def test_impurity_tiny(tmp_path, capsys):
     assert code == 2 and "--mass-ratios" in err
 
 
-@pytest.mark.slow
-def test_appendix_b_tiny(tmp_path):
-    res, _ = _run(
-        "appendix_b.py",
-        [
-            "--particles",
-            "2000",
-            "--impurities",
-            "2000",
-            "--ensembles",
-            "1",
-            "--t",
-            "20",
-            "--samples",
-            "200",
-            "--warmup",
-            "200",
-        ],
-        tmp_path,
-    )
-    assert {"B2", "B3", "sigma_lorentzian", "sigma_tail"} <= set(res)
-
-
-@pytest.mark.slow
-def test_langevin_superstat_tiny(tmp_path):
-    res, _ = _run(
-        "langevin_superstat.py",
-        ["--steps", "100000", "--gamma-tau", "100", "--samples", "300", "--warmup", "300"],
-        tmp_path,
-    )
-    assert "n_chi2" in res
-
-
 @pytest.mark.parametrize(
     "script, flag, value, words",
     [("appendix_b.py", "--r", "1.5", "[0, 1]"),
