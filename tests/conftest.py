@@ -60,6 +60,28 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 
 
+def _mixture_temperature_law(m1, m2, p, r11, r22, r12):
+    """Reference for a binary mixture (docs/theory.md §10, the reference sheet §2), written
+    out here apart from the package: the late-time ratio ``R = T1/T2``, the positive root of
+    ``a21 R^2 + (a11 - a22) R - a12 = 0``, and the common cooling rate ``a11 - a12/R``, with
+    ``g_ab = (1 + r_ab) m_b / (m_a + m_b)``. Returns ``(R, rate, g)``."""
+    m, r = (m1, m2), ((r11, r12), (r12, r22))
+    g = [[(1 + r[a][b]) * m[b] / (m[a] + m[b]) for b in range(2)] for a in range(2)]
+    a11 = p * (1 - r11**2) / 2 + (1 - p) * g[0][1] * (2 - g[0][1])
+    a12 = (1 - p) * g[0][1] ** 2 * m1 / m2
+    a22 = (1 - p) * (1 - r22**2) / 2 + p * g[1][0] * (2 - g[1][0])
+    a21 = p * g[1][0] ** 2 * m2 / m1
+    R = (-(a11 - a22) + ((a11 - a22) ** 2 + 4 * a21 * a12) ** 0.5) / (2 * a21)
+    return R, a11 - a12 / R, g
+
+
+@pytest.fixture
+def mixture_temperature_law():
+    """The binary mixture's late-time temperature ratio and cooling rate written out apart
+    from the package (:func:`_mixture_temperature_law`), as a function of the scene."""
+    return _mixture_temperature_law
+
+
 def renormalised_to_roundoff(c, dtype) -> bool:
     """The scaled state has zero mean and unit variance to round-off.
 

@@ -103,7 +103,7 @@ def tiny(tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("examples_scenes_tiny")  # one worker runs the shared fixture
-def test_mixture_tiny(tiny):
+def test_mixture_tiny(tiny, mixture_temperature_law):
     """A mixture species has no Student-t law: the JSON and the printout say so; and the
     theory it reports is the closed form, written out here from the reference sheet
     (gains g_ab = (1 + r) m_b/(m_a + m_b), rates a_ij, T1/T2 the positive root of
@@ -115,15 +115,9 @@ def test_mixture_tiny(tiny):
     assert "NO STUDENT-T LAW" in stdout
     assert res["scene"]["kind"] == "Mixture" and res["scene"]["m2"] == 3.0
     assert "log_T1_over_T2" in res["measured"]
-    m1, m2, p, r = 1.0, 3.0, 0.5, 0.2
-    g12, g21 = (1 + r) * m2 / (m1 + m2), (1 + r) * m1 / (m1 + m2)
-    a11 = p * (1 - r * r) / 2 + (1 - p) * g12 * (2 - g12)
-    a12 = (1 - p) * g12**2 * m1 / m2
-    a22 = (1 - p) * (1 - r * r) / 2 + p * g21 * (2 - g21)
-    a21 = p * g21**2 * m2 / m1
-    R = (-(a11 - a22) + ((a11 - a22) ** 2 + 4 * a21 * a12) ** 0.5) / (2 * a21)
+    R, rate, _ = mixture_temperature_law(1.0, 3.0, 0.5, 0.2, 0.2, 0.2)
     assert res["theory"]["temperature_ratio_T1_over_T2"] == pytest.approx(R, rel=1e-12)
-    assert res["theory"]["cooling_rate"] == pytest.approx(a11 - a12 / R, rel=1e-12)
+    assert res["theory"]["cooling_rate"] == pytest.approx(rate, rel=1e-12)
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ import pytest
 
 
 @pytest.mark.slow
-def test_theory_tour_runs(tmp_path):
+def test_theory_tour_runs(tmp_path, mixture_temperature_law):
     path = pathlib.Path(__file__).resolve().parents[2] / "examples" / "theory_tour.py"
     spec = importlib.util.spec_from_file_location("theory_tour", path)
     mod = importlib.util.module_from_spec(spec)
@@ -24,12 +24,6 @@ def test_theory_tour_runs(tmp_path):
     P, Q = 0.025, -0.95
     assert out["appendixB_theta"] == pytest.approx((1 - Q) ** 2 / (1 - Q**2 - 2 * P * (1 - P)),
                                                    rel=1e-12)
-    m1, m2, p, r = 1e3, 1.0, 0.5, 0.95
-    g12, g21 = (1 + r) * m2 / (m1 + m2), (1 + r) * m1 / (m1 + m2)
-    a11 = p * (1 - r * r) / 2 + (1 - p) * g12 * (2 - g12)
-    a12 = (1 - p) * g12**2 * m1 / m2
-    a22 = (1 - p) * (1 - r * r) / 2 + p * g21 * (2 - g21)
-    a21 = p * g21**2 * m2 / m1
-    root = (-(a11 - a22) + ((a11 - a22) ** 2 + 4 * a21 * a12) ** 0.5) / (2 * a21)
+    root, _, _ = mixture_temperature_law(1e3, 1.0, 0.5, 0.95, 0.95, 0.95)
     assert out["mixture_T1/T2_m1/m2=1000_p=0.5_r=0.95"] == pytest.approx(root, rel=1e-10)
     assert abs(saved["batch_velocity_tail_exponent_r0.5"]["f=0.5"] - 5.0) < 1e-9
