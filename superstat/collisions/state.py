@@ -121,9 +121,10 @@ def renormalise(state, scene, cfg, *, shift_passive: bool = True):
     projected out: after this call the fluid's total momentum is zero (to
     round-off). ``c -> (c - u) / sqrt(T)``, ``S -> S 2^-k / T``,
     ``log_v0 -> log_v0 + log(T) / 2``, ``S_exp -> S_exp + k`` (``k`` from
-    :func:`_s_exponent`, 0 unless S has drifted out of range). Impurities are shifted and rescaled with
-    the fluid (same frame, same units; ``u`` is round-off after the start,
-    whose impurities are only rescaled, ``shift_passive=False``). The table is rewritten in one
+    :func:`_s_exponent`, 0 unless S has drifted out of range). Impurities are
+    shifted and rescaled with the fluid (same frame, same units; ``u`` is
+    round-off after the start, whose impurities are only rescaled,
+    ``shift_passive=False``). The table is rewritten in one
     contiguous pass, ``x * [s, s^2] - [u s, 0]`` per row (a strided rebuild
     of the columns cost 2.5x more at N = 2^20).
     """

@@ -54,8 +54,8 @@ __all__ = ["BeckPlan", "plan_beck_run", "pure_gas_of", "expected_bias", "truth",
            "QUANTITIES"]
 
 NOMINAL_RATE = {"exact": 1.5e6, "batch": 5.0e6, "exact-numba": 2.0e7, "batch-numba": 1.5e7}
-"""Pair collisions (and impurity events) per second of ``simulate`` at ``N ~ 5000 - 40000``, ``E = 8 - 16``
-(float64, 2 cores).
+"""Pair collisions (and impurity events) per second of ``simulate`` at
+``N ~ 5000 - 40000``, ``E = 8 - 16`` (float64, 2 cores).
 
 ``"exact-numba"``: the exact scheme on the compiled CPU backend
 (``backend="numba"``), measured at 4.6e7/s (16 x 40000 particles to t = 160,
